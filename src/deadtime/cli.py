@@ -1,0 +1,258 @@
+"""The ``deadtime`` command line: thin subcommands over the Python API.
+
+Every user mistake ends with exit status 2 and one line on stderr, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import os
+import sys
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, NoReturn
+
+from deadtime import __version__
+
+
+class UsageError(Exception):
+    """A problem with what the user asked for (exit status 2)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:
+        raise UsageError(message)
+
+
+def _parse_assignments(text: str, what: str) -> dict[str, float]:
+    """``"Kp1=6.8,Ki=0.54"`` → {"Kp1": 6.8, "Ki": 0.54}."""
+    out: dict[str, float] = {}
+    for part in filter(None, (p.strip() for p in text.split(","))):
+        name, sep, value = part.partition("=")
+        name = name.strip()
+        if not sep or not name:
+            raise UsageError(f"{what}: expected NAME=VALUE, got {part!r}")
+        if name in out:
+            raise UsageError(f"{what}: {name} given twice")
+        try:
+            number = float(value)
+        except ValueError:
+            raise UsageError(f"{what}: {name}={value!r} is not a number") from None
+        if not math.isfinite(number):
+            raise UsageError(f"{what}: {name} must be finite, got {value!r}")
+        out[name] = number
+    if not out:
+        raise UsageError(f"{what}: nothing given")
+    return out
+
+
+def _parse_step(text: str, what: str) -> tuple[float, float]:
+    """``"0.1@50"`` → (0.1, 50.0); ``"0.1"`` → (0.1, 0.0)."""
+    amp_text, _, time_text = text.partition("@")
+    try:
+        amp = float(amp_text)
+        time = float(time_text) if time_text else 0.0
+    except ValueError:
+        raise UsageError(f"{what}: expected AMPLITUDE@TIME, got {text!r}") from None
+    if not (math.isfinite(amp) and math.isfinite(time)):
+        raise UsageError(f"{what}: values must be finite, got {text!r}")
+    return amp, time
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (math.isfinite(value) and value > 0.0):
+        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number > 0")
+    return value
+
+
+def _finite_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if math.isnan(value):
+        raise argparse.ArgumentTypeError("NaN is not allowed")
+    return value
+
+
+def write_atomic(path: Path, text: str) -> None:
+    """Write text to path through a temporary file renamed into place."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", newline="") as handle:
+            handle.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _add_scenario_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("scenario")
+    g.add_argument("--t-final", type=_positive_float, default=100.0, help="horizon [s] (100)")
+    g.add_argument("--dt", type=_positive_float, default=0.01, help="sample time [s] (0.01)")
+    g.add_argument("--reference", default="1@0", metavar="AMP@TIME",
+                   help="reference step (1@0)")
+    g.add_argument("--disturbance", default="0.1@50", metavar="AMP@TIME",
+                   help="input-disturbance step (0.1@50; 0 for none)")
+    g.add_argument("--u-min", type=_finite_float, default=-math.inf, help="actuator lower limit")
+    g.add_argument("--u-max", type=_finite_float, default=math.inf, help="actuator upper limit")
+    g.add_argument("--noise", type=_finite_float, default=0.0, metavar="STD",
+                   help="measurement-noise standard deviation (0)")
+    g.add_argument("--noise-seed", type=int, default=0, help="seed of the noise (0)")
+
+
+def _scenario_from(args: argparse.Namespace) -> Any:
+    from deadtime.simulate import Scenario
+
+    r_amp, r_time = _parse_step(args.reference, "--reference")
+    d_amp, d_time = _parse_step(args.disturbance, "--disturbance")
+    return Scenario(
+        t_final=args.t_final, dt=args.dt, reference=r_amp, reference_time=r_time,
+        disturbance=d_amp, disturbance_time=d_time, u_min=args.u_min, u_max=args.u_max,
+        noise_std=args.noise, noise_seed=args.noise_seed,
+    )
+
+
+def _structure_from(args: argparse.Namespace, plant: Any) -> Any:
+    from deadtime.plant import get_plant
+    from deadtime.structures import make_structure
+
+    model = None
+    if args.model is not None:
+        model = get_plant(args.model)
+    if args.model_delay is not None:
+        if not (math.isfinite(args.model_delay) and args.model_delay >= 0.0):
+            raise UsageError(f"--model-delay must be finite and >= 0, got {args.model_delay}")
+        model = (model or plant).with_delay(args.model_delay)
+    options: dict[str, Any] = {"model_plant": model}
+    if args.derivative is not None:
+        options["derivative"] = args.derivative
+    if args.filter_n is not None:
+        options["filter_n"] = args.filter_n
+    return make_structure(args.structure, **options)
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from deadtime.cost import Metrics, Objective
+    from deadtime.plant import get_plant
+    from deadtime.simulate import Response, Simulator
+
+    plant = get_plant(args.plant)
+    structure = _structure_from(args, plant)
+    scenario = _scenario_from(args)
+    gains = _parse_assignments(args.gains, "--gains")
+    w1, w2 = _parse_weights(args.weights)
+    objective = Objective.paper(w1, w2)
+    sim = Simulator(plant, structure, scenario)
+    g = sim.gains_array(gains)
+    out = sim.run(g, trace=True)
+    response = Response.from_kernel(sim, g, out)
+    metrics = Metrics.from_kernel(out, sim)
+    cost = float(objective.combine(metrics, scenario)[0])
+    if args.out is not None:
+        columns = response.to_columns(0)
+        lines = [",".join(columns)]
+        rows = zip(*columns.values(), strict=True)
+        lines += [",".join(repr(float(v)) for v in row) for row in rows]
+        write_atomic(Path(args.out), "\n".join(lines) + "\n")
+    summary: dict[str, Any] = {
+        "plant": str(plant),
+        "structure": structure.key,
+        "gains": dict(zip(structure.gain_names, map(float, g[0]), strict=True)),
+        "derivative": structure.derivative,
+        "scenario": {k: (v if math.isfinite(v) else str(v)) if isinstance(v, float) else v
+                     for k, v in vars(scenario).items()},
+        "weights": {"w1": w1, "w2": w2},
+        "F": cost,
+        **metrics.row(0),
+    }
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        state = "DIVERGED at t = {:.2f} s".format(metrics.diverged_at[0]) \
+            if metrics.diverged[0] else "stable"
+        print(f"{structure.describe()} on {plant}: {state}")
+        print(f"  F = {cost:.6g}   IAE = {metrics.iae[0]:.6g}   ∫|u| = {metrics.iau[0]:.6g}   "
+              f"overshoot = {metrics.overshoot[0]:.3g} %")
+        if args.out is not None:
+            print(f"  trajectory written to {args.out}")
+    return 0
+
+
+def _parse_weights(text: str) -> tuple[float, float]:
+    parts = text.split(",")
+    try:
+        w1, w2 = (float(p) for p in parts)
+    except ValueError:
+        raise UsageError(f"--weights: expected W1,W2 such as 1,1, got {text!r}") from None
+    if not all(math.isfinite(w) and w >= 0 for w in (w1, w2)) or w1 + w2 == 0:
+        raise UsageError(f"--weights must be finite, >= 0 and not both 0, got {text!r}")
+    return w1, w2
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from deadtime.structures import STRUCTURE_NAMES
+
+    parser = _Parser(prog="deadtime", description=__doc__)
+    parser.add_argument("--version", action="version", version=f"deadtime {__version__}")
+    sub = parser.add_subparsers(dest="command", parser_class=_Parser, metavar="COMMAND")
+
+    sim = sub.add_parser("simulate", help="simulate one controller and print its costs",
+                         description="Simulate a control structure on a plant with exact "
+                                     "dead time; write t,r,y,u as CSV and/or print the costs.")
+    sim.add_argument("--plant", required=True,
+                     help='catalog name (G1, G2, G3) or expression, e.g. "exp(-5s)/(s+1)^3"')
+    sim.add_argument("--structure", required=True, choices=STRUCTURE_NAMES)
+    sim.add_argument("--gains", required=True, metavar="K=V,...",
+                     help="every gain of the structure, e.g. Kp1=6.8,Ki=0.54,Kd=19.4,Kp2=1.2")
+    sim.add_argument("--model", default=None, metavar="EXPR",
+                     help="predictor model (default: the plant itself)")
+    sim.add_argument("--model-delay", type=_finite_float, default=None, metavar="THETA",
+                     help="predictor model delay θm [s] (default: the plant's)")
+    sim.add_argument("--derivative", choices=("ideal", "filtered"), default=None,
+                     help="ideal (the paper's law; default for PI-PD and predictors) or "
+                          "filtered s/(1+s/N) (default for pid)")
+    sim.add_argument("--filter-n", type=_positive_float, default=None, metavar="N",
+                     help="derivative filter bandwidth N [rad/s] (100)")
+    sim.add_argument("--weights", default="1,1", metavar="W1,W2",
+                     help="F = W1·IAE + W2·∫|u| (1,1)")
+    _add_scenario_options(sim)
+    sim.add_argument("--out", default=None, metavar="FILE.csv", help="write t,r,y,u here")
+    sim.add_argument("--json", action="store_true", help="print one JSON object of every cost")
+    sim.set_defaults(handler=_cmd_simulate)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        if args.command is None:
+            parser.print_help()
+            return 2
+        code: int = args.handler(args)
+        return code
+    except (UsageError, ValueError) as exc:
+        print(f"deadtime: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("deadtime: interrupted", file=sys.stderr)
+        return 130
+    except OSError as exc:
+        print(f"deadtime: error: {exc.strerror or exc}: {exc.filename or ''}".rstrip(": "),
+              file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,117 @@
+"""Weighted objectives and the batch cost an optimizer consumes."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from deadtime.cost.metrics import METRIC_NAMES, Metrics, evaluate_metrics
+from deadtime.plant.model import Plant
+from deadtime.simulate.scenario import Scenario
+from deadtime.simulate.simulator import Simulator
+from deadtime.structures.base import Structure
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Objective:
+    """F = Σ w_m · metric_m; the paper's F = w1·IAE + w2·∫|u| by default (eq. 19–21).
+
+    Attributes:
+        weights: metric name → weight (names from ``METRIC_NAMES``).
+    """
+
+    weights: Mapping[str, float] = field(default_factory=lambda: {"iae": 1.0, "iau": 1.0})
+
+    def __post_init__(self) -> None:
+        clean: dict[str, float] = {}
+        for name, w in dict(self.weights).items():
+            if name not in METRIC_NAMES:
+                raise ValueError(f"unknown metric {name!r}; choose from {', '.join(METRIC_NAMES)}")
+            w = float(w)
+            if not math.isfinite(w) or w < 0.0:
+                raise ValueError(f"weight of {name} must be finite and >= 0, got {w!r}")
+            if w:
+                clean[name] = w
+        if not clean:
+            raise ValueError("an objective needs at least one positive weight")
+        object.__setattr__(self, "weights", clean)
+
+    @classmethod
+    def paper(cls, w1: float = 1.0, w2: float = 1.0) -> Objective:
+        """The seed paper's F = w1·∫|e| dt + w2·∫|u| dt."""
+        return cls({"iae": w1, "iau": w2})
+
+    def penalty_base(self, scenario: Scenario) -> float:
+        """An upper bound of F for any candidate that stays within the divergence bound.
+
+        With |y|, |u| ≤ B the error is at most E = B + |r|, so e.g. IAE ≤ E·T.
+        Diverged candidates cost between this and twice this, so they always
+        rank below every candidate that stayed bounded.
+        """
+        big = scenario.divergence_bound * max(1.0, abs(scenario.reference),
+                                              abs(scenario.disturbance))
+        err = big + abs(scenario.reference)
+        horizon = scenario.t_final
+        bounds = {
+            "iae": err * horizon, "ise": err**2 * horizon,
+            "itae": err * horizon**2 / 2, "itse": err**2 * horizon**2 / 2,
+            "iau": big * horizon, "isu": big**2 * horizon,
+            "overshoot": 100.0 * (big / max(abs(scenario.reference), 1e-300) + 1.0),
+            "rise_time": horizon, "settling_time": horizon,
+        }
+        return sum(w * bounds[name] for name, w in self.weights.items())
+
+    def combine(self, metrics: Metrics, scenario: Scenario) -> FloatArray:
+        """F for every candidate; diverged ones get a finite penalty graded by how early."""
+        total = np.zeros_like(metrics.iae)
+        for name, w in self.weights.items():
+            # A rise that never reaches 90 % counts as the whole horizon.
+            total += w * np.nan_to_num(getattr(metrics, name), nan=scenario.t_final)
+        base = self.penalty_base(scenario)
+        early = 1.0 - np.nan_to_num(metrics.diverged_at, nan=scenario.t_final) / scenario.t_final
+        return np.where(metrics.diverged, base * (1.0 + early), total)
+
+
+@dataclass(frozen=True)
+class BatchCost:
+    """Maps free gains X (n, d_free) to costs (n,): what every optimizer minimizes.
+
+    Picklable; the discretized loop is built once at construction.
+    """
+
+    plant: Plant
+    structure: Structure
+    scenario: Scenario = field(default_factory=Scenario)
+    objective: Objective = field(default_factory=Objective)
+    _sim: Simulator = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if self.scenario.reference == 0.0 and any(
+            name in self.objective.weights for name in ("overshoot", "rise_time", "settling_time")
+        ):
+            raise ValueError("overshoot, rise and settling time need a non-zero reference step")
+        object.__setattr__(self, "_sim", Simulator(self.plant, self.structure, self.scenario))
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return self.structure.free_names
+
+    @property
+    def bounds(self) -> list[tuple[float, float]]:
+        return self.structure.bounds
+
+    @property
+    def dim(self) -> int:
+        return len(self.names)
+
+    def metrics(self, free: ArrayLike) -> Metrics:
+        return evaluate_metrics(self._sim, self.structure.expand(np.atleast_2d(free)))
+
+    def __call__(self, free: ArrayLike) -> FloatArray:
+        return self.objective.combine(self.metrics(free), self.scenario)

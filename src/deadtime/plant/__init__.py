@@ -1,0 +1,33 @@
+"""Plants: rational G(s) with an exact input delay, a parser, and a catalog."""
+
+from deadtime.plant.catalog import (
+    G1,
+    G2,
+    G3,
+    PAPER_PLANTS,
+    catalog_names,
+    fopdt,
+    get_plant,
+    integrating,
+    sopdt,
+    unstable_fopdt,
+)
+from deadtime.plant.model import Plant
+from deadtime.plant.parser import PlantSyntaxError, format_plant, parse_plant
+
+__all__ = [
+    "G1",
+    "G2",
+    "G3",
+    "PAPER_PLANTS",
+    "Plant",
+    "PlantSyntaxError",
+    "catalog_names",
+    "format_plant",
+    "fopdt",
+    "get_plant",
+    "integrating",
+    "parse_plant",
+    "sopdt",
+    "unstable_fopdt",
+]

@@ -1,0 +1,92 @@
+"""The scenario: what happens to the loop (reference, disturbance, horizon, limits, noise)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+# A run longer than this is refused up front: 5e7 steps is ~1 min per candidate
+# and 0.4 GB per traced signal.
+MAX_STEPS = 50_000_000
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A closed-loop experiment, sampled every ``dt`` seconds over [0, t_final].
+
+    Defaults are the paper study's (PAPER.md): unit step reference at 0 s and an
+    input-disturbance step of 0.1 at 50 s over 100 s, dt = 0.01 s.
+
+    Attributes:
+        t_final: horizon in seconds (a multiple of dt).
+        dt: sample time; the controller output is held between samples (ZOH).
+        reference: amplitude of the reference step.
+        reference_time: time of the reference step (applied at the first sample ≥ it).
+        disturbance: amplitude of the step load disturbance at the plant input.
+        disturbance_time: time of the disturbance step (first sample ≥ it).
+        u_min, u_max: actuator limits; saturation uses clamping anti-windup.
+        noise_std: standard deviation of white measurement noise on y.
+        noise_seed: seed of that noise (the same sequence for every candidate).
+        divergence_bound: |y| or |u| above this stops a candidate as diverged.
+    """
+
+    t_final: float = 100.0
+    dt: float = 0.01
+    reference: float = 1.0
+    reference_time: float = 0.0
+    disturbance: float = 0.1
+    disturbance_time: float = 50.0
+    u_min: float = -math.inf
+    u_max: float = math.inf
+    noise_std: float = 0.0
+    noise_seed: int = 0
+    divergence_bound: float = 1e6
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.name == "noise_seed":
+                if not isinstance(value, int) or isinstance(value, bool) or value < 0:
+                    raise ValueError(f"noise_seed must be a non-negative int, got {value!r}")
+                continue
+            try:
+                number = float(value)
+            except (TypeError, ValueError):
+                raise ValueError(f"{f.name} must be a number, got {value!r}") from None
+            if math.isnan(number) or (math.isinf(number) and f.name not in ("u_min", "u_max")):
+                raise ValueError(f"{f.name} must be finite, got {value!r}")
+            object.__setattr__(self, f.name, number)
+        if self.dt <= 0.0:
+            raise ValueError(f"dt must be > 0, got {self.dt!r}")
+        if self.t_final <= 0.0:
+            raise ValueError(f"t_final must be > 0, got {self.t_final!r}")
+        ratio = self.t_final / self.dt
+        if abs(ratio - round(ratio)) > 1e-6 * max(1.0, ratio):
+            raise ValueError(f"t_final ({self.t_final:g}) must be a multiple of dt ({self.dt:g})")
+        if round(ratio) > MAX_STEPS:
+            raise ValueError(
+                f"t_final/dt = {round(ratio):.3g} steps exceeds the limit of {MAX_STEPS:.0e} "
+                f"(about {round(ratio) * 8 / 1e9:.1f} GB per traced signal); raise dt or "
+                "shorten the horizon"
+            )
+        if self.reference_time < 0.0 or self.disturbance_time < 0.0:
+            raise ValueError("reference_time and disturbance_time must be >= 0")
+        if not self.u_min < self.u_max:
+            raise ValueError(f"u_min ({self.u_min}) must be < u_max ({self.u_max})")
+        if self.noise_std < 0.0:
+            raise ValueError(f"noise_std must be >= 0, got {self.noise_std!r}")
+        if self.divergence_bound <= 0.0:
+            raise ValueError(f"divergence_bound must be > 0, got {self.divergence_bound!r}")
+
+    @property
+    def steps(self) -> int:
+        """Number of sample intervals K; samples are t_k = k·dt, k = 0..K."""
+        return round(self.t_final / self.dt)
+
+    def index_of(self, time: float) -> int:
+        """First sample index k with t_k ≥ time (tolerant to rounding)."""
+        return max(0, math.ceil(time / self.dt - 1e-9))
+
+    @property
+    def saturated(self) -> bool:
+        return math.isfinite(self.u_min) or math.isfinite(self.u_max)

@@ -1,0 +1,137 @@
+"""Build the discrete loop once, then run batches of gains through the compiled kernel."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from deadtime.plant.model import Plant
+from deadtime.simulate.discretize import DelayedZOH, discretize
+from deadtime.simulate.kernel import run_batch
+from deadtime.simulate.scenario import Scenario
+from deadtime.structures.base import CW, KD, Structure
+
+FloatArray = NDArray[np.float64]
+
+
+class KernelOutput(NamedTuple):
+    """Raw kernel results for n candidates.
+
+    Attributes:
+        acc: (n, 10) accumulators, columns ``kernel.ACC_COLUMNS``.
+        div_step: (n,) sample index where a candidate diverged, −1 if it did not.
+        y, u: (n, K+1) traces, or None when not traced.
+    """
+
+    acc: FloatArray
+    div_step: NDArray[np.int64]
+    y: FloatArray | None
+    u: FloatArray | None
+
+
+@dataclass(frozen=True)
+class Simulator:
+    """A plant, a structure and a scenario, discretized once and ready for batches.
+
+    Picklable (plain arrays), so it can be shipped to worker processes.
+    """
+
+    plant: Plant
+    structure: Structure
+    scenario: Scenario = field(default_factory=Scenario)
+    _plant_zoh: DelayedZOH = field(init=False, repr=False)
+    _model_zoh: DelayedZOH = field(init=False, repr=False)
+    _noise: FloatArray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        dt = self.scenario.dt
+        plant_zoh = discretize(self.plant, dt)
+        model = self.structure.model or self.plant
+        model_zoh = discretize(model, dt) if self.structure.uses_predictor else plant_zoh
+        object.__setattr__(self, "_plant_zoh", plant_zoh)
+        object.__setattr__(self, "_model_zoh", model_zoh)
+        sc = self.scenario
+        noise = np.zeros(0)
+        if sc.noise_std > 0.0:
+            rng = np.random.default_rng(sc.noise_seed)
+            noise = rng.normal(0.0, sc.noise_std, sc.steps + 1)
+        object.__setattr__(self, "_noise", noise)
+
+    @property
+    def time(self) -> FloatArray:
+        """Sample times t_k = k·dt, k = 0..K."""
+        return np.arange(self.scenario.steps + 1) * self.scenario.dt
+
+    def reference(self) -> FloatArray:
+        sc = self.scenario
+        r = np.zeros(sc.steps + 1)
+        r[sc.index_of(sc.reference_time):] = sc.reference
+        return r
+
+    def disturbance(self) -> FloatArray:
+        sc = self.scenario
+        d = np.zeros(sc.steps + 1)
+        d[sc.index_of(sc.disturbance_time):] = sc.disturbance
+        return d
+
+    def step_window(self) -> tuple[int, int]:
+        """Sample range [start, end) used for overshoot, rise and settling time.
+
+        It runs from the reference step to the disturbance step (or the end),
+        so that step-response figures are not polluted by the load response.
+        """
+        sc = self.scenario
+        start = sc.index_of(sc.reference_time)
+        end = sc.steps + 1
+        k_dist = sc.index_of(sc.disturbance_time)
+        if sc.disturbance != 0.0 and start < k_dist < end:
+            end = k_dist
+        return start, end
+
+    def run(self, gains: ArrayLike, *, trace: bool = False) -> KernelOutput:
+        """Simulate all gains (n, d) of the structure in one compiled call."""
+        law = np.ascontiguousarray(self.structure.law(gains))
+        if self.structure.derivative == "ideal" and np.any(law[:, CW] != 0.0):
+            raise ValueError("a derivative set-point weight needs derivative='filtered'")
+        if not np.all(np.isfinite(law)):
+            raise ValueError("gains must be finite")
+        sc = self.scenario
+        n = law.shape[0]
+        steps = sc.steps
+        acc = np.zeros((n, 10))
+        div = np.full(n, -1, dtype=np.int64)
+        shape = (n, steps + 1) if trace else (0, 0)
+        ty = np.zeros(shape)
+        tu = np.zeros(shape)
+        p, m = self._plant_zoh, self._model_zoh
+        _, window_end = self.step_window()
+        run_batch(
+            law,
+            p.phi, p.gamma0, p.gamma1, p.c, p.ca, p.cb, p.m, p.fractional,
+            self.structure.uses_predictor, m.phi, m.gamma, m.gamma0, m.gamma1, m.c, m.ca, m.cb,
+            m.m, m.fractional,
+            self.structure.derivative == "ideal" and bool(np.any(law[:, KD] != 0.0)),
+            self.structure.filter_n,
+            sc.dt, steps, sc.reference, sc.index_of(sc.reference_time), sc.disturbance,
+            sc.index_of(sc.disturbance_time), sc.u_min, sc.u_max,
+            sc.divergence_bound * max(1.0, abs(sc.reference), abs(sc.disturbance)),
+            self._noise, window_end,
+            acc, div, ty, tu,
+        )
+        if trace:
+            for i in np.flatnonzero(div >= 0):
+                ty[i, div[i]:] = np.nan
+                tu[i, div[i]:] = np.nan
+            return KernelOutput(acc, div, ty, tu)
+        return KernelOutput(acc, div, None, None)
+
+    def gains_array(self, gains: Mapping[str, float] | ArrayLike) -> FloatArray:
+        """Accept a name → value mapping, one gain vector (d,) or a batch (n, d)."""
+        if isinstance(gains, Mapping):
+            return self.structure.gains_from_mapping(gains)
+        arr = np.asarray(gains, dtype=float)
+        return arr[None, :] if arr.ndim == 1 else arr

@@ -1,0 +1,169 @@
+"""What every control structure shares: named gains, bounds, fixed gains, one law.
+
+Every structure here is an instance of one general sampled control law (see
+STRUCTURES.md §3–4), which the simulation kernel evaluates::
+
+    yf = y + P·(ym − ymd)                 P = 1 inside a predictor, else 0
+    u1 = kpr·r − kpy·yf + ki·∫(r − yf) − kc1·ym + kd·D[cw·r − yf]
+    u  = u1 − kc2·(y − ymd)
+
+A structure's job is to name its gains and map them to these seven law
+coefficients, so one compiled kernel serves PI-PD, PID and both predictors.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from deadtime.plant.model import Plant
+
+FloatArray = NDArray[np.float64]
+Derivative = Literal["ideal", "filtered"]
+
+# Column order of the law-coefficient matrix handed to the kernel.
+LAW_COLUMNS = ("kpr", "kpy", "ki", "kd", "kc1", "kc2", "cw")
+KPR, KPY, KI, KD, KC1, KC2, CW = range(len(LAW_COLUMNS))
+
+
+@dataclass(frozen=True)
+class Structure:
+    """Base of all control structures.
+
+    Attributes:
+        fixed: gains held at a value and not tuned, e.g. ``{"Kc1": 0.0}``.
+        derivative: ``"ideal"`` (exact derivative, the paper's law) or
+            ``"filtered"`` (D(s) = s/(1 + s/N)).
+        filter_n: derivative filter bandwidth N in rad/s (used when filtered).
+        bounds_override: search bounds replacing the defaults for some gains.
+    """
+
+    fixed: Mapping[str, float] = field(default_factory=dict)
+    derivative: Derivative = "ideal"
+    filter_n: float = 100.0
+    bounds_override: Mapping[str, tuple[float, float]] = field(default_factory=dict)
+
+    # Subclasses set these.
+    key = "structure"
+    title = "structure"
+
+    def __post_init__(self) -> None:
+        names = self.gain_names
+        fixed = dict(self.fixed)
+        for name, value in fixed.items():
+            if name not in names:
+                raise ValueError(f"{self.key}: cannot fix unknown gain {name!r}; gains are {names}")
+            if not math.isfinite(float(value)):
+                raise ValueError(f"{self.key}: fixed gain {name} must be finite, got {value!r}")
+            fixed[name] = float(value)
+        if len(fixed) == len(names):
+            raise ValueError(f"{self.key}: every gain is fixed; nothing is left to tune")
+        object.__setattr__(self, "fixed", fixed)
+        if self.derivative not in ("ideal", "filtered"):
+            raise ValueError(
+                f"{self.key}: derivative must be 'ideal' or 'filtered', got {self.derivative!r}"
+            )
+        if not (math.isfinite(self.filter_n) and self.filter_n > 0.0):
+            raise ValueError(f"{self.key}: filter_n must be finite and > 0, got {self.filter_n!r}")
+        override: dict[str, tuple[float, float]] = {}
+        for name, pair in dict(self.bounds_override).items():
+            if name not in names:
+                raise ValueError(f"{self.key}: bounds for unknown gain {name!r}; gains are {names}")
+            low, high = (float(v) for v in pair)
+            if not (math.isfinite(low) and math.isfinite(high) and low < high):
+                raise ValueError(f"{self.key}: bounds for {name} must be finite with low < high, "
+                                 f"got ({low}, {high})")
+            override[name] = (low, high)
+        object.__setattr__(self, "bounds_override", override)
+
+    # ------------------------------------------------------------------ gains
+    @property
+    def gain_names(self) -> tuple[str, ...]:
+        """All gains of the structure, in the paper's order."""
+        raise NotImplementedError
+
+    def default_bounds(self) -> dict[str, tuple[float, float]]:
+        """Search box for every gain (before overrides)."""
+        raise NotImplementedError
+
+    @property
+    def uses_predictor(self) -> bool:
+        return False
+
+    @property
+    def model(self) -> Plant | None:
+        """The predictor's model; None means "the same as the plant"."""
+        return None
+
+    @property
+    def free_names(self) -> tuple[str, ...]:
+        """The gains an optimizer tunes (all gains minus the fixed ones)."""
+        return tuple(n for n in self.gain_names if n not in self.fixed)
+
+    @property
+    def bounds(self) -> list[tuple[float, float]]:
+        """Search bounds of the free gains, as (low, high) pairs."""
+        box = self.default_bounds() | dict(self.bounds_override)
+        return [box[name] for name in self.free_names]
+
+    def expand(self, free: ArrayLike) -> FloatArray:
+        """Free gains (n, d_free) → all gains (n, d) with the fixed ones filled in."""
+        x = np.asarray(free, dtype=float)
+        if x.ndim != 2 or x.shape[1] != len(self.free_names):
+            raise ValueError(
+                f"{self.key}: expected free gains of shape (n, {len(self.free_names)}) "
+                f"for {self.free_names}, got {x.shape}"
+            )
+        full = np.empty((x.shape[0], len(self.gain_names)))
+        columns = iter(range(x.shape[1]))
+        for j, name in enumerate(self.gain_names):
+            full[:, j] = self.fixed[name] if name in self.fixed else x[:, next(columns)]
+        return full
+
+    def gains_from_mapping(self, gains: Mapping[str, float]) -> FloatArray:
+        """All gains as a (1, d) array from a name → value mapping; fixed gains may be omitted."""
+        unknown = sorted(set(gains) - set(self.gain_names))
+        if unknown:
+            raise ValueError(f"{self.key}: unknown gains {unknown}; gains are {self.gain_names}")
+        values = {**self.fixed, **{k: float(v) for k, v in gains.items()}}
+        missing = [n for n in self.gain_names if n not in values]
+        if missing:
+            raise ValueError(f"{self.key}: missing gains {missing}; gains are {self.gain_names}")
+        row = np.array([[values[n] for n in self.gain_names]])
+        if not np.all(np.isfinite(row)):
+            raise ValueError(f"{self.key}: gains must be finite, got {dict(values)}")
+        return row
+
+    def law(self, gains: ArrayLike) -> FloatArray:
+        """All gains (n, d) → law coefficients (n, 7) in LAW_COLUMNS order."""
+        g = np.asarray(gains, dtype=float)
+        if g.ndim != 2 or g.shape[1] != len(self.gain_names):
+            raise ValueError(
+                f"{self.key}: expected gains of shape (n, {len(self.gain_names)}) for "
+                f"{self.gain_names}, got {g.shape}"
+            )
+        out = np.zeros((g.shape[0], len(LAW_COLUMNS)))
+        self._fill_law(dict(zip(self.gain_names, g.T, strict=True)), out)
+        return out
+
+    def _fill_law(self, g: dict[str, FloatArray], out: FloatArray) -> None:
+        raise NotImplementedError
+
+    def describe(self) -> str:
+        fixed = ", ".join(f"{k}={v:g}" for k, v in self.fixed.items())
+        return f"{self.title}" + (f" ({fixed})" if fixed else "")
+
+
+def fill_pipd(g: dict[str, FloatArray], out: FloatArray) -> None:
+    """PI-PD (eq. 7): u = Kp1·e + Ki∫e − Kp2·y − Kd·dy/dt, a 2-DOF PID with c = 0."""
+    out[:, KPR] = g["Kp1"]
+    out[:, KPY] = g["Kp1"] + g["Kp2"]
+    out[:, KI] = g["Ki"]
+    out[:, KD] = g["Kd"]
+
+

@@ -1,0 +1,219 @@
+"""The control structures: open loop, PI-PD, PID, Smith predictor, modified Smith predictor.
+
+References:
+    PI-PD law: the seed paper eq. (7); Kaya & Atherton, "PI-PD controllers for
+    integrating processes with time delay" (2008).
+    Smith predictor: O. J. M. Smith (1957); the seed paper eqs. (5)–(6).
+    Modified Smith predictor: Majhi & Atherton, "Modified Smith predictor and
+    controller for processes with time delay", IEE Proc. CTA 146(5), 1999;
+    wiring reconstructed in STRUCTURES.md §3 (the paper's Fig. 3 is missing).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+from deadtime.plant.model import Plant
+from deadtime.structures.base import (
+    CW,
+    KC1,
+    KC2,
+    KD,
+    KI,
+    KPR,
+    KPY,
+    FloatArray,
+    Structure,
+    fill_pipd,
+)
+
+_KP = (0.0, 10.0)
+_KI = (0.0, 2.0)
+_KD = (0.0, 25.0)
+_KP2 = (0.0, 5.0)
+_PIPD_BOUNDS = {"Kp1": _KP, "Ki": _KI, "Kd": _KD, "Kp2": _KP2}
+
+
+@dataclass(frozen=True)
+class OpenLoop(Structure):
+    """No feedback: u = K·r. For plant step responses and kernel checks."""
+
+    key = "open-loop"
+    title = "open loop"
+
+    @property
+    def gain_names(self) -> tuple[str, ...]:
+        return ("K",)
+
+    def default_bounds(self) -> dict[str, tuple[float, float]]:
+        return {"K": (0.0, 10.0)}
+
+    def _fill_law(self, g: dict[str, FloatArray], out: FloatArray) -> None:
+        out[:, KPR] = g["K"]
+
+
+@dataclass(frozen=True)
+class PIPD(Structure):
+    """Stand-alone PI-PD (paper eq. 7): u = Kp1·e + Ki∫e − Kp2·y − Kd·dy/dt.
+
+    The PI part acts on the error, the PD part is an inner feedback from y.
+    The delay stays in the characteristic equation.
+    """
+
+    key = "pipd"
+    title = "PI-PD"
+
+    @property
+    def gain_names(self) -> tuple[str, ...]:
+        return ("Kp1", "Ki", "Kd", "Kp2")
+
+    def default_bounds(self) -> dict[str, tuple[float, float]]:
+        return dict(_PIPD_BOUNDS)
+
+    def _fill_law(self, g: dict[str, FloatArray], out: FloatArray) -> None:
+        fill_pipd(g, out)
+
+
+@dataclass(frozen=True)
+class PID(Structure):
+    """Parallel 2-DOF PID: u = Kp(b·r − y) + Ki∫(r − y) + Kd·D[c·r − y].
+
+    D is the ideal derivative or s/(1 + s/N). Set-point weight ``c`` needs the
+    filtered derivative (the ideal derivative of a step is an impulse).
+
+    Attributes:
+        b: proportional set-point weight.
+        c: derivative set-point weight.
+    """
+
+    derivative: Literal["ideal", "filtered"] = "filtered"
+    b: float = 1.0
+    c: float = 0.0
+
+    key = "pid"
+    title = "PID"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        for name in ("b", "c"):
+            if not math.isfinite(getattr(self, name)):
+                raise ValueError(f"pid: set-point weight {name} must be finite")
+        if self.c != 0.0 and self.derivative == "ideal":
+            raise ValueError("pid: set-point weight c != 0 needs derivative='filtered'")
+
+    @property
+    def gain_names(self) -> tuple[str, ...]:
+        return ("Kp", "Ki", "Kd")
+
+    def default_bounds(self) -> dict[str, tuple[float, float]]:
+        return {"Kp": _KP, "Ki": _KI, "Kd": _KD}
+
+    def _fill_law(self, g: dict[str, FloatArray], out: FloatArray) -> None:
+        out[:, KPR] = self.b * g["Kp"]
+        out[:, KPY] = g["Kp"]
+        out[:, KI] = g["Ki"]
+        out[:, KD] = g["Kd"]
+        out[:, CW] = self.c
+
+
+Controller = Literal["pi", "pid", "pipd"]
+
+
+@dataclass(frozen=True)
+class SmithPredictor(Structure):
+    """Classical Smith predictor: the controller sees yf = ym + (y − ymd).
+
+    With a perfect model the delay leaves the characteristic equation:
+    Y/R = Gc G e^{-θs}/(1 + Gc G) (seed paper eq. 6).
+
+    Attributes:
+        controller: the main controller, ``"pi"``, ``"pid"`` (PID on the error)
+            or ``"pipd"``.
+        model_plant: the predictor's model Gm e^{-θm s}; None = the plant itself.
+    """
+
+    controller: Controller = "pipd"
+    model_plant: Plant | None = None
+
+    title = "Smith predictor"
+
+    @property
+    def key(self) -> str:  # type: ignore[override]
+        return f"sp-{self.controller}"
+
+    def __post_init__(self) -> None:
+        if self.controller not in ("pi", "pid", "pipd"):
+            raise ValueError(
+                f"sp: controller must be 'pi', 'pid' or 'pipd', got {self.controller!r}"
+            )
+        super().__post_init__()
+
+    @property
+    def gain_names(self) -> tuple[str, ...]:
+        return {"pi": ("Kp", "Ki"), "pid": ("Kp", "Ki", "Kd"),
+                "pipd": ("Kp1", "Ki", "Kd", "Kp2")}[self.controller]
+
+    def default_bounds(self) -> dict[str, tuple[float, float]]:
+        return {"Kp": _KP, "Ki": _KI, "Kd": _KD} | _PIPD_BOUNDS
+
+    @property
+    def uses_predictor(self) -> bool:
+        return True
+
+    @property
+    def model(self) -> Plant | None:
+        return self.model_plant
+
+    def _fill_law(self, g: dict[str, FloatArray], out: FloatArray) -> None:
+        if self.controller == "pipd":
+            fill_pipd(g, out)
+            return
+        out[:, KPR] = g["Kp"]
+        out[:, KPY] = g["Kp"]
+        out[:, KI] = g["Ki"]
+        if self.controller == "pid":
+            out[:, KD] = g["Kd"]
+
+    def describe(self) -> str:
+        return f"{self.controller.upper().replace('PIPD', 'PI-PD')} in a " + super().describe()
+
+
+@dataclass(frozen=True)
+class ModifiedSmithPredictor(Structure):
+    """Modified Smith predictor (Majhi & Atherton) with a PI-PD main controller.
+
+    u1 = Kp1·e + Ki∫e − (Kp2·yf + Kd·dyf/dt) − Kc1·ym,  u = u1 − Kc2·(y − ymd),
+    yf = ym + (y − ymd), e = r − yf (STRUCTURES.md §3, a reconstruction).
+    Kc1 = Kc2 = 0 is the classical Smith predictor with PI-PD.
+
+    Attributes:
+        model_plant: the predictor's model Gm e^{-θm s}; None = the plant itself.
+    """
+
+    model_plant: Plant | None = None
+
+    key = "msp-pipd"
+    title = "modified Smith predictor + PI-PD"
+
+    @property
+    def gain_names(self) -> tuple[str, ...]:
+        return ("Kp1", "Ki", "Kd", "Kp2", "Kc1", "Kc2")
+
+    def default_bounds(self) -> dict[str, tuple[float, float]]:
+        # Kc2 closes 1 + Kc2·G·e^{-θs}: stable for -1 < Kc2 < Ku (≈ 1.1–1.3 for G1–G3).
+        return _PIPD_BOUNDS | {"Kc1": (0.0, 5.0), "Kc2": (0.0, 1.0)}
+
+    @property
+    def uses_predictor(self) -> bool:
+        return True
+
+    @property
+    def model(self) -> Plant | None:
+        return self.model_plant
+
+    def _fill_law(self, g: dict[str, FloatArray], out: FloatArray) -> None:
+        fill_pipd(g, out)
+        out[:, KC1] = g["Kc1"]
+        out[:, KC2] = g["Kc2"]
