@@ -6,7 +6,6 @@ Every user mistake ends with exit status 2 and one line on stderr, never a trace
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import math
 import os
@@ -179,7 +178,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
-        state = "DIVERGED at t = {:.2f} s".format(metrics.diverged_at[0]) \
+        state = f"DIVERGED at t = {metrics.diverged_at[0]:.2f} s" \
             if metrics.diverged[0] else "stable"
         print(f"{structure.describe()} on {plant}: {state}")
         print(f"  F = {cost:.6g}   IAE = {metrics.iae[0]:.6g}   ∫|u| = {metrics.iau[0]:.6g}   "

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -120,7 +121,7 @@ class Plant:
         return self.num[-1] / self.den[-1]
 
     @property
-    def poles(self) -> FloatArray | NDArray[np.complex128]:
+    def poles(self) -> NDArray[np.complexfloating[Any, Any]] | NDArray[np.floating[Any]]:
         return np.roots(self.den)
 
     @property

@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.polynomial import polynomial as P
@@ -73,12 +74,15 @@ def _tokenize(text: str) -> list[_Token]:
     return tokens
 
 
+Poly = NDArray[np.floating[Any]]
+
+
 @dataclass(frozen=True)
 class _Value:
     """num(s)/den(s)·e^{-delay·s}; polynomials in ascending powers."""
 
-    num: NDArray[np.float64]
-    den: NDArray[np.float64]
+    num: Poly
+    den: Poly
     delay: float
 
     @staticmethod
@@ -90,7 +94,7 @@ class _Value:
         return self.den.size == 1 and self.delay == 0.0
 
 
-def _trim(poly: NDArray[np.float64]) -> NDArray[np.float64]:
+def _trim(poly: Poly) -> Poly:
     return P.polytrim(poly, 0.0) if poly.size > 1 else poly
 
 
@@ -209,10 +213,10 @@ class _Parser:
         tok = self.tok
         if tok.kind == "number":
             self.i += 1
-            value = float(tok.text)
-            if not math.isfinite(value):
+            number = float(tok.text)
+            if not math.isfinite(number):
                 raise self.error("number out of range", tok)
-            return _Value.constant(value)
+            return _Value.constant(number)
         if tok.kind == "name":
             self.i += 1
             if tok.text == "s":
@@ -255,7 +259,8 @@ def parse_plant(text: str) -> Plant:
     if not isinstance(text, str):
         raise TypeError(f"plant expression must be a str, got {type(text).__name__}")
     if len(text) > MAX_LENGTH:
-        raise PlantSyntaxError(text[:40] + "...", MAX_LENGTH, f"longer than {MAX_LENGTH} characters")
+        raise PlantSyntaxError(text[:40] + "...", MAX_LENGTH,
+                               f"longer than {MAX_LENGTH} characters")
     value = _Parser(text).parse()
     if value.delay < 0.0:
         if value.delay > -1e-12:

@@ -68,7 +68,7 @@ def run_batch(  # type: ignore[no-untyped-def]
         )
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath={"contract"})
 def _run_block(  # type: ignore[no-untyped-def]
     start, nb, law,
     p_phi, p_g0, p_g1, p_c, p_ca, p_cb, p_m, p_frac,

@@ -64,7 +64,7 @@ class Simulator:
     @property
     def time(self) -> FloatArray:
         """Sample times t_k = k·dt, k = 0..K."""
-        return np.arange(self.scenario.steps + 1) * self.scenario.dt
+        return np.arange(self.scenario.steps + 1, dtype=np.float64) * np.float64(self.scenario.dt)
 
     def reference(self) -> FloatArray:
         sc = self.scenario
