@@ -97,3 +97,22 @@ def test_msp_with_mismatched_model_delay_matches_finer_run(derivative: str) -> N
     fine = simulate(G2, structure, gains, Scenario(dt=0.0002))
     assert not coarse.diverged[0]
     assert np.max(np.abs(coarse.y[0] - fine.y[0, ::50])) <= 5e-3
+
+
+def test_kc2_leaves_the_setpoint_response_alone_with_a_perfect_model() -> None:
+    scenario = Scenario(disturbance=0.0)
+    a = simulate(G2, ModifiedSmithPredictor(), msp_gains(kc2=0.0), scenario)
+    b = simulate(G2, ModifiedSmithPredictor(), msp_gains(kc2=0.8), scenario)
+    np.testing.assert_array_equal(a.y, b.y)
+    # ...but it does shape the disturbance response.
+    c = simulate(G2, ModifiedSmithPredictor(), msp_gains(kc2=0.0), Scenario())
+    d = simulate(G2, ModifiedSmithPredictor(), msp_gains(kc2=0.8), Scenario())
+    assert np.max(np.abs(c.y - d.y)) > 1e-3
+
+
+def test_setpoint_response_depends_on_kp2_plus_kc1_only() -> None:
+    scenario = Scenario(disturbance=0.0)
+    split = simulate(G2, ModifiedSmithPredictor(), msp_gains(), scenario)
+    merged = simulate(G2, ModifiedSmithPredictor(),
+                      {**msp_gains(), "Kp2": KP2 + KC1, "Kc1": 0.0}, scenario)
+    np.testing.assert_allclose(split.y, merged.y, atol=1e-10)
