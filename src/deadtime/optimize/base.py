@@ -1,0 +1,207 @@
+"""The ask/tell contract every optimizer follows, its run state, and its result.
+
+An optimizer is a frozen set of hyperparameters. ``start`` makes a fresh
+:class:`State` (population, rng, counters) that only the optimizer's ``ask``
+and ``tell`` mutate; :func:`deadtime.optimize.minimize` is the one loop.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+FloatArray = NDArray[np.float64]
+
+
+def as_bounds(bounds: Sequence[tuple[float, float]] | ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """(low, high) pairs → lower and upper arrays, validated."""
+    arr = np.asarray(bounds, dtype=float)
+    if arr.ndim != 2 or arr.shape[1] != 2 or arr.shape[0] == 0:
+        raise ValueError(
+            f"bounds must be a non-empty sequence of (low, high) pairs, got shape {arr.shape}"
+        )
+    lower, upper = arr[:, 0].copy(), arr[:, 1].copy()
+    bad = np.flatnonzero(~(np.isfinite(lower) & np.isfinite(upper) & (lower < upper)))
+    if bad.size:
+        i = int(bad[0])
+        raise ValueError(f"bounds[{i}] = ({lower[i]}, {upper[i]}): need finite low < high")
+    return lower, upper
+
+
+@dataclass
+class State:
+    """Mutable run state. ``X``/``F`` is the population and its costs."""
+
+    lower: FloatArray
+    upper: FloatArray
+    rng: np.random.Generator
+    max_iter: int
+    X: FloatArray = field(default_factory=lambda: np.zeros((0, 0)))
+    F: FloatArray = field(default_factory=lambda: np.zeros(0))
+    best_x: FloatArray = field(default_factory=lambda: np.zeros(0))
+    best_f: float = math.inf
+    nit: int = 0  # completed iterations (0 while the initial population is pending)
+    nfev: int = 0
+    initialized: bool = False
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def dim(self) -> int:
+        return int(self.lower.shape[0])
+
+    @property
+    def done(self) -> bool:
+        return self.initialized and self.nit >= self.max_iter
+
+    def uniform(self, n: int) -> FloatArray:
+        """n points uniform in the box (paper eq. 8)."""
+        return self.lower + (self.upper - self.lower) * self.rng.random((n, self.dim))
+
+    def clip(self, x: FloatArray) -> FloatArray:
+        # np.minimum/np.maximum: several times faster than np.clip on tiny arrays
+        return np.minimum(np.maximum(x, self.lower), self.upper)
+
+    def offer_best(self, x: FloatArray, f: float, *, ties: bool = False) -> None:
+        """Keep (x, f) as the best so far if it is better (or equal, with ties=True)."""
+        if f < self.best_f or (ties and f <= self.best_f):
+            self.best_f = float(f)
+            self.best_x = np.array(x, dtype=float)
+
+
+@dataclass(frozen=True)
+class Optimizer(ABC):
+    """Base of the population-based, box-bounded minimizers.
+
+    Attributes:
+        pop_size: population size N (≥ 2).
+    """
+
+    pop_size: int = 25
+
+    name: ClassVar[str] = "optimizer"
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.pop_size, int | np.integer) or isinstance(self.pop_size, bool):
+            raise ValueError(f"{self.name}: pop_size must be an int, got {self.pop_size!r}")
+        if self.pop_size < self.min_pop_size():
+            raise ValueError(
+                f"{self.name}: pop_size must be >= {self.min_pop_size()}, got {self.pop_size}"
+            )
+
+    def min_pop_size(self) -> int:
+        return 2
+
+    # ------------------------------------------------------------ evaluation accounting
+    def initial_evaluations(self) -> int:
+        return self.pop_size
+
+    def evaluations_per_iteration(self) -> int:
+        return self.pop_size
+
+    def evaluations_for(self, max_iter: int) -> int:
+        return self.initial_evaluations() + self.evaluations_per_iteration() * max_iter
+
+    def iterations_for(self, budget: int) -> int:
+        """The most iterations whose evaluations fit in ``budget``."""
+        if budget < self.initial_evaluations():
+            raise ValueError(
+                f"{self.name}: budget ({budget}) is smaller than the initial population "
+                f"({self.initial_evaluations()} evaluations)"
+            )
+        return (budget - self.initial_evaluations()) // self.evaluations_per_iteration()
+
+    # ------------------------------------------------------------ ask / tell
+    def start(self, lower: FloatArray, upper: FloatArray, max_iter: int,
+              rng: np.random.Generator) -> State:
+        return State(lower=lower, upper=upper, rng=rng, max_iter=max_iter)
+
+    def ask(self, state: State) -> FloatArray:
+        """The next candidates to evaluate, (n, d)."""
+        if not state.initialized:
+            return state.uniform(self.pop_size)
+        return self._ask(state)
+
+    def tell(self, state: State, X: FloatArray, f: FloatArray) -> None:
+        """Report the costs (n,) of the candidates returned by the last ``ask``."""
+        state.nfev += len(f)
+        if not state.initialized:
+            state.X = np.array(X, dtype=float)
+            state.F = np.array(f, dtype=float)
+            self._initialize(state)
+            state.initialized = True
+            return
+        self._tell(state, X, f)
+
+    def _initialize(self, state: State) -> None:
+        """Default: the best of the initial population (first of equals)."""
+        i = int(np.argmin(state.F))
+        state.offer_best(state.X[i], state.F[i])
+
+    @abstractmethod
+    def _ask(self, state: State) -> FloatArray: ...
+
+    @abstractmethod
+    def _tell(self, state: State, X: FloatArray, f: FloatArray) -> None: ...
+
+    def describe(self) -> dict[str, Any]:
+        """Hyperparameters as a JSON-ready dict."""
+        out: dict[str, Any] = {"name": self.name}
+        for key in self.__dataclass_fields__:
+            out[key] = getattr(self, key)
+        return out
+
+
+@dataclass(frozen=True)
+class History:
+    """Per-iteration record; index 0 is the initial population.
+
+    Attributes:
+        nit: iteration numbers 0..nit.
+        nfev: evaluations used up to the end of each iteration.
+        best: best cost found so far at the end of each iteration.
+    """
+
+    nit: NDArray[np.int64]
+    nfev: NDArray[np.int64]
+    best: FloatArray
+
+
+@dataclass(frozen=True)
+class OptimizeResult:
+    """What :func:`minimize` returns; field names follow scipy.optimize."""
+
+    x: FloatArray
+    fun: float
+    nfev: int
+    nit: int
+    success: bool
+    message: str
+    history: History
+    optimizer: dict[str, Any]
+    nonfinite: int = 0
+
+
+@dataclass(frozen=True)
+class IterationInfo:
+    """Passed to ``callback`` after each iteration; return True from it to stop."""
+
+    nit: int
+    nfev: int
+    x: FloatArray
+    fun: float
+
+
+def check_probability(name: str, field_name: str, value: float) -> None:
+    if not (isinstance(value, int | float) and 0.0 <= float(value) <= 1.0):
+        raise ValueError(f"{name}: {field_name} must be in [0, 1], got {value!r}")
+
+
+def check_choice(name: str, field_name: str, value: object, allowed: tuple[str, ...]) -> None:
+    if value not in allowed:
+        raise ValueError(f"{name}: {field_name} must be one of {allowed}, got {value!r}")

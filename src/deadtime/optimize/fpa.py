@@ -1,0 +1,160 @@
+"""Flower Pollination Algorithm (FPA).
+
+References:
+    X.-S. Yang, "Flower pollination algorithm for global optimization",
+    Unconventional Computation and Natural Computation (UCNC 2012), LNCS 7445,
+    pp. 240–249. Canonical form = Yang's MATLAB ``fpa_demo.m``.
+    Lévy steps: R. N. Mantegna, "Fast, accurate algorithm for numerical
+    simulation of Lévy stable stochastic processes", Phys. Rev. E 49, 1994.
+    Paper variant: the seed paper §4.1, eqs. (8)–(10) and Table 1.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import ClassVar, Literal
+
+import numpy as np
+from numba import njit
+
+from deadtime.optimize.base import FloatArray, Optimizer, State, check_choice, check_probability
+
+
+def mantegna_sigma(beta: float) -> float:
+    """σ_u of Mantegna's algorithm: (Γ(1+β) sin(πβ/2) / (Γ((1+β)/2) β 2^{(β−1)/2}))^{1/β}."""
+    num = math.gamma(1.0 + beta) * math.sin(math.pi * beta / 2.0)
+    den = math.gamma((1.0 + beta) / 2.0) * beta * 2.0 ** ((beta - 1.0) / 2.0)
+    return float((num / den) ** (1.0 / beta))
+
+
+def levy_steps(rng: np.random.Generator, shape: tuple[int, ...], beta: float) -> FloatArray:
+    """Mantegna Lévy steps u/|v|^{1/β}, u ~ N(0, σ_u²), v ~ N(0, 1)."""
+    u = rng.standard_normal(shape) * mantegna_sigma(beta)
+    v = rng.standard_normal(shape)
+    return np.asarray(u / np.abs(v) ** (1.0 / beta), dtype=float)
+
+
+@njit(cache=True)
+def _move_kernel(x, best, base, xj, xk, is_global, step, eps, lower, upper):  # type: ignore[no-untyped-def]
+    """Global x + L ⊙ (x − g*) or local base + ε(x_j − x_k), then the clip to the box."""
+    d = x.shape[0]
+    out = np.empty(d)
+    for a in range(d):
+        if is_global:
+            v = x[a] + step[a] * (x[a] - best[a])
+        else:
+            v = base[a] + eps * (xj[a] - xk[a])
+        out[a] = min(max(v, lower[a]), upper[a])
+    return out
+
+
+@dataclass(frozen=True)
+class FPA(Optimizer):
+    """Flower Pollination Algorithm.
+
+    Canonical (defaults) = Yang's ``fpa_demo.m``: for each flower i, a global
+    move x_i + L ⊙ (x_i − g*) with L = 0.01·Lévy(β = 1.5) **when rand > p**
+    (p = 0.8, so 20 % global moves, although the paper's pseudocode says
+    rand < p), else a local move S_i + ε(x_j − x_k) added to the flower's
+    previous candidate S_i, ε ~ U(0, 1), j, k two distinct random flowers;
+    clip to the box; greedy replacement with ≤; g* updated at once.
+
+    Attributes:
+        switch_probability: p.
+        global_when: "above" (rand > p → global, Yang's code) or "below"
+            (rand < p → global, the pseudocode and the seed paper).
+        levy_scale: factor on the Lévy step (0.01 in the code).
+        beta: Lévy exponent.
+        local_base: "previous" (the flower's previous candidate S_i, the code)
+            or "current" (the current solution x_i, the pseudocode).
+        update: "sequential" (canonical) or "generational" (all N moves from
+            one snapshot, evaluated in one call).
+        preset: None, or "paper" for the seed paper's Table 1: p = 0.25 with
+            rand < p → global, local moves on the current solution, and its
+            "step size σ = 1" read as the Lévy scale (taken literally,
+            x + 1·(g* − x) would copy g*).
+    """
+
+    switch_probability: float = 0.8
+    global_when: Literal["above", "below"] = "above"
+    levy_scale: float = 0.01
+    beta: float = 1.5
+    local_base: Literal["previous", "current"] = "previous"
+    update: Literal["sequential", "generational"] = "sequential"
+    preset: Literal["paper"] | None = None
+
+    name: ClassVar[str] = "FPA"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.preset is not None:
+            check_choice(self.name, "preset", self.preset, ("paper",))
+            object.__setattr__(self, "switch_probability", 0.25)
+            object.__setattr__(self, "global_when", "below")
+            object.__setattr__(self, "levy_scale", 1.0)
+            object.__setattr__(self, "local_base", "current")
+        check_probability(self.name, "switch_probability", self.switch_probability)
+        check_choice(self.name, "global_when", self.global_when, ("above", "below"))
+        check_choice(self.name, "local_base", self.local_base, ("previous", "current"))
+        check_choice(self.name, "update", self.update, ("sequential", "generational"))
+        if not (math.isfinite(self.levy_scale) and self.levy_scale > 0):
+            raise ValueError(f"FPA: levy_scale must be finite and > 0, got {self.levy_scale!r}")
+        if not (0.0 < self.beta <= 2.0):
+            raise ValueError(f"FPA: beta must be in (0, 2], got {self.beta!r}")
+
+    def _initialize(self, state: State) -> None:
+        super()._initialize(state)
+        state.extra.update(previous=state.X.copy(), cursor=0)
+
+    def _draw_iteration(self, state: State) -> None:
+        """One iteration's random numbers at once: switch draws, Lévy steps, ε, partners."""
+        n, rng, ex = self.pop_size, state.rng, state.extra
+        draw = rng.random(n)
+        ex["global"] = draw > self.switch_probability if self.global_when == "above" \
+            else draw < self.switch_probability
+        ex["steps"] = self.levy_scale * levy_steps(rng, (n, state.dim), self.beta)
+        ex["eps"] = rng.random(n)
+        # Two distinct random flowers per move (randperm(n)(1:2) in the code).
+        j = rng.integers(0, n, n)
+        k = rng.integers(0, n - 1, n)
+        ex["j"], ex["k"] = j, k + (k >= j)
+
+    def _move(self, state: State, i: int) -> FloatArray:
+        ex = state.extra
+        x = state.X[i]
+        base = ex["previous"][i] if self.local_base == "previous" else x
+        new: FloatArray = _move_kernel(
+            x, state.best_x, base, state.X[ex["j"][i]], state.X[ex["k"][i]],
+            bool(ex["global"][i]), ex["steps"][i], float(ex["eps"][i]), state.lower, state.upper,
+        )
+        ex["previous"][i] = new
+        return new
+
+    def _accept(self, state: State, i: int, x: FloatArray, f: float) -> None:
+        if f <= state.F[i]:
+            state.X[i] = x
+            state.F[i] = f
+        state.offer_best(x, f, ties=True)
+
+    def _ask(self, state: State) -> FloatArray:
+        if self.update == "sequential":
+            if state.extra["cursor"] == 0:
+                self._draw_iteration(state)
+            return self._move(state, state.extra["cursor"])[None, :]
+        self._draw_iteration(state)
+        return np.array([self._move(state, i) for i in range(self.pop_size)])
+
+    def _tell(self, state: State, X: FloatArray, f: FloatArray) -> None:
+        if self.update == "sequential":
+            cursor = state.extra["cursor"]
+            self._accept(state, cursor, X[0], float(f[0]))
+            cursor += 1
+            if cursor == self.pop_size:
+                cursor = 0
+                state.nit += 1
+            state.extra["cursor"] = cursor
+            return
+        for i in range(self.pop_size):
+            self._accept(state, i, X[i], float(f[i]))
+        state.nit += 1
