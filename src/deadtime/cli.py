@@ -122,7 +122,9 @@ def _scenario_from(args: argparse.Namespace) -> Any:
     )
 
 
-def _structure_from(args: argparse.Namespace, plant: Any) -> Any:
+def _structure_from(args: argparse.Namespace, plant: Any, *,
+                    fixed: dict[str, float] | None = None,
+                    bounds: dict[str, tuple[float, float]] | None = None) -> Any:
     from deadtime.plant import get_plant
     from deadtime.structures import make_structure
 
@@ -134,6 +136,10 @@ def _structure_from(args: argparse.Namespace, plant: Any) -> Any:
             raise UsageError(f"--model-delay must be finite and >= 0, got {args.model_delay}")
         model = (model or plant).with_delay(args.model_delay)
     options: dict[str, Any] = {"model_plant": model}
+    if fixed:
+        options["fixed"] = fixed
+    if bounds:
+        options["bounds_override"] = bounds
     if args.derivative is not None:
         options["derivative"] = args.derivative
     if args.filter_n is not None:
@@ -199,6 +205,108 @@ def _parse_weights(text: str) -> tuple[float, float]:
     return w1, w2
 
 
+def _prepare_out_dir(path: Path, force: bool) -> None:
+    """Refuse to write into a non-empty folder unless --force."""
+    if path.exists() and not path.is_dir():
+        raise UsageError(f"--out {path} exists and is not a folder")
+    if path.is_dir() and any(path.iterdir()) and not force:
+        raise UsageError(f"--out {path} is not empty; pass --force to overwrite its files")
+
+
+def _parse_bounds(text: str) -> dict[str, tuple[float, float]]:
+    """``"Kp1=0:10,Ki=0:2"`` → {"Kp1": (0, 10), "Ki": (0, 2)}."""
+    out: dict[str, tuple[float, float]] = {}
+    for part in filter(None, (p.strip() for p in text.split(","))):
+        name, sep, span = part.partition("=")
+        low_text, colon, high_text = span.partition(":")
+        try:
+            low, high = float(low_text), float(high_text)
+        except ValueError:
+            raise UsageError(f"--bounds: expected NAME=LOW:HIGH, got {part!r}") from None
+        if not sep or not colon or not name.strip():
+            raise UsageError(f"--bounds: expected NAME=LOW:HIGH, got {part!r}")
+        out[name.strip()] = (low, high)
+    return out
+
+
+def _cmd_tune(args: argparse.Namespace) -> int:
+    from deadtime.optimize import make_optimizer
+    from deadtime.plant import get_plant
+    from deadtime.report.tune import write_tune_outputs
+    from deadtime.study import tune
+
+    out = Path(args.out)
+    _prepare_out_dir(out, args.force)
+    plant = get_plant(args.plant)
+    fixed = _parse_assignments(args.fix, "--fix") if args.fix else {}
+    bounds = _parse_bounds(args.bounds) if args.bounds else {}
+    structure = _structure_from(args, plant, fixed=fixed, bounds=bounds)
+    scenario = _scenario_from(args)
+    w1, w2 = _parse_weights(args.weights)
+    from deadtime.cost import Objective
+
+    options: dict[str, Any] = {"pop_size": args.pop}
+    if args.preset:
+        options["preset"] = args.preset
+    optimizer = make_optimizer(args.optimizer, **options)
+    if args.budget is not None and args.iterations is not None:
+        raise UsageError("give --iterations or --budget, not both")
+    iterations = args.iterations if args.budget is None and args.iterations is not None else (
+        30 if args.budget is None else None)
+    from tqdm import tqdm
+
+    total = iterations if iterations is not None else optimizer.iterations_for(args.budget)
+    bar = tqdm(total=total, desc="iterations", disable=not sys.stderr.isatty(),
+               dynamic_ncols=True)
+
+    def progress(info: Any) -> None:
+        bar.n = info.nit
+        bar.set_postfix(F=f"{info.fun:.5g}")
+        bar.refresh()
+
+    try:
+        result = tune(plant, structure, optimizer, scenario=scenario,
+                      objective=Objective.paper(w1, w2), max_iter=iterations,
+                      budget=args.budget, seed=args.seed, callback=progress)
+    finally:
+        bar.close()
+    paths = write_tune_outputs(result, scenario, out, seed=args.seed)
+    gains = ", ".join(f"{k} = {v:.5g}" for k, v in result.gains.items())
+    print(f"{structure.describe()} on {plant}, {optimizer.name}: F = {result.fun:.6g}")
+    print(f"  gains: {gains}")
+    print(f"  {result.optimization.message}")
+    print(f"  written: {', '.join(str(p) for p in paths)}")
+    return 0
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from deadtime.report import write_report
+    from deadtime.study import StudyConfig, load_config, run_study
+
+    out = Path(args.out)
+    _prepare_out_dir(out, args.force)
+    config = load_config(args.config) if args.config else StudyConfig()
+    overrides: dict[str, Any] = {}
+    if args.seeds is not None:
+        overrides["seeds"] = args.seeds
+    if args.workers is not None:
+        overrides["workers"] = args.workers
+    if overrides:
+        config = StudyConfig(**(vars(config) | overrides))
+    print(f"deadtime reproduce: {len(config.plants)} plants × {len(config.structures)} "
+          f"structures × {len(config.optimizers)} optimizers × {len(config.objectives)} "
+          f"objectives × {config.seeds} seeds", file=sys.stderr)
+    result = run_study(config)
+    paths = write_report(result, out)
+    print(f"{len(result.runs)} runs in {result.info['seconds']:.1f} s; report: "
+          f"{paths['report']}")
+    from deadtime.study.verdicts import judge
+
+    for v in judge(result):
+        print(f"  [{v['objective']}] {v['verdict']:>13}: {v['claim']}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from deadtime.structures import STRUCTURE_NAMES
 
@@ -209,27 +317,70 @@ def build_parser() -> argparse.ArgumentParser:
     sim = sub.add_parser("simulate", help="simulate one controller and print its costs",
                          description="Simulate a control structure on a plant with exact "
                                      "dead time; write t,r,y,u as CSV and/or print the costs.")
-    sim.add_argument("--plant", required=True,
-                     help='catalog name (G1, G2, G3) or expression, e.g. "exp(-5s)/(s+1)^3"')
-    sim.add_argument("--structure", required=True, choices=STRUCTURE_NAMES)
+    _add_loop_options(sim, STRUCTURE_NAMES)
     sim.add_argument("--gains", required=True, metavar="K=V,...",
                      help="every gain of the structure, e.g. Kp1=6.8,Ki=0.54,Kd=19.4,Kp2=1.2")
-    sim.add_argument("--model", default=None, metavar="EXPR",
-                     help="predictor model (default: the plant itself)")
-    sim.add_argument("--model-delay", type=_finite_float, default=None, metavar="THETA",
-                     help="predictor model delay θm [s] (default: the plant's)")
-    sim.add_argument("--derivative", choices=("ideal", "filtered"), default=None,
-                     help="ideal (the paper's law; default for PI-PD and predictors) or "
-                          "filtered s/(1+s/N) (default for pid)")
-    sim.add_argument("--filter-n", type=_positive_float, default=None, metavar="N",
-                     help="derivative filter bandwidth N [rad/s] (100)")
     sim.add_argument("--weights", default="1,1", metavar="W1,W2",
                      help="F = W1·IAE + W2·∫|u| (1,1)")
     _add_scenario_options(sim)
     sim.add_argument("--out", default=None, metavar="FILE.csv", help="write t,r,y,u here")
     sim.add_argument("--json", action="store_true", help="print one JSON object of every cost")
     sim.set_defaults(handler=_cmd_simulate)
+
+    from deadtime.optimize import optimizer_names
+
+    tun = sub.add_parser("tune", help="tune a controller with an optimizer",
+                         description="Tune the gains of a structure on a plant; write gains, "
+                                     "cost, convergence history and figures under --out.")
+    _add_loop_options(tun, STRUCTURE_NAMES)
+    tun.add_argument("--optimizer", required=True, choices=optimizer_names())
+    tun.add_argument("--preset", choices=("paper",), default=None,
+                     help="the seed paper's variant of HBO or FPA")
+    tun.add_argument("--pop", type=int, default=25, help="population size (25)")
+    tun.add_argument("--iterations", type=int, default=None, help="iterations (30)")
+    tun.add_argument("--budget", type=int, default=None, help="evaluations, instead of "
+                     "--iterations")
+    tun.add_argument("--seed", type=int, default=0, help="random seed (0)")
+    tun.add_argument("--fix", default=None, metavar="K=V,...", help="gains held fixed")
+    tun.add_argument("--bounds", default=None, metavar="K=LOW:HIGH,...",
+                     help="search bounds replacing the defaults")
+    tun.add_argument("--weights", default="1,1", metavar="W1,W2",
+                     help="F = W1·IAE + W2·∫|u| (1,1)")
+    _add_scenario_options(tun)
+    tun.add_argument("--out", required=True, metavar="DIR")
+    tun.add_argument("--force", action="store_true", help="write into a non-empty --out")
+    tun.set_defaults(handler=_cmd_tune)
+
+    rep = sub.add_parser("reproduce", help="run the seed paper's study and write a report",
+                         description="G1–G3 × {PI-PD, SP + PI-PD, MSP + PI-PD} × {HBO, FPA, "
+                                     "PSO, DE, random search}, several seeds per cell, then "
+                                     "tables, figures, verdicts and report.html under --out.")
+    rep.add_argument("--out", default="deadtime-report", metavar="DIR",
+                     help="output folder (deadtime-report)")
+    rep.add_argument("--seeds", type=int, default=None, help="seeds per cell (5; 30 for the "
+                     "full statistics)")
+    rep.add_argument("--config", default=None, metavar="FILE.toml",
+                     help="a study configuration (see config.toml in a report)")
+    rep.add_argument("--workers", type=int, default=None,
+                     help="local worker processes (default: one per core)")
+    rep.add_argument("--force", action="store_true", help="write into a non-empty --out")
+    rep.set_defaults(handler=_cmd_reproduce)
     return parser
+
+
+def _add_loop_options(p: argparse.ArgumentParser, structures: Sequence[str]) -> None:
+    p.add_argument("--plant", required=True,
+                   help='catalog name (G1, G2, G3) or expression, e.g. "exp(-5s)/(s+1)^3"')
+    p.add_argument("--structure", required=True, choices=structures)
+    p.add_argument("--model", default=None, metavar="EXPR",
+                   help="predictor model (default: the plant itself)")
+    p.add_argument("--model-delay", type=_finite_float, default=None, metavar="THETA",
+                   help="predictor model delay θm [s] (default: the plant's)")
+    p.add_argument("--derivative", choices=("ideal", "filtered"), default=None,
+                   help="ideal (the paper's law; default for PI-PD and predictors) or "
+                        "filtered s/(1+s/N) (default for pid)")
+    p.add_argument("--filter-n", type=_positive_float, default=None, metavar="N",
+                   help="derivative filter bandwidth N [rad/s] (100)")
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -12,6 +12,7 @@ from deadtime.plant.catalog import (
     sopdt,
     unstable_fopdt,
 )
+from deadtime.plant.interop import from_control, to_control
 from deadtime.plant.model import Plant
 from deadtime.plant.parser import PlantSyntaxError, format_plant, parse_plant
 
@@ -25,9 +26,11 @@ __all__ = [
     "catalog_names",
     "fopdt",
     "format_plant",
+    "from_control",
     "get_plant",
     "integrating",
     "parse_plant",
     "sopdt",
+    "to_control",
     "unstable_fopdt",
 ]

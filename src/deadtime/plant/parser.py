@@ -307,5 +307,6 @@ def format_plant(plant: Plant) -> str:
     den = _format_poly(plant.den)
     text = num if den == "1" else f"{num}/({den})"
     if plant.delay:
-        text = f"exp(-{_number(plant.delay)}*s)*{text}"
+        delay = f"exp(-{_number(plant.delay)}*s)"
+        text = delay + text[1:] if text.startswith("1/") else f"{delay}*{text}"
     return text

@@ -103,16 +103,32 @@ def _run_block(  # type: ignore[no-untyped-def]
     t_out = np.full(nb, np.nan)
     yn_prev = np.zeros(nb)
     active = np.ones(nb, dtype=np.bool_)
+    n_active = nb
     p_now = (p_m == 0) and not p_frac  # zero plant delay: current input enters dy/dt
     m_now = (m_m == 0) and not m_frac
     ndt = filter_n * dt
     sign = 1.0 if r_amp >= 0.0 else -1.0
     r_abs = abs(r_amp)
+    # Where the current u1 enters dyf/dt (zero plant or model delay with relative
+    # degree one): a constant of the loop, so the algebraic solve is one factor.
+    beta = 0.0
+    if p_now:
+        beta += p_cb
+    if predictor and not m_now:
+        beta += m_cb
+    inv_denom = np.ones(nb)
     for j in range(nb):
         div_step[start + j] = -1
+        if ideal:
+            denom = 1.0 + law[start + j, 3] * beta
+            if abs(denom) < 1e-12:  # the law has no solution: flag at once
+                div_step[start + j] = 0
+                active[j] = False
+                n_active -= 1
+            else:
+                inv_denom[j] = 1.0 / denom
     pw = 0
     mw = 0
-    n_active = nb
 
     for k in range(n_steps + 1):
         t = k * dt
@@ -154,12 +170,10 @@ def _run_block(  # type: ignore[no-untyped-def]
             base = kpr * r - kpy * yf + ki * integ[j] - kc1 * ym
 
             if ideal:
-                # dyf/dt = q + beta·u1 (beta: where the current u1 enters algebraically)
+                # dyf/dt = q + beta·u1; u1 = base − kd·dyf/dt solved for u1
                 q = dq
-                beta = 0.0
                 if p_now:
                     q += p_cb * (d - kc2 * e2)
-                    beta += p_cb
                 elif p_frac:
                     q += p_cb * vbuf[p_read1, j]
                 else:
@@ -167,20 +181,11 @@ def _run_block(  # type: ignore[no-untyped-def]
                 if predictor:
                     for a in range(nm):
                         q += m_ca[a] * (xm[j, a] - xmd[j, a])
-                    beta += m_cb
-                    if m_now:
-                        beta -= m_cb
-                    elif m_frac:
+                    if m_frac:
                         q -= m_cb * wbuf[m_read1, j]
-                    else:
+                    elif not m_now:
                         q -= m_cb * wbuf[m_read0, j]
-                denom = 1.0 + kd * beta
-                if abs(denom) < 1e-12:
-                    div_step[row] = k
-                    active[j] = False
-                    n_active -= 1
-                    continue
-                u1 = (base - kd * q) / denom
+                u1 = (base - kd * q) * inv_denom[j]
             else:
                 z = law[row, 6] * r - yf
                 xf[j] = (xf[j] + ndt * z) / (1.0 + ndt)

@@ -1,0 +1,106 @@
+"""Reports: CSV/JSON tables, figures and a self-contained HTML page from stored results."""
+
+from __future__ import annotations
+
+import html as _html
+from pathlib import Path
+from typing import Any
+
+from deadtime.report import figures as _figures
+from deadtime.report import tables as _tables
+from deadtime.report.files import write_csv, write_json, write_text_atomic
+from deadtime.report.html import embed_png, page, table
+from deadtime.study.paper import StudyResult
+from deadtime.study.verdicts import judge
+
+TABLES = ("table_gains", "table_cost", "cell_statistics", "rank_sum", "paper_gains_resimulated",
+          "baselines", "robustness", "verdicts", "runs")
+
+
+def write_report(result: StudyResult, out: Path) -> dict[str, Any]:
+    """Write tables/, figures/, results.json and report.html under ``out``; return the paths."""
+    out.mkdir(parents=True, exist_ok=True)
+    verdicts = judge(result)
+    rows = {
+        "table_gains": _tables.gains_table(result),
+        "table_cost": _tables.cost_table(result),
+        "cell_statistics": result.statistics(),
+        "rank_sum": result.rank_sums(),
+        "paper_gains_resimulated": _tables.paper_gains_table(result),
+        "baselines": _tables.baselines_table(result),
+        "robustness": result.robustness,
+        "verdicts": _tables.verdicts_table(verdicts),
+        "runs": _tables.runs_table(result),
+    }
+    table_paths = {}
+    for name in TABLES:
+        path = out / "tables" / f"{name}.csv"
+        write_csv(path, rows[name])
+        table_paths[name] = path
+    figure_paths = _figures.all_figures(result, out / "figures")
+    write_json(out / "results.json", result.to_dict() | {"verdicts": verdicts})
+    write_text_atomic(out / "config.toml", result.config.to_toml())
+    report = out / "report.html"
+    write_text_atomic(report, _html_report(result, rows, figure_paths, verdicts))
+    return {"report": report, "tables": table_paths, "figures": figure_paths,
+            "results": out / "results.json"}
+
+
+def _links(names: list[str], folder: str, ext: str) -> str:
+    return " · ".join(f'<a href="{folder}/{n}.{ext}">{n}.{ext}</a>' for n in names)
+
+
+def _html_report(result: StudyResult, rows: dict[str, list[dict[str, Any]]],
+                 figure_paths: dict[str, list[Path]], verdicts: list[dict[str, Any]]) -> str:
+    c = result.config
+    info = result.info
+    intro = (
+        f"<p>{len(result.runs)} tuning runs ({c.seeds} seeds per cell, population "
+        f"{c.pop_size} × {c.iterations} iterations) in {info.get('seconds', 0):.1f} s on "
+        f"{info.get('workers')} worker(s); Python {info.get('python')}, numpy "
+        f"{info.get('numpy')}, scipy {info.get('scipy')}, numba {info.get('numba')}.</p>"
+        "<div class='note'><p>Objectives: "
+        + "; ".join(f"<b>{_html.escape(k)}</b>: F = {w1:g}·IAE + {w2:g}·∫|u|"
+                    for k, (w1, w2) in c.objectives.items())
+        + ". The paper states F = w1·IAE + w2·∫|u| without its weights; with w1 = w2 = 1 over "
+        "100 s, switching the controller off (u ≡ 0) scores lower than any controller that "
+        "tracks the reference, so the 'paper' rows show what its cost rewards, and the "
+        "'tracking' rows judge the claims under a cost where control pays.</p>"
+        "<p>The modified Smith predictor's wiring is a reconstruction (the paper's Fig. 3 is "
+        "missing): yf = ym + (y − ymd), u1 = Kp1·e + Ki∫e − Kp2·yf − Kd·dyf/dt − Kc1·ym, "
+        "u = u1 − Kc2·(y − ymd). Delays are exact (no Padé); the derivative is "
+        f"{_html.escape(c.derivative)}.</p></div>"
+    )
+    sections: list[tuple[str, str]] = [("Summary", intro)]
+    sections.append(("Verdicts on the paper's claims",
+                     table(rows["verdicts"], text_columns=("claim", "evidence"))))
+    sections.append(("Final cost F, Tables 3/5/7 shape (paper's F beside ours)",
+                     table(rows["table_cost"])))
+    sections.append(("Tuned gains, Tables 2/4/6 shape (best run per cell; paper's gains beside)",
+                     table(rows["table_gains"])))
+    sections.append(("Statistics over seeds per cell", table(rows["cell_statistics"])))
+    sections.append(("Rank-sum tests between optimizers (two-sided Mann–Whitney U)",
+                     table(rows["rank_sum"])))
+    sections.append(("The paper's own gains re-simulated",
+                     "<p>Tables 2/4/6 gains in the stand-alone loop (delay in the loop) and "
+                     "inside a classical Smith predictor.</p>"
+                     + table(rows["paper_gains_resimulated"])))
+    sections.append(("Classical baselines (half-rule fits; SIMC, AMIGO)",
+                     table(rows["baselines"])))
+    sections.append(("Robustness to delay mismatch", table(rows["robustness"])))
+    figs = []
+    for stem, paths in figure_paths.items():
+        png = next(p for p in paths if p.suffix == ".png")
+        figs.append(f"<figure data-file='figures/{png.name}'>{embed_png(png)}<figcaption>"
+                    f"{_html.escape(stem)} — <a href='figures/{png.name}'>{png.name}</a> · "
+                    f"<a href='figures/{stem}.svg'>{stem}.svg</a></figcaption></figure>")
+    sections.append(("Figures", "".join(figs)))
+    sections.append(("Files", "<p>Tables: " + _links(list(rows), "tables", "csv")
+                     + "</p><p>Every number and seed: <a href='results.json'>results.json"
+                     "</a>; the configuration: <a href='config.toml'>config.toml</a>.</p>"))
+    sections.append(("Configuration (TOML; rerun with deadtime reproduce --config)",
+                     f"<pre>{_html.escape(c.to_toml())}</pre>"))
+    return page("deadtime: the seed paper's study, reproduced", sections)
+
+
+__all__ = ["TABLES", "write_report"]

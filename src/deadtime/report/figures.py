@@ -1,0 +1,197 @@
+"""Figures in the paper's shape (Figs. 7–18) and beyond, re-simulated from stored gains."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from matplotlib.ticker import LogFormatter
+
+from deadtime.plant.catalog import get_plant
+from deadtime.report.files import write_bytes_atomic
+from deadtime.simulate import simulate
+from deadtime.structures import make_structure
+from deadtime.study.paper import StudyResult
+from deadtime.study.stats import band
+
+LABELS = {"pipd": "PI-PD", "sp-pipd": "SP + PI-PD", "msp-pipd": "MSP + PI-PD",
+          "hbo": "HBO", "fpa": "FPA", "pso": "PSO", "de": "DE", "random": "random search"}
+COLORS = {"hbo": "tab:blue", "fpa": "tab:orange", "pso": "tab:green", "de": "tab:red",
+          "random": "tab:gray", "pipd": "tab:red", "sp-pipd": "tab:purple",
+          "msp-pipd": "tab:blue"}
+SIZE = (9.0, 5.0)
+DPI = 100
+THIN = 5  # plot every 5th sample: 2001 points over 100 s at dt = 0.01 is plenty
+
+
+def save(fig: Figure, folder: Path, stem: str) -> list[Path]:
+    """Write PNG and SVG atomically; return both paths."""
+    import io
+
+    # Fixed margins: a layout engine re-measures every tick label on each save.
+    fig.subplots_adjust(left=0.09, right=0.98, bottom=0.14, top=0.88, wspace=0.3, hspace=0.12)
+
+    paths = []
+    for ext in ("png", "svg"):
+        buffer = io.BytesIO()
+        fig.savefig(buffer, format=ext, dpi=DPI)
+        path = folder / f"{stem}.{ext}"
+        write_bytes_atomic(path, buffer.getvalue())
+        paths.append(path)
+    plt.close(fig)
+    return paths
+
+
+def _log_y(ax: Axes) -> None:
+    """Log y axis with plain tick labels (mathtext labels make saving ~5× slower)."""
+    ax.set_yscale("log")
+    ax.yaxis.set_major_formatter(LogFormatter())
+    ax.yaxis.set_minor_formatter(LogFormatter(labelOnlyBase=False, minor_thresholds=(1.0, 0.5)))
+
+
+def _label(key: str) -> str:
+    return LABELS.get(key, key)
+
+
+def convergence(result: StudyResult, objective: str, plant: str) -> Figure:
+    structures = result.config.structures
+    fig, axes = plt.subplots(1, len(structures), figsize=SIZE, sharey=False, squeeze=False)
+    for ax, structure in zip(axes[0], structures, strict=True):
+        for optimizer in result.config.optimizers:
+            runs = result.cell_runs((objective, plant, structure, optimizer))
+            if not runs:
+                continue
+            curves = [r["history_best"] for r in runs]
+            b = band(curves)
+            x = np.asarray(runs[0]["history_nfev"])
+            color = COLORS.get(optimizer)
+            ax.plot(x, b["median"], color=color, lw=1.5, label=_label(optimizer))
+            ax.fill_between(x, b["q1"], b["q3"], color=color, alpha=0.2, lw=0)
+        _log_y(ax)
+        ax.set_title(_label(structure), fontsize=10)
+        ax.set_xlabel("evaluations")
+        ax.grid(True, alpha=0.3)
+    axes[0][0].set_ylabel(f"best F so far ({objective})")
+    axes[0][-1].legend(fontsize=8)
+    fig.suptitle(f"{plant}: convergence, median and interquartile band over "
+                 f"{result.config.seeds} seeds")
+    return fig
+
+
+def _responses(result: StudyResult, runs: list[tuple[str, dict[str, Any]]]) -> Figure:
+    fig, (ax_y, ax_u) = plt.subplots(2, 1, sharex=True, figsize=SIZE)
+    scenario = result.config.scenario()
+    drawn_r = False
+    for label, run in runs:
+        structure = make_structure(run["structure"], derivative=result.config.derivative)
+        resp = simulate(get_plant(run["plant"]), structure, run["gains"], scenario)
+        t = resp.t[::THIN]
+        if not drawn_r:
+            ax_y.plot(t, resp.r[::THIN], "k--", lw=1, label="reference")
+            drawn_r = True
+        state = " (diverged)" if resp.diverged[0] else ""
+        ax_y.plot(t, resp.y[0, ::THIN], lw=1.4, label=f"{label}{state}")
+        ax_u.plot(t, resp.u[0, ::THIN], lw=1.1, label=label)
+    ax_y.set_ylabel("output y")
+    ax_u.set_ylabel("control u")
+    ax_u.set_xlabel("time [s]")
+    for ax in (ax_y, ax_u):
+        ax.grid(True, alpha=0.3)
+    ax_y.legend(fontsize=8)
+    return fig
+
+
+def structure_comparison(result: StudyResult, objective: str, plant: str,
+                         optimizer: str) -> Figure | None:
+    runs = [(_label(s), result.best_run((objective, plant, s, optimizer)))
+            for s in ("pipd", "msp-pipd")]
+    present = [(label, r) for label, r in runs if r is not None]
+    if len(present) < 2:
+        return None
+    fig = _responses(result, present)
+    fig.suptitle(f"{plant}: PI-PD vs MSP + PI-PD, best of {result.config.seeds} "
+                 f"{_label(optimizer)} runs ({objective})")
+    return fig
+
+
+def optimizer_comparison(result: StudyResult, objective: str, plant: str) -> Figure | None:
+    runs = [(f"MSP + PI-PD, {_label(o)}", result.best_run((objective, plant, "msp-pipd", o)))
+            for o in ("hbo", "fpa")]
+    present = [(label, r) for label, r in runs if r is not None]
+    if len(present) < 2:
+        return None
+    fig = _responses(result, present)
+    fig.suptitle(f"{plant}: MSP + PI-PD tuned by HBO vs FPA ({objective})")
+    return fig
+
+
+def boxplot(result: StudyResult, objective: str, plant: str) -> Figure:
+    structures = result.config.structures
+    fig, axes = plt.subplots(1, len(structures), figsize=SIZE, squeeze=False)
+    for ax, structure in zip(axes[0], structures, strict=True):
+        names = [o for o in result.config.optimizers
+                 if result.costs((objective, plant, structure, o))]
+        data = [result.costs((objective, plant, structure, o)) for o in names]
+        ax.boxplot(data, tick_labels=[_label(o) for o in names])
+        _log_y(ax)
+        ax.set_title(_label(structure), fontsize=10)
+        ax.tick_params(axis="x", rotation=45, labelsize=8)
+        ax.grid(True, axis="y", alpha=0.3)
+    axes[0][0].set_ylabel(f"final F ({objective})")
+    fig.suptitle(f"{plant}: final cost over {result.config.seeds} seeds per optimizer")
+    return fig
+
+
+def robustness(result: StudyResult, objective: str, plant: str) -> Figure:
+    fig, ax = plt.subplots(figsize=SIZE)
+    for structure in result.config.structures:
+        for optimizer in ("hbo",):
+            rows = [r for r in result.robustness if r["objective"] == objective
+                    and r["plant"] == plant and r["structure"] == structure
+                    and r["optimizer"] == optimizer]
+            if not rows:
+                continue
+            d = np.array([r["delta"] for r in rows]) * 100.0
+            f = np.array([r["F"] for r in rows])
+            bad = np.array([r["diverged"] for r in rows])
+            color = COLORS.get(structure)
+            ax.plot(d, f, "o-", color=color, label=f"{_label(structure)} ({_label(optimizer)})")
+            if bad.any():
+                ax.plot(d[bad], f[bad], "x", color="k", ms=10, mew=2)
+    _log_y(ax)
+    ax.set_xlabel("plant delay error δ [%] (model delay nominal)")
+    ax.set_ylabel(f"F ({objective})")
+    ax.set_title(f"{plant}: cost of the best tuned controllers under delay mismatch "
+                 "(× = diverged)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    return fig
+
+
+def all_figures(result: StudyResult, folder: Path) -> dict[str, list[Path]]:
+    """Every figure of the report; keys are figure stems."""
+    out: dict[str, list[Path]] = {}
+    for objective in result.config.objectives:
+        for plant in result.config.plants:
+            tag = f"{objective}_{plant}"
+            figures: list[tuple[str, Figure | None]] = [
+                (f"convergence_{tag}", convergence(result, objective, plant)),
+                (f"boxplot_{tag}", boxplot(result, objective, plant)),
+                (f"robustness_{tag}", robustness(result, objective, plant)),
+                (f"msp_hbo_vs_fpa_{tag}", optimizer_comparison(result, objective, plant)),
+            ]
+            for optimizer in ("hbo", "fpa"):
+                figures.append((f"response_{tag}_{optimizer}",
+                                structure_comparison(result, objective, plant, optimizer)))
+            for stem, fig in figures:
+                if fig is not None:
+                    out[stem] = save(fig, folder, stem)
+    return out

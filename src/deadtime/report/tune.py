@@ -1,0 +1,62 @@
+"""Outputs of ``deadtime tune``: the tuned gains and costs, the history, two figures."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt
+
+from deadtime.report.figures import save
+from deadtime.report.files import write_csv, write_json
+from deadtime.simulate import simulate
+from deadtime.simulate.scenario import Scenario
+from deadtime.study.run import TuneResult
+
+
+def write_tune_outputs(result: TuneResult, scenario: Scenario, out: Path,
+                       seed: int | None = None) -> list[Path]:
+    """result.json, history.csv, response.{png,svg}, convergence.{png,svg} under ``out``."""
+    out.mkdir(parents=True, exist_ok=True)
+    opt = result.optimization
+    history = opt.history
+    write_json(out / "result.json", {
+        "plant": str(result.plant),
+        "structure": result.structure.key,
+        "fixed": dict(result.structure.fixed),
+        "bounds": dict(zip(result.structure.free_names, result.structure.bounds, strict=True)),
+        "derivative": result.structure.derivative,
+        "optimizer": opt.optimizer,
+        "seed": seed,
+        "scenario": dataclasses.asdict(scenario),
+        "gains": result.gains,
+        "F": result.fun,
+        "metrics": result.metrics,
+        "nfev": opt.nfev,
+        "nit": opt.nit,
+        "success": opt.success,
+        "message": opt.message,
+        "history": {"nit": history.nit.tolist(), "nfev": history.nfev.tolist(),
+                    "best": history.best.tolist()},
+    })
+    write_csv(out / "history.csv", [
+        {"nit": int(i), "nfev": int(n), "best_F": float(b)}
+        for i, n, b in zip(history.nit, history.nfev, history.best, strict=True)
+    ])
+    response = simulate(result.plant, result.structure, result.gains, scenario)
+    fig = response.plot(labels=[f"{result.structure.title}, F = {result.fun:.5g}"])
+    fig.suptitle(f"{result.structure.describe()} on {result.plant}")
+    paths = save(fig, out, "response")
+    fig, ax = plt.subplots(figsize=(9.0, 5.0))
+    ax.plot(history.nfev, history.best, "o-", ms=3)
+    ax.set_yscale("log")
+    ax.set_xlabel("evaluations")
+    ax.set_ylabel("best F so far")
+    ax.set_title(f"{opt.optimizer['name']} convergence")
+    ax.grid(True, alpha=0.3)
+    paths += save(fig, out, "convergence")
+    return [out / "result.json", out / "history.csv", *paths]
