@@ -23,7 +23,7 @@ from deadtime.study.paper import StudyResult
 from deadtime.study.stats import band
 
 LABELS = {"pipd": "PI-PD", "sp-pipd": "SP + PI-PD", "msp-pipd": "MSP + PI-PD",
-          "hbo": "HBO", "fpa": "FPA", "pso": "PSO", "de": "DE", "random": "random search"}
+          "hbo": "HBO", "fpa": "FPA", "pso": "PSO", "de": "DE", "random": "random"}
 COLORS = {"hbo": "tab:blue", "fpa": "tab:orange", "pso": "tab:green", "de": "tab:red",
           "random": "tab:gray", "pipd": "tab:red", "sp-pipd": "tab:purple",
           "msp-pipd": "tab:blue"}
