@@ -7,6 +7,7 @@ References:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -100,3 +101,62 @@ def discretize(plant: Plant, dt: float, delay: float | None = None) -> DelayedZO
         m=m,
         fractional=tau > 0.0,
     )
+
+
+@dataclass(frozen=True)
+class VaryingDelayZOH:
+    """Per-sample Γ0_k, Γ1_k, m_k for a delay θ_k held over [t_k, t_{k+1}).
+
+    Row k is the fractional-delay split of θ_k, exactly as ``DelayedZOH`` does it
+    for a constant delay (Γ1 = Γ − Γ0, since Γ0 + Γ1 integrates e^{As}B over dt).
+    """
+
+    gamma0: FloatArray  # (S, nx)
+    gamma1: FloatArray  # (S, nx)
+    m: NDArray[np.int64]  # (S,)
+    fractional: NDArray[np.bool_]  # (S,)
+
+
+def _integral_table(a: FloatArray, b: FloatArray, h: FloatArray) -> FloatArray:
+    """W(h) = ∫_0^h e^{As} ds B for many h ∈ [0, dt] at once.
+
+    A Taylor series Σ A^j B h^{j+1}/(j+1)! when ‖A‖h is small (it is for any
+    sensible dt), else one batched matrix exponential per distinct h.
+    """
+    n = a.shape[0]
+    norm = float(np.linalg.norm(a, 1)) * float(h.max(initial=0.0))
+    if norm <= 0.5:
+        out = np.zeros((h.size, n))
+        term_vec = b.copy()  # A^j B
+        power = h.copy()  # h^{j+1}/(j+1)!
+        for j in range(60):
+            out += power[:, None] * term_vec[None, :]
+            term_vec = a @ term_vec
+            power = power * h / (j + 2)
+            if norm ** (j + 2) / math.factorial(j + 2) < 1e-18:
+                break
+        return out
+    unique, inverse = np.unique(h, return_inverse=True)
+    aug = np.zeros((n + 1, n + 1))
+    aug[:n, :n] = a
+    aug[:n, n] = b
+    blocks = expm(unique[:, None, None] * aug[None, :, :])
+    return np.asarray(blocks[:, :n, n][inverse.reshape(-1)])
+
+
+def discretize_varying(plant: Plant, dt: float, delays: FloatArray) -> VaryingDelayZOH:
+    """The fractional-delay split for every sample's delay θ_k (``delays``, ≥ 0)."""
+    discretize(plant, dt)  # same validation as the constant case
+    a, b, _, _ = plant.to_ss()
+    _, gamma = _zoh(a, b, dt)
+    theta = np.asarray(delays, dtype=float)
+    ratio = theta / dt
+    nearest = np.round(ratio)
+    exact = np.abs(ratio - nearest) <= _MULTIPLE_TOL * np.maximum(1.0, ratio)
+    m = np.where(exact, nearest, np.floor(ratio)).astype(np.int64)
+    tau = np.where(exact, 0.0, theta - m * dt)
+    gamma0 = _integral_table(a, b, dt - tau)
+    gamma0[exact] = gamma
+    return VaryingDelayZOH(gamma0=np.ascontiguousarray(gamma0),
+                           gamma1=np.ascontiguousarray(gamma[None, :] - gamma0),
+                           m=m, fractional=~exact)

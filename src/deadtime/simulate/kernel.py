@@ -45,7 +45,8 @@ def _wrap(i, length):  # type: ignore[no-untyped-def]
 @njit(cache=True)
 def run_batch(  # type: ignore[no-untyped-def]
     law,
-    # plant: Φ, Γ0, Γ1, C, CA, CB, m, fractional
+    # plant: Φ, Γ0, Γ1, C, CA, CB, m, fractional; Γ0, Γ1, m, fractional per step
+    # (S = K + 1 rows for a time-varying delay) or constant (S = 1)
     p_phi, p_g0, p_g1, p_c, p_ca, p_cb, p_m, p_frac,
     # model: Φ, Γ (delay-free), Γ0, Γ1 (delayed), C, CA, CB, m, fractional
     predictor, m_phi, m_g, m_g0, m_g1, m_c, m_ca, m_cb, m_m, m_frac,
@@ -90,7 +91,8 @@ def _run_block(  # type: ignore[no-untyped-def]
     # Ring buffers of length m + 2 hold v_{k-m-1} .. v_k. With the write slot
     # of v_k at w, v_{k-m} sits at w + 2 and v_{k-m-1} at w + 1 (mod length).
     # Slots not yet written are zero: the loop is at rest before t = 0.
-    p_len = p_m + 2
+    tv = p_m.shape[0] > 1  # time-varying plant delay: Γ0, Γ1, m change per step
+    p_len = np.max(p_m) + 2
     m_len = m_m + 2
     vbuf = np.zeros((p_len, nb))  # plant input history v = u + d
     wbuf = np.zeros((m_len, nb))  # model input history u1
@@ -104,29 +106,24 @@ def _run_block(  # type: ignore[no-untyped-def]
     yn_prev = np.zeros(nb)
     active = np.ones(nb, dtype=np.bool_)
     n_active = nb
-    p_now = (p_m == 0) and not p_frac  # zero plant delay: current input enters dy/dt
     m_now = (m_m == 0) and not m_frac
     ndt = filter_n * dt
     sign = 1.0 if r_amp >= 0.0 else -1.0
     r_abs = abs(r_amp)
     # Where the current u1 enters dyf/dt (zero plant or model delay with relative
-    # degree one): a constant of the loop, so the algebraic solve is one factor.
-    beta = 0.0
-    if p_now:
-        beta += p_cb
-    if predictor and not m_now:
-        beta += m_cb
-    inv_denom = np.ones(nb)
+    # degree one): the algebraic solve is one factor, with ("now") or without the
+    # plant's current input. A singular law gives NaN, which the loop flags.
+    beta = m_cb if (predictor and not m_now) else 0.0
+    inv_lag = np.ones(nb)
+    inv_now = np.ones(nb)
     for j in range(nb):
         div_step[start + j] = -1
         if ideal:
-            denom = 1.0 + law[start + j, 3] * beta
-            if abs(denom) < 1e-12:  # the law has no solution: flag at once
-                div_step[start + j] = 0
-                active[j] = False
-                n_active -= 1
-            else:
-                inv_denom[j] = 1.0 / denom
+            kd_j = law[start + j, 3]
+            d_lag = 1.0 + kd_j * beta
+            d_now = 1.0 + kd_j * (beta + p_cb)
+            inv_lag[j] = 1.0 / d_lag if abs(d_lag) >= 1e-12 else np.nan
+            inv_now[j] = 1.0 / d_now if abs(d_now) >= 1e-12 else np.nan
     pw = 0
     mw = 0
 
@@ -137,8 +134,16 @@ def _run_block(  # type: ignore[no-untyped-def]
         nse = noise[k] if has_noise else 0.0
         w = 0.5 if (k == 0 or k == n_steps) else 1.0
         in_window = r_abs > 0.0 and k_ref <= k < k_window_end
-        p_read0 = _wrap(pw + 2, p_len)  # slot of v_{k-m}
-        p_read1 = _wrap(pw + 1, p_len)  # slot of v_{k-m-1}
+        g = k if tv else 0
+        m_k = p_m[g]
+        p_frac_k = p_frac[g]
+        p_now = m_k == 0 and not p_frac_k  # zero delay: the current input enters dy/dt
+        p_read0 = pw - m_k  # slot of v_{k-m}
+        if p_read0 < 0:
+            p_read0 += p_len
+        p_read1 = p_read0 - 1  # slot of v_{k-m-1}
+        if p_read1 < 0:
+            p_read1 += p_len
         m_read0 = _wrap(mw + 2, m_len)
         m_read1 = _wrap(mw + 1, m_len)
 
@@ -174,7 +179,7 @@ def _run_block(  # type: ignore[no-untyped-def]
                 q = dq
                 if p_now:
                     q += p_cb * (d - kc2 * e2)
-                elif p_frac:
+                elif p_frac_k:
                     q += p_cb * vbuf[p_read1, j]
                 else:
                     q += p_cb * vbuf[p_read0, j]
@@ -185,7 +190,7 @@ def _run_block(  # type: ignore[no-untyped-def]
                         q -= m_cb * wbuf[m_read1, j]
                     elif not m_now:
                         q -= m_cb * wbuf[m_read0, j]
-                u1 = (base - kd * q) * inv_denom[j]
+                u1 = (base - kd * q) * (inv_now[j] if p_now else inv_lag[j])
             else:
                 z = law[row, 6] * r - yf
                 xf[j] = (xf[j] + ndt * z) / (1.0 + ndt)
@@ -235,7 +240,7 @@ def _run_block(  # type: ignore[no-untyped-def]
             v0 = vbuf[p_read0, j]
             v1 = vbuf[p_read1, j]
             for a in range(nx):
-                s = p_g0[a] * v0 + p_g1[a] * v1
+                s = p_g0[g, a] * v0 + p_g1[g, a] * v1
                 for b in range(nx):
                     s += p_phi[a, b] * xp[j, b]
                 tmp[a] = s

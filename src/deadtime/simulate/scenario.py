@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 
+from deadtime.delay.profiles import DelayProfile
+
 # A run longer than this is refused up front: 5e7 steps is ~1 min per candidate
 # and 0.4 GB per traced signal.
 MAX_STEPS = 50_000_000
@@ -28,6 +30,9 @@ class Scenario:
         noise_std: standard deviation of white measurement noise on y.
         noise_seed: seed of that noise (the same sequence for every candidate).
         divergence_bound: |y| or |u| above this stops a candidate as diverged.
+        plant_delay: a delay profile θ(t) for the true plant, replacing its
+            constant delay (the predictor's model keeps its own); None = the
+            plant's delay.
     """
 
     t_final: float = 100.0
@@ -41,10 +46,15 @@ class Scenario:
     noise_std: float = 0.0
     noise_seed: int = 0
     divergence_bound: float = 1e6
+    plant_delay: DelayProfile | None = None
 
     def __post_init__(self) -> None:
+        if self.plant_delay is not None and not isinstance(self.plant_delay, DelayProfile):
+            raise ValueError(f"plant_delay must be a DelayProfile, got {self.plant_delay!r}")
         for f in fields(self):
             value = getattr(self, f.name)
+            if f.name == "plant_delay":
+                continue
             if f.name == "noise_seed":
                 if not isinstance(value, int) or isinstance(value, bool) or value < 0:
                     raise ValueError(f"noise_seed must be a non-negative int, got {value!r}")

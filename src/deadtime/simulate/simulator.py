@@ -10,7 +10,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from deadtime.plant.model import Plant
-from deadtime.simulate.discretize import DelayedZOH, discretize
+from deadtime.simulate.discretize import DelayedZOH, discretize, discretize_varying
 from deadtime.simulate.kernel import run_batch
 from deadtime.simulate.scenario import Scenario
 from deadtime.structures.base import CW, KD, Structure
@@ -46,14 +46,32 @@ class Simulator:
     _plant_zoh: DelayedZOH = field(init=False, repr=False)
     _model_zoh: DelayedZOH = field(init=False, repr=False)
     _noise: FloatArray = field(init=False, repr=False)
+    _plant_delay: tuple[FloatArray, FloatArray, NDArray[np.int64], NDArray[np.bool_]] = field(
+        init=False, repr=False)
 
     def __post_init__(self) -> None:
         dt = self.scenario.dt
-        plant_zoh = discretize(self.plant, dt)
+        profile = self.scenario.plant_delay
+        true_plant = self.plant
+        delays = None
+        if profile is not None:
+            delays = profile.values(self.time)
+            if np.all(delays == delays[0]):  # constant: the exact constant-delay path
+                true_plant, delays = self.plant.with_delay(float(delays[0])), None
+        plant_zoh = discretize(true_plant, dt)
+        # The predictor's model defaults to the nominal plant (its constant delay).
         model = self.structure.model or self.plant
         model_zoh = discretize(model, dt) if self.structure.uses_predictor else plant_zoh
         object.__setattr__(self, "_plant_zoh", plant_zoh)
         object.__setattr__(self, "_model_zoh", model_zoh)
+        if delays is None:
+            per_step = (plant_zoh.gamma0[None, :], plant_zoh.gamma1[None, :],
+                        np.array([plant_zoh.m], dtype=np.int64),
+                        np.array([plant_zoh.fractional]))
+        else:
+            v = discretize_varying(self.plant, dt, delays)
+            per_step = (v.gamma0, v.gamma1, v.m, v.fractional)
+        object.__setattr__(self, "_plant_delay", per_step)
         sc = self.scenario
         noise = np.zeros(0)
         if sc.noise_std > 0.0:
@@ -108,10 +126,11 @@ class Simulator:
         ty = np.zeros(shape)
         tu = np.zeros(shape)
         p, m = self._plant_zoh, self._model_zoh
+        g0, g1, p_m, p_frac = self._plant_delay
         _, window_end = self.step_window()
         run_batch(
             law,
-            p.phi, p.gamma0, p.gamma1, p.c, p.ca, p.cb, p.m, p.fractional,
+            p.phi, g0, g1, p.c, p.ca, p.cb, p_m, p_frac,
             self.structure.uses_predictor, m.phi, m.gamma, m.gamma0, m.gamma1, m.c, m.ca, m.cb,
             m.m, m.fractional,
             self.structure.derivative == "ideal" and bool(np.any(law[:, KD] != 0.0)),

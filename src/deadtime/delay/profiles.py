@@ -1,0 +1,243 @@
+"""Delay profiles θ(t) for the true plant: constant, sine, piecewise-constant steps, random walk.
+
+Semantics (used by the simulator): θ is sampled at every t_k and held over
+[t_k, t_{k+1}); over that interval the plant's input is v(t − θ_k), read exactly
+(fractional part included) from the history of held inputs. As dt → 0 this
+tends to Simulink's Variable Time Delay, v(t − θ(t)); the error is O(dt·|θ'|).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+
+def _finite(name: str, value: float, *, minimum: float | None = None,
+            positive: bool = False) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    if positive and v <= 0.0:
+        raise ValueError(f"{name} must be > 0, got {value!r}")
+    if minimum is not None and v < minimum:
+        raise ValueError(f"{name} must be >= {minimum:g}, got {value!r}")
+    return v
+
+
+@dataclass(frozen=True)
+class DelayProfile:
+    """Base: ``values(t)`` gives θ at the sample times t (all ≥ 0)."""
+
+    kind = "profile"
+
+    def values(self, t: FloatArray) -> FloatArray:
+        raise NotImplementedError
+
+    @property
+    def max_delay(self) -> float:
+        raise NotImplementedError
+
+    def describe(self) -> str:
+        return self.kind
+
+
+@dataclass(frozen=True)
+class ConstantDelay(DelayProfile):
+    """θ(t) = value."""
+
+    value: float
+
+    kind = "constant"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "value", _finite("constant delay", self.value, minimum=0.0))
+
+    def values(self, t: FloatArray) -> FloatArray:
+        return np.full(np.shape(t), self.value)
+
+    @property
+    def max_delay(self) -> float:
+        return self.value
+
+    def describe(self) -> str:
+        return f"constant θ = {self.value:g} s"
+
+
+@dataclass(frozen=True)
+class SineDelay(DelayProfile):
+    """θ(t) = mean + amplitude·sin(2πt/period + phase), with 0 ≤ amplitude ≤ mean."""
+
+    mean: float
+    amplitude: float
+    period: float
+    phase: float = 0.0
+
+    kind = "sine"
+
+    def __post_init__(self) -> None:
+        mean = _finite("sine: mean", self.mean, minimum=0.0)
+        amplitude = _finite("sine: amplitude", self.amplitude, minimum=0.0)
+        if amplitude > mean:
+            raise ValueError(f"sine: amplitude ({amplitude:g}) > mean ({mean:g}) would make "
+                             "the delay negative")
+        object.__setattr__(self, "mean", mean)
+        object.__setattr__(self, "amplitude", amplitude)
+        object.__setattr__(self, "period", _finite("sine: period", self.period, positive=True))
+        object.__setattr__(self, "phase", _finite("sine: phase", self.phase))
+
+    def values(self, t: FloatArray) -> FloatArray:
+        if self.amplitude == 0.0:
+            return np.full(np.shape(t), self.mean)
+        out = self.mean + self.amplitude * np.sin(2.0 * np.pi * np.asarray(t) / self.period
+                                                  + self.phase)
+        return np.maximum(out, 0.0)  # round-off at amplitude = mean
+
+    @property
+    def max_delay(self) -> float:
+        return self.mean + self.amplitude
+
+    def describe(self) -> str:
+        return (f"sine θ = {self.mean:g} + {self.amplitude:g}·sin(2πt/{self.period:g}"
+                + (f" + {self.phase:g}" if self.phase else "") + ") s")
+
+
+@dataclass(frozen=True)
+class StepsDelay(DelayProfile):
+    """Piecewise constant: θ = values[i] from times[i] on; times start at 0 and increase."""
+
+    times: tuple[float, ...]
+    values_: tuple[float, ...] = field(metadata={"name": "values"})
+
+    kind = "steps"
+
+    def __post_init__(self) -> None:
+        times = tuple(_finite("steps: time", t, minimum=0.0) for t in self.times)
+        vals = tuple(_finite("steps: value", v, minimum=0.0) for v in self.values_)
+        if not times or len(times) != len(vals):
+            raise ValueError("steps: give as many values as times (at least one)")
+        if times[0] != 0.0:
+            raise ValueError("steps: the first time must be 0 (the delay from the start)")
+        if any(b <= a for a, b in zip(times, times[1:], strict=False)):
+            raise ValueError(f"steps: times must increase, got {list(times)}")
+        object.__setattr__(self, "times", times)
+        object.__setattr__(self, "values_", vals)
+
+    def values(self, t: FloatArray) -> FloatArray:
+        index = np.searchsorted(np.asarray(self.times), np.asarray(t), side="right") - 1
+        return np.asarray(self.values_)[np.clip(index, 0, None)]
+
+    @property
+    def max_delay(self) -> float:
+        return max(self.values_)
+
+    def describe(self) -> str:
+        return "steps θ = " + ", ".join(f"{v:g} s from {t:g} s"
+                                        for t, v in zip(self.times, self.values_, strict=True))
+
+
+@dataclass(frozen=True)
+class RandomWalkDelay(DelayProfile):
+    """A bounded, seeded random walk (networked-control jitter).
+
+    θ starts at ``start``; every ``interval`` seconds it moves by N(0, step²) and
+    is reflected into [low, high]; it is held in between.
+    """
+
+    start: float
+    step: float
+    low: float
+    high: float
+    interval: float = 1.0
+    seed: int = 0
+
+    kind = "walk"
+
+    def __post_init__(self) -> None:
+        for name in ("start", "step", "low", "high"):
+            object.__setattr__(self, name, _finite(f"walk: {name}", getattr(self, name),
+                                                   minimum=0.0))
+        object.__setattr__(self, "interval", _finite("walk: interval", self.interval,
+                                                     positive=True))
+        if not self.low <= self.start <= self.high:
+            raise ValueError(f"walk: need low <= start <= high, got {self.low:g}, "
+                             f"{self.start:g}, {self.high:g}")
+        if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
+            raise ValueError(f"walk: seed must be a non-negative int, got {self.seed!r}")
+
+    def values(self, t: FloatArray) -> FloatArray:
+        times = np.asarray(t, dtype=float)
+        n = int(np.floor(times.max(initial=0.0) / self.interval)) + 1
+        rng = np.random.default_rng(self.seed)
+        path = np.empty(n)
+        value = self.start
+        span = self.high - self.low
+        for i in range(n):
+            path[i] = value
+            value += rng.normal(0.0, self.step)
+            if span > 0.0:  # reflect into [low, high]
+                value = self.low + abs((value - self.low) % (2 * span))
+                if value > self.high:
+                    value = 2 * self.high - value
+            else:
+                value = self.low
+        return path[np.minimum((times / self.interval).astype(np.int64), n - 1)]
+
+    @property
+    def max_delay(self) -> float:
+        return self.high
+
+    def describe(self) -> str:
+        return (f"random walk θ from {self.start:g} s, step {self.step:g} s every "
+                f"{self.interval:g} s, within [{self.low:g}, {self.high:g}] s, seed {self.seed}")
+
+
+_KINDS = {"sine": SineDelay, "steps": StepsDelay, "walk": RandomWalkDelay,
+          "constant": ConstantDelay}
+
+
+def parse_profile(text: str) -> DelayProfile:
+    """``"sine:mean=5,amplitude=0.5,period=30"``, ``"steps:times=0;30,values=5;6"``,
+    ``"walk:start=5,step=0.1,low=4,high=6,seed=1"``, ``"constant:value=5"``."""
+    kind, _, rest = text.strip().partition(":")
+    if kind not in _KINDS:
+        raise ValueError(f"unknown delay profile {kind!r}; choose one of {', '.join(_KINDS)}")
+    fields_: dict[str, object] = {}
+    for part in filter(None, (p.strip() for p in rest.split(","))):
+        key, sep, value = part.partition("=")
+        if not sep:
+            raise ValueError(f"{kind}: expected KEY=VALUE, got {part!r}")
+        key = key.strip()
+        if key in ("times", "values"):
+            try:
+                fields_["values_" if key == "values" else key] = tuple(
+                    float(v) for v in value.split(";"))
+            except ValueError:
+                raise ValueError(f"{kind}: {key} must be numbers separated by ';'") from None
+        elif key == "seed":
+            try:
+                fields_[key] = int(value)
+            except ValueError:
+                raise ValueError(f"{kind}: seed must be an int, got {value!r}") from None
+        else:
+            try:
+                fields_[key] = float(value)
+            except ValueError:
+                raise ValueError(f"{kind}: {key}={value!r} is not a number") from None
+    cls = _KINDS[kind]
+    allowed = {f for f in cls.__dataclass_fields__}
+    unknown = sorted(set(fields_) - allowed)
+    if unknown:
+        names = sorted(f if f != "values_" else "values" for f in allowed)
+        raise ValueError(f"{kind}: unknown parameter(s) {unknown}; it takes {names}")
+    try:
+        return cls(**fields_)  # type: ignore[arg-type]
+    except TypeError as exc:
+        raise ValueError(f"{kind}: missing parameters ({exc})") from None
