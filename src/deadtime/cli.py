@@ -108,18 +108,59 @@ def _add_scenario_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--noise", type=_finite_float, default=0.0, metavar="STD",
                    help="measurement-noise standard deviation (0)")
     g.add_argument("--noise-seed", type=int, default=0, help="seed of the noise (0)")
+    g.add_argument("--plant-delay-profile", default=None, metavar="KIND:K=V,...",
+                   help="time-varying true plant delay, e.g. sine:mean=5,amplitude=0.5,"
+                        "period=30 | steps:times=0;30,values=5;6 | "
+                        "walk:start=5,step=0.1,low=4,high=6,seed=1")
 
 
 def _scenario_from(args: argparse.Namespace) -> Any:
+    from deadtime.delay import parse_profile
     from deadtime.simulate import Scenario
 
     r_amp, r_time = _parse_step(args.reference, "--reference")
     d_amp, d_time = _parse_step(args.disturbance, "--disturbance")
+    profile = None
+    if args.plant_delay_profile:
+        try:
+            profile = parse_profile(args.plant_delay_profile)
+        except ValueError as exc:
+            raise UsageError(f"--plant-delay-profile: {exc}") from None
     return Scenario(
         t_final=args.t_final, dt=args.dt, reference=r_amp, reference_time=r_time,
         disturbance=d_amp, disturbance_time=d_time, u_min=args.u_min, u_max=args.u_max,
-        noise_std=args.noise, noise_seed=args.noise_seed,
+        noise_std=args.noise, noise_seed=args.noise_seed, plant_delay=profile,
     )
+
+
+def _parse_robust(text: str) -> tuple[tuple[float, ...], tuple[Any, ...]]:
+    """``"delays=-20%,-10%,0,10%,20%"`` [``";profile=sine:..."``] → deltas, profiles."""
+    from deadtime.delay import parse_profile
+
+    deltas: list[float] = []
+    profiles = []
+    for part in filter(None, (p.strip() for p in text.split(";profile="))):
+        if part.startswith("delays="):
+            for item in part[len("delays="):].split(","):
+                item = item.strip()
+                try:
+                    value = float(item[:-1]) / 100.0 if item.endswith("%") else float(item)
+                except ValueError:
+                    raise UsageError(f"--robust: {item!r} is not a delay error such as "
+                                     "-10% or 0.1") from None
+                if not (math.isfinite(value) and value > -1.0):
+                    raise UsageError(f"--robust: delay error {item} must be finite and > -100%")
+                deltas.append(value)
+        elif part.startswith(("sine:", "steps:", "walk:", "constant:")):
+            try:
+                profiles.append(parse_profile(part))
+            except ValueError as exc:
+                raise UsageError(f"--robust: {exc}") from None
+        else:
+            raise UsageError(f"--robust: expected delays=... or profile=KIND:..., got {part!r}")
+    if not deltas and not profiles:
+        raise UsageError("--robust: nothing given")
+    return tuple(deltas), tuple(profiles)
 
 
 def _structure_from(args: argparse.Namespace, plant: Any, *,
@@ -176,13 +217,14 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         "gains": dict(zip(structure.gain_names, map(float, g[0]), strict=True)),
         "derivative": structure.derivative,
         "scenario": {k: (v if math.isfinite(v) else str(v)) if isinstance(v, float) else v
-                     for k, v in vars(scenario).items()},
+                     for k, v in vars(scenario).items() if k != "plant_delay"}
+        | {"plant_delay": scenario.plant_delay.describe() if scenario.plant_delay else None},
         "weights": {"w1": w1, "w2": w2},
         "F": cost,
         **metrics.row(0),
     }
     if args.json:
-        print(json.dumps(summary, indent=2))
+        print(json.dumps(summary, indent=2, ensure_ascii=False))
     else:
         state = f"DIVERGED at t = {metrics.diverged_at[0]:.2f} s" \
             if metrics.diverged[0] else "stable"
@@ -264,10 +306,13 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         bar.set_postfix(F=f"{info.fun:.5g}")
         bar.refresh()
 
+    deltas, profiles = _parse_robust(args.robust) if args.robust else (None, ())
     try:
         result = tune(plant, structure, optimizer, scenario=scenario,
                       objective=Objective.paper(w1, w2), max_iter=iterations,
-                      budget=args.budget, seed=args.seed, callback=progress)
+                      budget=args.budget, seed=args.seed, callback=progress,
+                      robust_deltas=deltas, robust_profiles=profiles,
+                      aggregate=args.aggregate)
     finally:
         bar.close()
     paths = write_tune_outputs(result, scenario, out, seed=args.seed)
@@ -276,6 +321,21 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     print(f"  gains: {gains}")
     print(f"  {result.optimization.message}")
     print(f"  written: {', '.join(str(p) for p in paths)}")
+    return 0
+
+
+def _cmd_margins(args: argparse.Namespace) -> int:
+    from deadtime.analysis import margins
+    from deadtime.plant import get_plant
+
+    plant = get_plant(args.plant)
+    structure = _structure_from(args, plant)
+    gains = _parse_assignments(args.gains, "--gains")
+    structure.gains_from_mapping(gains)  # names what is missing or unknown
+    result = margins(plant, structure, gains)
+    print(json.dumps({"plant": str(plant), "structure": structure.key,
+                      "derivative": structure.derivative, "gains": gains,
+                      **result.to_dict()}, indent=2, ensure_ascii=False))
     return 0
 
 
@@ -346,10 +406,24 @@ def build_parser() -> argparse.ArgumentParser:
                      help="search bounds replacing the defaults")
     tun.add_argument("--weights", default="1,1", metavar="W1,W2",
                      help="F = W1·IAE + W2·∫|u| (1,1)")
+    tun.add_argument("--robust", default=None, metavar="delays=-20%,...,20%[;profile=...]",
+                     help="tune over true plant delays θ(1+δ) (and delay profiles), the model "
+                          "keeping θ")
+    tun.add_argument("--aggregate", choices=("max", "mean"), default="max",
+                     help="worst case or mean over the --robust set (max)")
     _add_scenario_options(tun)
     tun.add_argument("--out", required=True, metavar="DIR")
     tun.add_argument("--force", action="store_true", help="write into a non-empty --out")
     tun.set_defaults(handler=_cmd_tune)
+
+    mar = sub.add_parser("margins", help="gain, phase and delay margins and Ms (exact delay)",
+                         description="Margins of the loop broken at the plant input, from the "
+                                     "exact frequency response (no Padé); prints one JSON "
+                                     "object.")
+    _add_loop_options(mar, STRUCTURE_NAMES)
+    mar.add_argument("--gains", required=True, metavar="K=V,...",
+                     help="every gain of the structure")
+    mar.set_defaults(handler=_cmd_margins)
 
     rep = sub.add_parser("reproduce", help="run the seed paper's study and write a report",
                          description="G1–G3 × {PI-PD, SP + PI-PD, MSP + PI-PD} × {HBO, FPA, "

@@ -2,6 +2,7 @@
 
 from deadtime.cost.metrics import METRIC_DESCRIPTIONS, METRIC_NAMES, Metrics, evaluate_metrics
 from deadtime.cost.objective import BatchCost, Objective
+from deadtime.cost.robust import RobustCost, delay_set_cost
 
 __all__ = [
     "METRIC_DESCRIPTIONS",
@@ -9,5 +10,7 @@ __all__ = [
     "BatchCost",
     "Metrics",
     "Objective",
+    "RobustCost",
+    "delay_set_cost",
     "evaluate_metrics",
 ]

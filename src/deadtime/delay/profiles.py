@@ -8,8 +8,9 @@ tends to Simulink's Variable Time Delay, v(t − θ(t)); the error is O(dt·|θ'
 
 from __future__ import annotations
 
+import itertools
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 from numpy.typing import NDArray
@@ -125,7 +126,7 @@ class StepsDelay(DelayProfile):
             raise ValueError("steps: give as many values as times (at least one)")
         if times[0] != 0.0:
             raise ValueError("steps: the first time must be 0 (the delay from the start)")
-        if any(b <= a for a, b in zip(times, times[1:], strict=False)):
+        if any(b <= a for a, b in itertools.pairwise(times)):
             raise ValueError(f"steps: times must increase, got {list(times)}")
         object.__setattr__(self, "times", times)
         object.__setattr__(self, "values_", vals)
@@ -199,7 +200,7 @@ class RandomWalkDelay(DelayProfile):
                 f"{self.interval:g} s, within [{self.low:g}, {self.high:g}] s, seed {self.seed}")
 
 
-_KINDS = {"sine": SineDelay, "steps": StepsDelay, "walk": RandomWalkDelay,
+_KINDS: dict[str, type[DelayProfile]] = {"sine": SineDelay, "steps": StepsDelay, "walk": RandomWalkDelay,
           "constant": ConstantDelay}
 
 
@@ -232,12 +233,13 @@ def parse_profile(text: str) -> DelayProfile:
             except ValueError:
                 raise ValueError(f"{kind}: {key}={value!r} is not a number") from None
     cls = _KINDS[kind]
-    allowed = {f for f in cls.__dataclass_fields__}
+    allowed = {f.name for f in fields(cls)}
     unknown = sorted(set(fields_) - allowed)
     if unknown:
         names = sorted(f if f != "values_" else "values" for f in allowed)
         raise ValueError(f"{kind}: unknown parameter(s) {unknown}; it takes {names}")
     try:
-        return cls(**fields_)  # type: ignore[arg-type]
+        profile: DelayProfile = cls(**fields_)
+        return profile
     except TypeError as exc:
         raise ValueError(f"{kind}: missing parameters ({exc})") from None

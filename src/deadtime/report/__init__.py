@@ -14,7 +14,7 @@ from deadtime.study.paper import StudyResult
 from deadtime.study.verdicts import judge
 
 TABLES = ("table_gains", "table_cost", "cell_statistics", "rank_sum", "paper_gains_resimulated",
-          "baselines", "robustness", "verdicts", "runs")
+          "baselines", "robustness", "margins", "verdicts", "runs")
 
 
 def write_report(result: StudyResult, out: Path) -> dict[str, Any]:
@@ -29,6 +29,7 @@ def write_report(result: StudyResult, out: Path) -> dict[str, Any]:
         "paper_gains_resimulated": _tables.paper_gains_table(result),
         "baselines": _tables.baselines_table(result),
         "robustness": result.robustness,
+        "margins": result.margins,
         "verdicts": _tables.verdicts_table(verdicts),
         "runs": _tables.runs_table(result),
     }
@@ -87,7 +88,10 @@ def _html_report(result: StudyResult, rows: dict[str, list[dict[str, Any]]],
                      + table(rows["paper_gains_resimulated"])))
     sections.append(("Classical baselines (half-rule fits; SIMC, AMIGO)",
                      table(rows["baselines"])))
-    sections.append(("Robustness to delay mismatch", table(rows["robustness"])))
+    sections.append(("Robustness to delay mismatch and to a sine-varying delay",
+                     table(rows["robustness"])))
+    sections.append(("Stability margins of the HBO controllers (exact delay, loop broken at "
+                     "the plant input)", table(rows["margins"])))
     figs = []
     for stem, paths in figure_paths.items():
         png = next(p for p in paths if p.suffix == ".png")

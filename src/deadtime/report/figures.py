@@ -159,18 +159,22 @@ def robustness(result: StudyResult, objective: str, plant: str) -> Figure:
                     and r["optimizer"] == optimizer]
             if not rows:
                 continue
-            d = np.array([r["delta"] for r in rows]) * 100.0
-            f = np.array([r["F"] for r in rows])
-            bad = np.array([r["diverged"] for r in rows])
+            const = [r for r in rows if r["delta"] is not None]
+            d = np.array([r["delta"] for r in const]) * 100.0
+            f = np.array([r["F"] for r in const])
+            bad = np.array([r["diverged"] for r in const])
             color = COLORS.get(structure)
             ax.plot(d, f, "o-", color=color, label=f"{_label(structure)} ({_label(optimizer)})")
             if bad.any():
                 ax.plot(d[bad], f[bad], "x", color="k", ms=10, mew=2)
+            for r in rows:
+                if r["delta"] is None:  # the sine-varying delay, as a level line
+                    ax.axhline(r["F"], color=color, ls="--", lw=1)
     _log_y(ax)
     ax.set_xlabel("plant delay error δ [%] (model delay nominal)")
     ax.set_ylabel(f"F ({objective})")
-    ax.set_title(f"{plant}: cost of the best tuned controllers under delay mismatch "
-                 "(× = diverged)")
+    ax.set_title(f"{plant}: best tuned controllers under delay mismatch (× = diverged; "
+                 "dashed: sine-varying delay)")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     return fig

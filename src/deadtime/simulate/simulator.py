@@ -18,6 +18,34 @@ from deadtime.structures.base import CW, KD, Structure
 FloatArray = NDArray[np.float64]
 
 
+class InternalStabilityWarning(UserWarning):
+    """The chosen structure cannot be internally stable for this plant."""
+
+
+def check_internal_stability(plant: Plant, structure: Structure) -> None:
+    """Warn when a classical Smith predictor is used on an unstable or integrating plant.
+
+    In the classical predictor the error y − ymd carries G·e^{-θs}·d through no
+    feedback at all, so any pole of G with Re ≥ 0 is a mode of the loop that no
+    controller gain can move. The modified predictor closes that path through
+    Kc2 (1 + Kc2·G·e^{-θs}) and is the structure meant for such plants.
+    """
+    if not structure.uses_predictor or structure.key.startswith("msp-") or plant.order == 0:
+        return
+    poles = plant.poles
+    bad = poles[np.real(poles) >= -1e-12]
+    if bad.size:
+        kind = "unstable" if np.any(np.real(bad) > 1e-12) else "integrating"
+        import warnings
+
+        warnings.warn(
+            f"{structure.key}: the classical Smith predictor cannot be internally stable for "
+            f"an {kind} plant (poles {np.round(bad, 6).tolist()}): disturbances reach the "
+            "output through G·e^{-θs} without feedback. Use msp-pipd with Kc2 > 0.",
+            InternalStabilityWarning, stacklevel=3,
+        )
+
+
 class KernelOutput(NamedTuple):
     """Raw kernel results for n candidates.
 
@@ -50,6 +78,7 @@ class Simulator:
         init=False, repr=False)
 
     def __post_init__(self) -> None:
+        check_internal_stability(self.plant, self.structure)
         dt = self.scenario.dt
         profile = self.scenario.plant_delay
         true_plant = self.plant

@@ -48,6 +48,8 @@ class StudyConfig:
             under each objective.
         derivative: "ideal" (the paper's law) or "filtered".
         delay_deltas: relative plant-delay errors for the robustness table.
+        sine_amplitude, sine_period: the time-varying delay of the robustness
+            table, θ(t) = θ·(1 + a·sin(2πt/period)), a relative amplitude.
         workers: local processes; 0 = one per core.
     """
 
@@ -67,6 +69,8 @@ class StudyConfig:
     objectives: dict[str, tuple[float, float]] = field(default_factory=_default_objectives)
     derivative: str = "ideal"
     delay_deltas: tuple[float, ...] = (-0.2, -0.1, 0.0, 0.1, 0.2)
+    sine_amplitude: float = 0.1
+    sine_period: float = 30.0
     workers: int = 0
 
     def __post_init__(self) -> None:
@@ -110,6 +114,11 @@ class StudyConfig:
         object.__setattr__(self, "objectives", clean)
         if self.derivative not in ("ideal", "filtered"):
             raise ValueError(f"derivative must be 'ideal' or 'filtered', got {self.derivative!r}")
+        if not (isinstance(self.sine_amplitude, int | float) and 0.0 <= self.sine_amplitude <= 1.0):
+            raise ValueError(f"sine_amplitude must be in [0, 1], got {self.sine_amplitude!r}")
+        if not (isinstance(self.sine_period, int | float) and math.isfinite(self.sine_period)
+                and self.sine_period > 0):
+            raise ValueError(f"sine_period must be finite and > 0, got {self.sine_period!r}")
         self.scenario()  # validates the scenario fields
 
     def scenario(self) -> Scenario:
@@ -162,7 +171,8 @@ def config_from_mapping(data: dict[str, Any], *, where: str = "config") -> Study
     unknown = sorted(set(study) - known)
     if unknown:
         raise ValueError(f"{where}: unknown key(s) in [study]: {unknown}; known: {sorted(known)}")
-    for key in ("t_final", "dt", "reference", "disturbance", "disturbance_time"):
+    for key in ("t_final", "dt", "reference", "disturbance", "disturbance_time",
+                "sine_amplitude", "sine_period"):
         if key in study and isinstance(study[key], int) and not isinstance(study[key], bool):
             study[key] = float(study[key])
         if key in study and not isinstance(study[key], float):

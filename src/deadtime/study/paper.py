@@ -83,6 +83,7 @@ class StudyResult:
     baselines: list[dict[str, Any]] = field(default_factory=list)
     paper_gains: list[dict[str, Any]] = field(default_factory=list)
     robustness: list[dict[str, Any]] = field(default_factory=list)
+    margins: list[dict[str, Any]] = field(default_factory=list)
     info: dict[str, Any] = field(default_factory=dict)
 
     # ------------------------------------------------------------------ lookups
@@ -141,13 +142,13 @@ class StudyResult:
         return {"config": self.config.to_dict(), "info": self.info, "runs": self.runs,
                 "statistics": self.statistics(), "rank_sums": self.rank_sums(),
                 "baselines": self.baselines, "paper_gains": self.paper_gains,
-                "robustness": self.robustness}
+                "robustness": self.robustness, "margins": self.margins}
 
 
 def _evaluate(plant: Plant, structure: Structure, gains: dict[str, float],
-              config: StudyConfig) -> dict[str, Any]:
+              config: StudyConfig, scenario: Any = None) -> dict[str, Any]:
     """Every metric of one controller, and its F under each of the study's objectives."""
-    scenario = config.scenario()
+    scenario = scenario or config.scenario()
     cost = BatchCost(plant, structure, scenario)
     full = structure.gains_from_mapping(gains)
     metrics = cost.metrics(full[:, [structure.gain_names.index(n)
@@ -191,10 +192,15 @@ def resimulate_paper_gains(config: StudyConfig) -> list[dict[str, Any]]:
 
 
 def robustness_table(result: StudyResult) -> list[dict[str, Any]]:
-    """F and stability of each cell's best controller when the plant delay is θ(1 + δ).
+    """F and stability of each cell's best controller when the plant delay is θ(1 + δ),
+    and under a sine-varying delay θ(1 + a·sin(2πt/P)).
 
     The predictor's model keeps the nominal delay: this is delay mismatch.
     """
+    from dataclasses import replace
+
+    from deadtime.delay import SineDelay
+
     config = result.config
     rows = []
     for cell in result.cells():
@@ -203,17 +209,45 @@ def robustness_table(result: StudyResult) -> list[dict[str, Any]]:
             continue
         objective, plant_name, key, optimizer = cell
         nominal = get_plant(plant_name)
-        for delta in config.delay_deltas:
-            true_plant = nominal.with_delay(nominal.delay * (1.0 + delta))
-            options: dict[str, Any] = {"derivative": config.derivative}
-            if key.startswith(("sp-", "msp-")):
-                options["model_plant"] = nominal
-            structure = make_structure(key, **options)
-            row = _evaluate(true_plant, structure, best["gains"], config)
+        options: dict[str, Any] = {"derivative": config.derivative}
+        if key.startswith(("sp-", "msp-")):
+            options["model_plant"] = nominal
+        structure = make_structure(key, **options)
+        cases: list[tuple[str, float | None, Plant, StudyConfig]] = [
+            ("constant", delta, nominal.with_delay(nominal.delay * (1.0 + delta)), config)
+            for delta in config.delay_deltas
+        ]
+        sine = SineDelay(mean=nominal.delay, amplitude=config.sine_amplitude * nominal.delay,
+                         period=config.sine_period)
+        cases.append((sine.describe(), None, nominal, config))
+        for profile, delta, true_plant, _ in cases:
+            scenario = config.scenario()
+            if delta is None:
+                scenario = replace(scenario, plant_delay=sine)
+            row = _evaluate(true_plant, structure, best["gains"], config, scenario)
             rows.append({"objective": objective, "plant": plant_name, "structure": key,
-                         "optimizer": optimizer, "delta": delta, "true_delay": true_plant.delay,
+                         "optimizer": optimizer, "profile": profile, "delta": delta,
+                         "true_delay": true_plant.delay if delta is not None else None,
                          "F": row[f"F_{objective}"], "diverged": row["diverged"],
                          "overshoot": row["overshoot"]})
+    return rows
+
+
+def margins_table(result: StudyResult) -> list[dict[str, Any]]:
+    """Exact-delay margins of each HBO cell's best controller (loop broken at the plant input)."""
+    from deadtime.analysis import margins
+
+    rows = []
+    for cell in result.cells():
+        objective, plant_name, key, optimizer = cell
+        best = result.best_run(cell)
+        if best is None or optimizer != "hbo":
+            continue
+        plant = get_plant(plant_name)
+        structure = make_structure(key, derivative=result.config.derivative)
+        m = margins(plant, structure, best["gains"], points=20_001)
+        rows.append({"objective": objective, "plant": plant_name, "structure": key,
+                     "optimizer": optimizer, **m.to_dict()})
     return rows
 
 
@@ -246,6 +280,7 @@ def run_study(
     result.baselines = classical_baselines(config)
     result.paper_gains = resimulate_paper_gains(config)
     result.robustness = robustness_table(result)
+    result.margins = margins_table(result)
     import numba
     import scipy
 

@@ -11,6 +11,8 @@ import numpy as np
 
 from deadtime.cost.metrics import Metrics
 from deadtime.cost.objective import BatchCost, Objective
+from deadtime.cost.robust import Aggregate, RobustCost, delay_set_cost
+from deadtime.delay.profiles import DelayProfile
 from deadtime.optimize import IterationInfo, Optimizer, OptimizeResult, make_optimizer, minimize
 from deadtime.plant.catalog import get_plant
 from deadtime.plant.model import Plant
@@ -51,17 +53,30 @@ def tune(
     budget: int | None = None,
     seed: int | np.random.SeedSequence | None = None,
     callback: Callable[[IterationInfo], Any] | None = None,
+    robust_deltas: tuple[float, ...] | None = None,
+    robust_profiles: tuple[DelayProfile, ...] = (),
+    aggregate: Aggregate = "max",
 ) -> TuneResult:
     """Tune the free gains of ``structure`` on ``plant`` by minimizing the objective.
 
     Defaults: the paper's scenario and F = IAE + ∫|u|; give ``max_iter`` or
-    ``budget`` (evaluations).
+    ``budget`` (evaluations). With ``robust_deltas`` (relative plant-delay
+    errors) and/or ``robust_profiles``, the cost is the worst case ("max") or
+    mean over those scenarios, the model keeping the nominal delay; the
+    reported metrics are then those of the nominal scenario.
     """
-    cost = BatchCost(plant, structure, scenario or Scenario(), objective or Objective())
+    scenario = scenario or Scenario()
+    objective = objective or Objective()
+    nominal = BatchCost(plant, structure, scenario, objective)
+    cost: BatchCost | RobustCost = nominal
+    if robust_deltas is not None or robust_profiles:
+        cost = delay_set_cost(plant, structure, scenario, objective,
+                              deltas=robust_deltas or (), profiles=robust_profiles,
+                              aggregate=aggregate)
     result = minimize(cost, optimizer, bounds=structure.bounds, max_iter=max_iter,
                       budget=budget, seed=seed, callback=callback)
     full = structure.expand(result.x[None, :])[0]
-    metrics: Metrics = cost.metrics(result.x[None, :])
+    metrics: Metrics = nominal.metrics(result.x[None, :])
     return TuneResult(
         plant=plant,
         structure=structure,

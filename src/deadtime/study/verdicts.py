@@ -188,8 +188,9 @@ def _msp_hbo_lowest(result: StudyResult, objective: str) -> dict[str, Any]:
 def _robustness(result: StudyResult, objective: str) -> dict[str, Any]:
     deltas = result.config.delay_deltas
     claim = (f"The tuned MSP+PI-PD stays stable, within {DEGRADED:g}× its nominal F, when the "
-             f"plant delay varies by {min(deltas):+.0%} to {max(deltas):+.0%} (model delay "
-             "nominal)")
+             f"plant delay varies by {min(deltas):+.0%} to {max(deltas):+.0%} and under a "
+             f"sine-varying delay (±{result.config.sine_amplitude:.0%}, period "
+             f"{result.config.sine_period:g} s); the model delay stays nominal")
     flags, parts, data = [], [], {}
     for plant in result.config.plants:
         for structure in ("pipd", "msp-pipd"):
@@ -199,8 +200,12 @@ def _robustness(result: StudyResult, objective: str) -> dict[str, Any]:
             if not rows:
                 continue
             nominal = next((r["F"] for r in rows if r["delta"] == 0.0), min(r["F"] for r in rows))
-            diverged = [r["delta"] for r in rows if r["diverged"]]
-            degraded = [r["delta"] for r in rows
+
+            def label(r: dict[str, Any]) -> str:
+                return "sine" if r["delta"] is None else f"δ = {r['delta']:+.0%}"
+
+            diverged = [label(r) for r in rows if r["diverged"]]
+            degraded = [label(r) for r in rows
                         if not r["diverged"] and r["F"] > DEGRADED * nominal]
             worst = max(r["F"] for r in rows)
             if structure == "msp-pipd":
@@ -210,9 +215,8 @@ def _robustness(result: StudyResult, objective: str) -> dict[str, Any]:
                                             "worst_F": worst}
             text = f"{plant} {structure} (HBO): nominal F = {nominal:.4g}, worst {worst:.4g}"
             if diverged:
-                text += f"; diverges at δ = {', '.join(f'{d:+.0%}' for d in diverged)}"
+                text += f"; diverges at {', '.join(diverged)}"
             if degraded:
-                text += (f"; F above {DEGRADED:g}× nominal at δ = "
-                         f"{', '.join(f'{d:+.0%}' for d in degraded)}")
+                text += f"; F above {DEGRADED:g}× nominal at {', '.join(degraded)}"
             parts.append(text)
     return _verdict(objective, claim, _combine(flags), "; ".join(parts) + ".", data)
