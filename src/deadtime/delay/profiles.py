@@ -200,8 +200,9 @@ class RandomWalkDelay(DelayProfile):
                 f"{self.interval:g} s, within [{self.low:g}, {self.high:g}] s, seed {self.seed}")
 
 
-_KINDS: dict[str, type[DelayProfile]] = {"sine": SineDelay, "steps": StepsDelay, "walk": RandomWalkDelay,
-          "constant": ConstantDelay}
+_KINDS: dict[str, type[DelayProfile]] = {
+    "sine": SineDelay, "steps": StepsDelay, "walk": RandomWalkDelay, "constant": ConstantDelay,
+}
 
 
 def parse_profile(text: str) -> DelayProfile:
