@@ -106,3 +106,19 @@ def test_integrating_plant_is_simulated_exactly_and_warned_about() -> None:
     np.testing.assert_allclose(response.y[0], expected, atol=1e-12)
     with pytest.warns(InternalStabilityWarning, match="integrating"):
         BatchCost(plant, make_structure("sp-pi"))
+
+
+def test_sweep_over_delay_and_gain_mismatch() -> None:
+    from deadtime.study.robustness import sweep
+
+    structure = make_structure("msp-pipd")
+    gains = {"Kp1": 1.0, "Ki": 0.2, "Kd": 1.0, "Kp2": 0.2, "Kc1": 0.1, "Kc2": 0.3}
+    rows = sweep(G2, structure, gains, deltas=(-0.1, 0.0, 0.1), gain_factors=(0.8, 1.0, 1.25),
+                 profiles=(SineDelay(mean=5.0, amplitude=0.5, period=30.0),))
+    assert len(rows) == 3 * 3 + 1
+    nominal = next(r for r in rows if r["delta"] == 0.0 and r["gain_factor"] == 1.0)
+    expected = BatchCost(G2, make_structure("msp-pipd", model_plant=G2))(
+        np.array([[1.0, 0.2, 1.0, 0.2, 0.1, 0.3]]))[0]
+    assert nominal["F"] == expected
+    assert len({round(r["F"], 9) for r in rows}) == len(rows)  # every case differs
+    assert rows[-1]["profile"].startswith("sine")

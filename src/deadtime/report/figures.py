@@ -170,11 +170,18 @@ def robustness(result: StudyResult, objective: str, plant: str) -> Figure:
             for r in rows:
                 if r["delta"] is None:  # the sine-varying delay, as a level line
                     ax.axhline(r["F"], color=color, ls="--", lw=1)
+            # the stability boundary from the delay margin: θ + DM ⇔ δ = DM/θ
+            theta = get_plant(plant).delay
+            for m in result.margins:
+                dm = m.get("delay_margin")
+                if (m["objective"], m["plant"], m["structure"]) == (objective, plant, structure) \
+                        and isinstance(dm, float) and theta > 0 and dm / theta <= 0.3:
+                    ax.axvline(100.0 * dm / theta, color=color, ls=":", lw=1.5)
     _log_y(ax)
     ax.set_xlabel("plant delay error δ [%] (model delay nominal)")
     ax.set_ylabel(f"F ({objective})")
-    ax.set_title(f"{plant}: best tuned controllers under delay mismatch (× = diverged; "
-                 "dashed: sine-varying delay)")
+    ax.set_title(f"{plant}: best tuned controllers under delay mismatch (× diverged; dashed: "
+                 "sine-varying delay; dotted: θ + delay margin)", fontsize=10)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     return fig

@@ -193,13 +193,9 @@ def resimulate_paper_gains(config: StudyConfig) -> list[dict[str, Any]]:
 
 def robustness_table(result: StudyResult) -> list[dict[str, Any]]:
     """F and stability of each cell's best controller when the plant delay is θ(1 + δ),
-    and under a sine-varying delay θ(1 + a·sin(2πt/P)).
-
-    The predictor's model keeps the nominal delay: this is delay mismatch.
-    """
-    from dataclasses import replace
-
+    and under a sine-varying delay θ(1 + a·sin(2πt/P)); the model keeps θ."""
     from deadtime.delay import SineDelay
+    from deadtime.study.robustness import structure_with_nominal_model, sweep
 
     config = result.config
     rows = []
@@ -209,27 +205,14 @@ def robustness_table(result: StudyResult) -> list[dict[str, Any]]:
             continue
         objective, plant_name, key, optimizer = cell
         nominal = get_plant(plant_name)
-        options: dict[str, Any] = {"derivative": config.derivative}
-        if key.startswith(("sp-", "msp-")):
-            options["model_plant"] = nominal
-        structure = make_structure(key, **options)
-        cases: list[tuple[str, float | None, Plant, StudyConfig]] = [
-            ("constant", delta, nominal.with_delay(nominal.delay * (1.0 + delta)), config)
-            for delta in config.delay_deltas
-        ]
+        structure = structure_with_nominal_model(key, nominal, derivative=config.derivative)
         sine = SineDelay(mean=nominal.delay, amplitude=config.sine_amplitude * nominal.delay,
                          period=config.sine_period)
-        cases.append((sine.describe(), None, nominal, config))
-        for profile, delta, true_plant, _ in cases:
-            scenario = config.scenario()
-            if delta is None:
-                scenario = replace(scenario, plant_delay=sine)
-            row = _evaluate(true_plant, structure, best["gains"], config, scenario)
+        for row in sweep(nominal, structure, best["gains"], scenario=config.scenario(),
+                         objective=config.objective(objective), deltas=config.delay_deltas,
+                         profiles=(sine,)):
             rows.append({"objective": objective, "plant": plant_name, "structure": key,
-                         "optimizer": optimizer, "profile": profile, "delta": delta,
-                         "true_delay": true_plant.delay if delta is not None else None,
-                         "F": row[f"F_{objective}"], "diverged": row["diverged"],
-                         "overshoot": row["overshoot"]})
+                         "optimizer": optimizer, **row})
     return rows
 
 
