@@ -122,7 +122,26 @@ Controller = Literal["pi", "pid", "pipd"]
 
 
 @dataclass(frozen=True)
-class SmithPredictor(Structure):
+class _Predictor(Structure):
+    """What both predictors share: a model of the plant, the plant itself by default.
+
+    Attributes:
+        model_plant: the predictor's model Gm e^{-θm s}; None = the plant itself.
+    """
+
+    model_plant: Plant | None = None
+
+    @property
+    def uses_predictor(self) -> bool:
+        return True
+
+    @property
+    def model(self) -> Plant | None:
+        return self.model_plant
+
+
+@dataclass(frozen=True)
+class SmithPredictor(_Predictor):
     """Classical Smith predictor: the controller sees yf = ym + (y − ymd).
 
     With a perfect model the delay leaves the characteristic equation:
@@ -131,11 +150,9 @@ class SmithPredictor(Structure):
     Attributes:
         controller: the main controller, ``"pi"``, ``"pid"`` (PID on the error)
             or ``"pipd"``.
-        model_plant: the predictor's model Gm e^{-θm s}; None = the plant itself.
     """
 
     controller: Controller = "pipd"
-    model_plant: Plant | None = None
 
     title = "Smith predictor"
 
@@ -158,14 +175,6 @@ class SmithPredictor(Structure):
     def default_bounds(self) -> dict[str, tuple[float, float]]:
         return {"Kp": _KP, "Ki": _KI, "Kd": _KD} | _PIPD_BOUNDS
 
-    @property
-    def uses_predictor(self) -> bool:
-        return True
-
-    @property
-    def model(self) -> Plant | None:
-        return self.model_plant
-
     def _fill_law(self, g: dict[str, FloatArray], out: FloatArray) -> None:
         if self.controller == "pipd":
             fill_pipd(g, out)
@@ -181,18 +190,13 @@ class SmithPredictor(Structure):
 
 
 @dataclass(frozen=True)
-class ModifiedSmithPredictor(Structure):
+class ModifiedSmithPredictor(_Predictor):
     """Modified Smith predictor (Majhi & Atherton) with a PI-PD main controller.
 
     u1 = Kp1·e + Ki∫e − (Kp2·yf + Kd·dyf/dt) − Kc1·ym,  u = u1 − Kc2·(y − ymd),
     yf = ym + (y − ymd), e = r − yf (STRUCTURES.md §3, a reconstruction).
     Kc1 = Kc2 = 0 is the classical Smith predictor with PI-PD.
-
-    Attributes:
-        model_plant: the predictor's model Gm e^{-θm s}; None = the plant itself.
     """
-
-    model_plant: Plant | None = None
 
     key = "msp-pipd"
     title = "modified Smith predictor + PI-PD"
@@ -204,14 +208,6 @@ class ModifiedSmithPredictor(Structure):
     def default_bounds(self) -> dict[str, tuple[float, float]]:
         # Kc2 closes 1 + Kc2·G·e^{-θs}: stable for -1 < Kc2 < Ku (≈ 1.1–1.3 for G1–G3).
         return _PIPD_BOUNDS | {"Kc1": (0.0, 5.0), "Kc2": (0.0, 1.0)}
-
-    @property
-    def uses_predictor(self) -> bool:
-        return True
-
-    @property
-    def model(self) -> Plant | None:
-        return self.model_plant
 
     def _fill_law(self, g: dict[str, FloatArray], out: FloatArray) -> None:
         fill_pipd(g, out)
