@@ -122,3 +122,17 @@ def test_sweep_over_delay_and_gain_mismatch() -> None:
     assert nominal["F"] == expected
     assert len({round(r["F"], 9) for r in rows}) == len(rows)  # every case differs
     assert rows[-1]["profile"].startswith("sine")
+
+
+def test_msp_can_be_tuned_on_an_unstable_plant() -> None:
+    from deadtime.optimize import HBO
+    from deadtime.study import tune
+
+    plant = parse_plant("exp(-0.5s)/(s-1)")
+    structure = make_structure("msp-pipd", bounds_override={"Kc2": (0.0, 2.0)})
+    result = tune(plant, structure, HBO(pop_size=12), max_iter=8, seed=0,
+                  objective=Objective.paper(10.0, 1.0),
+                  scenario=Scenario(t_final=60.0, disturbance_time=30.0))
+    assert result.metrics["diverged"] is False
+    assert result.gains["Kc2"] > 1.0  # the disturbance loop needs Kc2·K > 1 to be stable
+    assert result.metrics["iae"] < 2.0
