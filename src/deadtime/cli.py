@@ -339,6 +339,55 @@ def _cmd_margins(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_campaign(args: argparse.Namespace) -> int:
+    from deadtime.campaign import Store, load_campaign, open_executor, run_campaign
+
+    if args.action == "run":
+        campaign = load_campaign(args.spec)  # a bad spec fails before the store is touched
+        with open_executor(args.executor) as executor, Store(args.store) as store:
+            try:
+                counts = run_campaign(campaign, store, executor)
+            except RuntimeError as exc:
+                print(f"deadtime: {exc}", file=sys.stderr)
+                return 1
+        print(f"{campaign.name}: {len(campaign.runs)} runs — {counts['done']} done now, "
+              f"{counts['failed']} failed, {counts['skipped']} already stored")
+        return 0
+    path = Path(args.store)
+    if not path.exists():
+        raise UsageError(f"{path}: no such store")
+    with Store(path) as store:
+        if args.action == "status":
+            rows = store.status()
+            width = max((len(r["group"]) for r in rows), default=5)
+            print(f"{'group':<{width}}  done  failed  pending")
+            for r in rows:
+                print(f"{r['group']:<{width}}  {r['done']:>4}  {r['failed']:>6}  {r['pending']:>7}")
+            total = {k: sum(r[k] for r in rows) for k in ("done", "failed", "pending")}
+            print(f"{'total':<{width}}  {total['done']:>4}  {total['failed']:>6}  "
+                  f"{total['pending']:>7}")
+            return 0
+        rows = store.rows()
+    from deadtime.report.files import write_csv
+
+    if args.action == "export":
+        gains = sorted({k for r in rows if r["gains"] for k in r["gains"]})
+        table = [{"run_id": r["run_id"], "index": r["index"], "group": r["group"],
+                  "status": r["status"], "F": r["fun"], "seconds": r["seconds"],
+                  "error": r["error"], "seed_index": r["spec"]["seed_index"]}
+                 | {g: (r["gains"] or {}).get(g) for g in gains} for r in rows]
+        write_csv(Path(args.csv), table)
+        print(f"{len(table)} rows written to {args.csv}")
+        return 0
+    from deadtime.report.campaign import write_campaign_report
+
+    out = Path(args.out)
+    _prepare_out_dir(out, args.force)
+    report = write_campaign_report(rows, out)
+    print(f"report: {report}")
+    return 0
+
+
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from deadtime.report import write_report
     from deadtime.study import StudyConfig, load_config, run_study
@@ -424,6 +473,27 @@ def build_parser() -> argparse.ArgumentParser:
     mar.add_argument("--gains", required=True, metavar="K=V,...",
                      help="every gain of the structure")
     mar.set_defaults(handler=_cmd_margins)
+
+    camp = sub.add_parser("campaign", help="many runs from a TOML spec, stored in SQLite",
+                          description="Run, inspect and export campaigns of tuning runs.")
+    csub = camp.add_subparsers(dest="action", parser_class=_Parser, metavar="ACTION",
+                               required=True)
+    crun = csub.add_parser("run", help="run what the store does not have yet")
+    crun.add_argument("spec", metavar="SPEC.toml")
+    crun.add_argument("--store", required=True, metavar="FILE.sqlite")
+    crun.add_argument("--executor", default="process", metavar="KIND",
+                      help="serial | process[:N] (default: one per core) | dask:local | "
+                           "dask:tcp://HOST:PORT")
+    cstat = csub.add_parser("status", help="done / failed / pending per group")
+    cstat.add_argument("store", metavar="FILE.sqlite")
+    cexp = csub.add_parser("export", help="every run as CSV")
+    cexp.add_argument("store", metavar="FILE.sqlite")
+    cexp.add_argument("--csv", required=True, metavar="FILE.csv")
+    crep = csub.add_parser("report", help="statistics per group as CSV and HTML")
+    crep.add_argument("store", metavar="FILE.sqlite")
+    crep.add_argument("--out", required=True, metavar="DIR")
+    crep.add_argument("--force", action="store_true")
+    camp.set_defaults(handler=_cmd_campaign)
 
     rep = sub.add_parser("reproduce", help="run the seed paper's study and write a report",
                          description="G1–G3 × {PI-PD, SP + PI-PD, MSP + PI-PD} × {HBO, FPA, "

@@ -109,6 +109,7 @@ class RunSpec:
     preset: str | None = None
     derivative: str = "ideal"
     fixed: Mapping[str, float] = field(default_factory=dict)
+    optimizer_options: Mapping[str, Any] = field(default_factory=dict)
 
     @property
     def cell(self) -> tuple[str, str, str, str]:
@@ -118,7 +119,7 @@ class RunSpec:
         return np.random.SeedSequence(self.root_seed, spawn_key=(self.index,))
 
     def build(self) -> tuple[Plant, Structure, Optimizer]:
-        options: dict[str, Any] = {"pop_size": self.pop_size}
+        options: dict[str, Any] = {"pop_size": self.pop_size, **self.optimizer_options}
         if self.preset:
             options["preset"] = self.preset
         structure = make_structure(self.structure, derivative=self.derivative,
