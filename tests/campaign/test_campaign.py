@@ -173,7 +173,7 @@ def test_corrupt_or_foreign_stores_are_refused_untouched(
     [
         (("seeds = 2", "sedes = 2"), "unknown key(s) in [campaign]: ['sedes']"),
         (('name = "hbo"', 'name = "hbx"'), "unknown optimizer 'hbx'"),
-        (('name = "hbo"', 'name = "hbo"\npop = 3'), "unexpected keyword argument 'pop'"),
+        (('name = "hbo"', 'name = "hbo"\npop = 3'), "unknown option(s) ['pop']"),
         (("t_final = 40.0", "t_final = nan"), "t_final must be finite"),
         (("t_final = 40.0", "t_final = 40.0\nwind = 3"), "unknown key(s) ['wind']"),
         (('"G1",', '"exp(-s/(s+1)",'), "campaign.plants[0]"),

@@ -6,6 +6,7 @@ and bounds.
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 from deadtime.optimize.base import History, IterationInfo, Optimizer, OptimizeResult, State
@@ -41,7 +42,12 @@ def make_optimizer(key: str, **options: Any) -> Optimizer:
         raise ValueError(
             f"unknown optimizer {key!r}; choose one of {', '.join(_REGISTRY)}"
         ) from None
-    return cls(**options)
+    try:
+        return cls(**options)
+    except TypeError:
+        known = sorted(f.name for f in dataclasses.fields(cls))
+        unknown = sorted(set(options) - set(known))
+        raise ValueError(f"{key}: unknown option(s) {unknown}; it takes {known}") from None
 
 
 __all__ = [

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any, ClassVar
 
 import numpy as np
@@ -152,8 +152,8 @@ class Optimizer(ABC):
     def describe(self) -> dict[str, Any]:
         """Hyperparameters as a JSON-ready dict."""
         out: dict[str, Any] = {"name": self.name}
-        for key in self.__dataclass_fields__:
-            out[key] = getattr(self, key)
+        for f in fields(self):
+            out[f.name] = getattr(self, f.name)
         return out
 
 

@@ -19,6 +19,9 @@ from deadtime.optimize.base import (
 
 BatchFunction = Callable[[FloatArray], ArrayLike]
 
+# A population whose state would need more than this is refused up front.
+MAX_STATE_BYTES = 2 * 1024**3
+
 
 def _iterations(optimizer: Optimizer, budget: int | None, max_iter: int | None) -> int:
     for name, value in (("budget", budget), ("max_iter", max_iter)):
@@ -67,6 +70,16 @@ def minimize(
     """
     lower, upper = as_bounds(bounds)
     iterations = _iterations(optimizer, budget, max_iter)
+    # population, candidates, velocities/previous, random draws: about 8 arrays of (N, d)
+    need = 8 * 8 * optimizer.pop_size * lower.size
+    if need > MAX_STATE_BYTES:
+        raise ValueError(
+            f"{optimizer.name}: pop_size {optimizer.pop_size} in {lower.size} dimensions needs "
+            f"about {need / 1024**3:.1f} GiB of optimizer state; the limit is "
+            f"{MAX_STATE_BYTES / 1024**3:.0f} GiB"
+        )
+    if isinstance(seed, int | np.integer) and not isinstance(seed, bool) and seed < 0:
+        raise ValueError(f"seed must be >= 0, got {seed}")
     rng = np.random.default_rng(seed)
     state = optimizer.start(lower, upper, iterations, rng)
     hist_nit: list[int] = []

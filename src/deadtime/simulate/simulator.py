@@ -17,6 +17,15 @@ from deadtime.structures.base import CW, KD, Structure
 
 FloatArray = NDArray[np.float64]
 
+# Memory the simulator may ask for at once (traces, delay histories).
+MAX_BYTES = 4 * 1024**3
+
+
+def _check_memory(what: str, nbytes: float, fix: str) -> None:
+    if nbytes > MAX_BYTES:
+        raise ValueError(f"{what} would need {nbytes / 1024**3:.1f} GiB (limit "
+                         f"{MAX_BYTES / 1024**3:.0f} GiB); {fix}")
+
 
 class InternalStabilityWarning(UserWarning):
     """The chosen structure cannot be internally stable for this plant."""
@@ -87,6 +96,10 @@ class Simulator:
             delays = profile.values(self.time)
             if np.all(delays == delays[0]):  # constant: the exact constant-delay path
                 true_plant, delays = self.plant.with_delay(float(delays[0])), None
+        longest = max(true_plant.delay, profile.max_delay if profile else 0.0,
+                      (self.structure.model or self.plant).delay)
+        _check_memory(f"a delay of {longest:g} s at dt = {dt:g} s",
+                      2 * 8 * 16 * (longest / dt + 2), "raise dt or shorten the delay")
         plant_zoh = discretize(true_plant, dt)
         # The predictor's model defaults to the nominal plant (its constant delay).
         model = self.structure.model or self.plant
@@ -149,6 +162,9 @@ class Simulator:
         sc = self.scenario
         n = law.shape[0]
         steps = sc.steps
+        if trace:
+            _check_memory(f"tracing {n} candidates over {steps + 1} samples",
+                          2 * 8 * n * (steps + 1), "trace fewer candidates or raise dt")
         acc = np.zeros((n, 10))
         div = np.full(n, -1, dtype=np.int64)
         shape = (n, steps + 1) if trace else (0, 0)
