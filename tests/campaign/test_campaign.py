@@ -219,3 +219,36 @@ def test_status_export_and_report(spec: Path, tmp_path: Path,
     assert len(lines) == 33 and lines[0].startswith("run_id,index,group,status,F")
     assert main(["campaign", "report", str(path), "--out", str(tmp_path / "rep")]) == 0
     assert "statistics.csv" in (tmp_path / "rep" / "report.html").read_text()
+
+
+@pytest.mark.parametrize("name", ["../../etc/passwd", "a/b", ".hidden", "", "x" * 100, "a b"])
+def test_campaign_names_cannot_be_paths(tmp_path: Path, name: str) -> None:
+    from deadtime.campaign import campaign_from_mapping
+
+    with pytest.raises(ValueError, match=r"campaign\.name"):
+        campaign_from_mapping({"campaign": {"name": name, "plants": ["G1"],
+                                            "structures": ["pipd"],
+                                            "optimizers": [{"name": "random"}]}})
+
+
+@pytest.mark.parametrize(
+    ("table", "fragment"),
+    [
+        ({"plants": "G1"}, "campaign.plants"),
+        ({"structures": ["pipd", 3]}, "unknown 3"),
+        ({"optimizers": ["hbo"]}, "campaign.optimizers[0]"),
+        ({"seeds": 10**9}, "campaign.seeds"),
+        ({"root_seed": -1}, "campaign.root_seed"),
+        ({"objective": {"w1": float("nan")}}, "weights must be finite"),
+        ({"objective": {"w3": 1.0}}, "takes w1 and w2"),
+        ({"scenarios": [{"dt": "fast"}]}, "dt must be a number"),
+        ({"scenarios": [{"name": "a"}, {"name": "a"}]}, "names must differ"),
+        ({"scenarios": [{"t_final": 1e300, "dt": 1e-300}]}, "exceeds the limit"),
+    ],
+)
+def test_spec_values_of_the_wrong_type_or_size(table: dict, fragment: str) -> None:
+    from deadtime.campaign import campaign_from_mapping
+
+    base = {"plants": ["G1"], "structures": ["pipd"], "optimizers": [{"name": "random"}]}
+    with pytest.raises(ValueError, match=pytest.importorskip("re").escape(fragment)):
+        campaign_from_mapping({"campaign": base | table})

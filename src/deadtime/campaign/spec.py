@@ -6,6 +6,7 @@ import hashlib
 import itertools
 import json
 import math
+import re
 import tomllib
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -23,6 +24,7 @@ TOP_KEYS = {"name", "root_seed", "seeds", "pop_size", "iterations", "plants", "s
             "optimizers", "scenarios", "objective", "derivative"}
 SCENARIO_KEYS = {f.name for f in fields(Scenario)} | {"name"}
 MAX_RUNS = 1_000_000
+SAFE_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]{0,63}")  # usable as a file name, no path
 
 
 def _require(cond: bool, where: str, message: str) -> None:
@@ -78,6 +80,9 @@ def campaign_from_mapping(data: dict[str, Any], where: str = "spec") -> Campaign
     _require(not unknown, where,
              f"unknown key(s) in [campaign]: {unknown}; known: {sorted(TOP_KEYS)}")
     name = c.get("name", "campaign")
+    _require(isinstance(name, str) and bool(SAFE_NAME.fullmatch(name)),
+             f"{where}: campaign.name",
+             f"must be a plain name (letters, digits, _ . -; no path), got {name!r}")
     ints = {"root_seed": (0, 2**63 - 1), "seeds": (1, 10_000), "pop_size": (2, 100_000),
             "iterations": (1, 1_000_000)}
     values: dict[str, int] = {}

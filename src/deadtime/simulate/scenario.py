@@ -71,6 +71,12 @@ class Scenario:
         if self.t_final <= 0.0:
             raise ValueError(f"t_final must be > 0, got {self.t_final!r}")
         ratio = self.t_final / self.dt
+        if not ratio <= MAX_STEPS:
+            raise ValueError(
+                f"t_final/dt = {ratio:.3g} steps exceeds the limit of {MAX_STEPS:.0e} "
+                f"(about {min(ratio, 1e30) * 8 / 1e9:.3g} GB per traced signal); raise dt or "
+                "shorten the horizon"
+            )
         if abs(ratio - round(ratio)) > 1e-6 * max(1.0, ratio):
             raise ValueError(f"t_final ({self.t_final:g}) must be a multiple of dt ({self.dt:g})")
         if round(ratio) > MAX_STEPS:
