@@ -8,9 +8,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import sys
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NoReturn
@@ -80,19 +78,6 @@ def _finite_float(text: str) -> float:
     if math.isnan(value):
         raise argparse.ArgumentTypeError("NaN is not allowed")
     return value
-
-
-def write_atomic(path: Path, text: str) -> None:
-    """Write text to path through a temporary file renamed into place."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", newline="") as handle:
-            handle.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def _add_scenario_options(p: argparse.ArgumentParser) -> None:
@@ -206,11 +191,15 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     metrics = Metrics.from_kernel(out, sim)
     cost = float(objective.combine(metrics, scenario)[0])
     if args.out is not None:
+        from deadtime.report.files import write_text_atomic
+
+        if Path(args.out).is_dir():
+            raise UsageError(f"--out {args.out} is a folder; give a file name such as run.csv")
         columns = response.to_columns(0)
         lines = [",".join(columns)]
         rows = zip(*columns.values(), strict=True)
         lines += [",".join(repr(float(v)) for v in row) for row in rows]
-        write_atomic(Path(args.out), "\n".join(lines) + "\n")
+        write_text_atomic(Path(args.out), "\n".join(lines) + "\n")
     summary: dict[str, Any] = {
         "plant": str(plant),
         "structure": structure.key,

@@ -32,7 +32,9 @@ def write_tune_outputs(result: TuneResult, scenario: Scenario, out: Path,
         "derivative": result.structure.derivative,
         "optimizer": opt.optimizer,
         "seed": seed,
-        "scenario": dataclasses.asdict(scenario),
+        "scenario": dataclasses.asdict(scenario) | {"plant_delay": (
+            {"kind": scenario.plant_delay.kind, **dataclasses.asdict(scenario.plant_delay)}
+            if scenario.plant_delay else None)},
         "gains": result.gains,
         "F": result.fun,
         "metrics": result.metrics,
