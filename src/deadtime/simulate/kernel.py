@@ -369,13 +369,6 @@ def _run_block_lanes(  # type: ignore[no-untyped-def]
     t_out = np.full(nb, np.nan)
     yn_prev = np.zeros(nb)
     active = np.ones(nb, dtype=np.bool_)
-    y = np.zeros(nb)
-    dq = np.zeros(nb)
-    ym = np.zeros(nb)
-    ymd = np.zeros(nb)
-    qm = np.zeros(nb)
-    u = np.zeros(nb)
-    u1e = np.zeros(nb)
     m_now = (m_m == 0) and not m_frac
     pred = 1.0 if predictor else 0.0
     ndt = filter_n * dt
