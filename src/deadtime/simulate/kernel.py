@@ -330,7 +330,10 @@ def _run_block_lanes(  # type: ignore[no-untyped-def]
     acc, div_step, trace_y, trace_u,
 ):
     # One lane at a time within each step: for blocks too small to vectorize.
-    # Every expression is the vector kernel's, in the same order.
+    # Every expression is the vector kernel's, in the same order. The set-up is
+    # written out again on purpose: the vector kernel needs its lane arrays as
+    # separate allocations (views of one table alias, and aliasing stops the
+    # compiler from vectorizing: measured 27.7 vs 20.5 ns per step).
     nx = p_phi.shape[0]
     nm = m_phi.shape[0]
     trace = trace_y.shape[1] > 0
