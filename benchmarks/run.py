@@ -1,0 +1,187 @@
+"""deadtime's performance, side by side with the peer a Python user would write.
+
+    python benchmarks/run.py [--quick] [--json]
+
+1. per-candidate cost of MSP + PI-PD on G2 (t_sim = 100 s, dt = 0.01, batch 25)
+   for deadtime and for python-control + Padé(10) (``benchmarks/peer.py``), the
+   ratio, and the peer's error in F against deadtime's exact-delay value;
+2. ns per candidate per simulated step, against an estimate of the flops per step;
+3. scaling in horizon, delay, batch size and plant order (skipped with --quick);
+4. paper-budget tuning runs (HBO, FPA 25 × 30): wall time and share outside the kernel;
+5. ``deadtime reproduce --seeds 30`` wall time (skipped with --quick: ~8 min).
+
+Targets (issue 8): ≥ 300× the peer; ≤ 20 ns per candidate-step; flat in θ (10 %);
+outside-kernel share ≤ 15 %. All numbers come from this one run on this machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).parent))
+
+GAINS = (6.8, 0.54, 19.4, 1.2, 0.5, 0.1)
+
+
+def median_time(fn, repeats: int) -> float:  # type: ignore[no-untyped-def]
+    fn()
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def flops_per_step(nx: int, nm: int) -> int:
+    """Multiply-adds counted as 2 flops: outputs, law, three state updates."""
+    outputs = 2 * (2 * nx) + 2 * (3 * nm)  # y, dy/dt; ym, ymd, model derivative
+    law = 30  # law, limits, integrator, cost sums
+    updates = 2 * (nx * nx + 2 * nx) + 2 * (2 * nm * nm + 3 * nm)
+    return outputs + law + updates
+
+
+def section_peer(quick: bool) -> dict[str, float]:
+    from deadtime import G2, BatchCost, Scenario, make_structure
+    from peer import peer_cost
+
+    structure = make_structure("msp-pipd", derivative="filtered")
+    cost = BatchCost(G2, structure, Scenario())
+    rng = np.random.default_rng(0)
+    low, high = np.array(structure.bounds).T
+    batch = low + (high - low) * rng.random((25, len(low)))
+    batch[0] = GAINS
+    ours = median_time(lambda: cost(batch), 10 if quick else 30) / 25
+    peer = median_time(lambda: peer_cost(GAINS), 3 if quick else 10)
+    f_ours = float(cost(np.array([GAINS]))[0])
+    f_peer = peer_cost(GAINS)
+    steps = Scenario().steps + 1
+    nx = G2.order
+    return {"per_eval_ms": ours * 1e3, "peer_per_eval_ms": peer * 1e3,
+            "ratio_vs_peer": peer / ours, "ns_per_step": ours / steps * 1e9,
+            "flops_per_step": flops_per_step(nx, nx),
+            "gflops": flops_per_step(nx, nx) / (ours / steps) / 1e9,
+            "F_deadtime": f_ours, "F_peer": f_peer,
+            "peer_rel_error_F": abs(f_peer - f_ours) / abs(f_ours)}
+
+
+def section_scaling() -> dict[str, list[tuple[float, float]]]:
+    from deadtime import BatchCost, Plant, Scenario, make_structure
+
+    structure = make_structure("msp-pipd")
+    base = np.tile(np.array(GAINS)[None, :], (32, 1))
+    out: dict[str, list[tuple[float, float]]] = {}
+    g2 = Plant((1.0,), (1.0, 3.0, 3.0, 1.0), 5.0)
+    rows = []
+    for steps in (10**3, 10**4, 10**5, 10**6):
+        sc = Scenario(t_final=steps * 0.01, dt=0.01, disturbance_time=steps * 0.005)
+        cost = BatchCost(g2, structure, sc)
+        per = median_time(lambda cost=cost: cost(base), 3)
+        rows.append((steps, per / (32 * (steps + 1)) * 1e9))
+    out["ns_per_step_vs_steps"] = rows
+    rows = []
+    for theta in (0.1, 1.0, 10.0, 100.0):
+        cost = BatchCost(g2.with_delay(theta), structure, Scenario(t_final=300.0,
+                                                                    disturbance_time=150.0))
+        rows.append((theta, median_time(lambda cost=cost: cost(base), 3) / (32 * 30001) * 1e9))
+    out["ns_per_step_vs_delay"] = rows
+    rows = []
+    cost = BatchCost(g2, structure, Scenario())
+    for n in (1, 10, 100, 1000, 10000):
+        x = np.tile(np.array(GAINS)[None, :], (n, 1))
+        rows.append((n, median_time(lambda x=x: cost(x), 3 if n < 1000 else 1) / (n * 10001) * 1e9))
+    out["ns_per_step_vs_batch"] = rows
+    rows = []
+    for order in range(1, 9):
+        plant = Plant((1.0,), tuple(np.poly([-1.0] * order)), 5.0)
+        cost = BatchCost(plant, structure, Scenario())
+        rows.append((order, median_time(lambda cost=cost: cost(base), 3) / (32 * 10001) * 1e9))
+    out["ns_per_step_vs_order"] = rows
+    return out
+
+
+def section_tuning() -> dict[str, dict[str, float]]:
+    from deadtime import G2, BatchCost, Objective, make_structure
+    from deadtime.optimize import FPA, HBO, minimize
+
+    structure = make_structure("msp-pipd")
+    out = {}
+    for opt in (HBO(), FPA(preset="paper")):
+        cost = BatchCost(G2, structure, objective=Objective.paper(10.0, 1.0))
+        inside = [0.0]
+
+        def timed(x, cost=cost, inside=inside):  # type: ignore[no-untyped-def]
+            start = time.perf_counter()
+            values = cost(x)
+            inside[0] += time.perf_counter() - start
+            return values
+
+        minimize(timed, opt, bounds=structure.bounds, max_iter=2, seed=0)
+        inside[0] = 0.0
+        start = time.perf_counter()
+        res = minimize(timed, opt, bounds=structure.bounds, max_iter=30, seed=1)
+        wall = time.perf_counter() - start
+        # time inside the compiled kernel itself: the same evaluations, batched per call
+        best = structure.expand(res.x[None, :])
+        kernel = median_time(lambda c=cost, b=best: c._sim.run(b), 20)
+        kernel_total = kernel * res.nfev
+        out[opt.name + (" paper" if opt.preset else "")] = {
+            "wall_s": wall, "nfev": res.nfev, "cost_calls_s": inside[0],
+            "kernel_s": kernel_total, "outside_kernel_share": 1.0 - kernel_total / wall}
+    return out
+
+
+def section_reproduce() -> float:
+    with tempfile.TemporaryDirectory() as folder:
+        start = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "deadtime.cli", "reproduce", "--seeds", "30",
+                        "--out", str(Path(folder) / "r")], check=True, capture_output=True)
+        return time.perf_counter() - start
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="items 1, 2 and 4 only")
+    parser.add_argument("--json", action="store_true", help="end with one JSON object")
+    args = parser.parse_args()
+    result: dict[str, object] = {}
+    peer = section_peer(args.quick)
+    result.update(peer)
+    print("1-2. MSP + PI-PD on G2, t_sim = 100 s, dt = 0.01 s, batch of 25 (filtered derivative)")
+    print(f"  deadtime            : {peer['per_eval_ms']:.3f} ms per candidate")
+    print(f"  python-control+Padé : {peer['peer_per_eval_ms']:.1f} ms per candidate")
+    print(f"  ratio               : {peer['ratio_vs_peer']:.0f}x  (target >= 300x)")
+    print(f"  F: deadtime {peer['F_deadtime']:.5f} (exact delay), peer {peer['F_peer']:.5f} "
+          f"(Padé 10): relative error {peer['peer_rel_error_F']:.2e}")
+    print(f"  {peer['ns_per_step']:.1f} ns per candidate-step (target <= 20) for about "
+          f"{peer['flops_per_step']} flops: {peer['gflops']:.1f} GFLOP/s on one core")
+    tuning = section_tuning()
+    result["tuning"] = tuning
+    print("4. paper-budget tuning runs (25 x 30), MSP + PI-PD on G2")
+    for name, row in tuning.items():
+        print(f"  {name:<10}: {row['wall_s']:.3f} s for {row['nfev']} evaluations; outside the "
+              f"kernel {row['outside_kernel_share']:.1%} (target <= 15 %)")
+    if not args.quick:
+        scaling = section_scaling()
+        result["scaling"] = scaling
+        print("3. scaling (ns per candidate-step, batch of 32 unless stated)")
+        for key, rows in scaling.items():
+            print(f"  {key}: " + ", ".join(f"{x:g} -> {v:.1f}" for x, v in rows))
+        seconds = section_reproduce()
+        result["reproduce_seeds30_s"] = seconds
+        print(f"5. deadtime reproduce --seeds 30: {seconds:.0f} s")
+    if args.json:
+        print(json.dumps(result))
+
+
+if __name__ == "__main__":
+    main()
