@@ -67,14 +67,23 @@ class Objective:
         }
         return sum(w * bounds[name] for name, w in self.weights.items())
 
-    def combine(self, metrics: Metrics, scenario: Scenario) -> FloatArray:
-        """F for every candidate; diverged ones get a finite penalty graded by how early."""
+    def combine(self, metrics: Metrics, scenario: Scenario,
+                base: float | None = None) -> FloatArray:
+        """F for every candidate; diverged ones get a finite penalty graded by how early.
+
+        ``base`` is ``penalty_base(scenario)``, passed in by callers that cache it.
+        """
         total = np.zeros_like(metrics.iae)
         for name, w in self.weights.items():
-            # A rise that never reaches 90 % counts as the whole horizon.
-            total += w * np.nan_to_num(getattr(metrics, name), nan=scenario.t_final)
-        base = self.penalty_base(scenario)
-        early = 1.0 - np.nan_to_num(metrics.diverged_at, nan=scenario.t_final) / scenario.t_final
+            value = getattr(metrics, name)
+            if name in ("rise_time", "settling_time"):
+                # a rise that never reaches 90 % counts as the whole horizon
+                value = np.where(np.isnan(value), scenario.t_final, value)
+            total += w * value
+        if base is None:
+            base = self.penalty_base(scenario)
+        at = np.where(metrics.diverged, metrics.diverged_at, scenario.t_final)
+        early = 1.0 - at / scenario.t_final
         return np.where(metrics.diverged, base * (1.0 + early), total)
 
 
@@ -90,6 +99,7 @@ class BatchCost:
     scenario: Scenario = field(default_factory=Scenario)
     objective: Objective = field(default_factory=Objective)
     _sim: Simulator = field(init=False, repr=False, compare=False)
+    _base: float = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if self.scenario.reference == 0.0 and any(
@@ -97,6 +107,7 @@ class BatchCost:
         ):
             raise ValueError("overshoot, rise and settling time need a non-zero reference step")
         object.__setattr__(self, "_sim", Simulator(self.plant, self.structure, self.scenario))
+        object.__setattr__(self, "_base", self.objective.penalty_base(self.scenario))
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -114,4 +125,4 @@ class BatchCost:
         return evaluate_metrics(self._sim, self.structure.expand(np.atleast_2d(free)))
 
     def __call__(self, free: ArrayLike) -> FloatArray:
-        return self.objective.combine(self.metrics(free), self.scenario)
+        return self.objective.combine(self.metrics(free), self.scenario, self._base)

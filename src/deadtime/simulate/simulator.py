@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -85,6 +85,8 @@ class Simulator:
     _noise: FloatArray = field(init=False, repr=False)
     _plant_delay: tuple[FloatArray, FloatArray, NDArray[np.int64], NDArray[np.bool_]] = field(
         init=False, repr=False)
+    _window: tuple[int, int] = field(init=False, repr=False)
+    _statics: tuple[Any, ...] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         check_internal_stability(self.plant, self.structure)
@@ -120,6 +122,22 @@ class Simulator:
             rng = np.random.default_rng(sc.noise_seed)
             noise = rng.normal(0.0, sc.noise_std, sc.steps + 1)
         object.__setattr__(self, "_noise", noise)
+        object.__setattr__(self, "_window", self._compute_window())
+        # Everything the kernel takes that does not change between calls, built once:
+        # per-call Python work is a measurable share of a sequential optimizer's run.
+        m = model_zoh
+        g0, g1, p_m, p_frac = per_step
+        statics = (
+            (plant_zoh.phi, g0, g1, plant_zoh.c, plant_zoh.ca, plant_zoh.cb, p_m, p_frac,
+             self.structure.uses_predictor, m.phi, m.gamma, m.gamma0, m.gamma1, m.c, m.ca,
+             m.cb, m.m, m.fractional),
+            (self.structure.filter_n, sc.dt, sc.steps, sc.reference,
+             sc.index_of(sc.reference_time), sc.disturbance, sc.index_of(sc.disturbance_time),
+             sc.u_min, sc.u_max,
+             sc.divergence_bound * max(1.0, abs(sc.reference), abs(sc.disturbance)),
+             self._noise, self._window[1]),
+        )
+        object.__setattr__(self, "_statics", statics)
 
     @property
     def time(self) -> FloatArray:
@@ -144,6 +162,9 @@ class Simulator:
         It runs from the reference step to the disturbance step (or the end),
         so that step-response figures are not polluted by the load response.
         """
+        return self._window
+
+    def _compute_window(self) -> tuple[int, int]:
         sc = self.scenario
         start = sc.index_of(sc.reference_time)
         end = sc.steps + 1
@@ -170,22 +191,9 @@ class Simulator:
         shape = (n, steps + 1) if trace else (0, 0)
         ty = np.zeros(shape)
         tu = np.zeros(shape)
-        p, m = self._plant_zoh, self._model_zoh
-        g0, g1, p_m, p_frac = self._plant_delay
-        _, window_end = self.step_window()
-        run_batch(
-            law,
-            p.phi, g0, g1, p.c, p.ca, p.cb, p_m, p_frac,
-            self.structure.uses_predictor, m.phi, m.gamma, m.gamma0, m.gamma1, m.c, m.ca, m.cb,
-            m.m, m.fractional,
-            self.structure.derivative == "ideal" and bool(np.any(law[:, KD] != 0.0)),
-            self.structure.filter_n,
-            sc.dt, steps, sc.reference, sc.index_of(sc.reference_time), sc.disturbance,
-            sc.index_of(sc.disturbance_time), sc.u_min, sc.u_max,
-            sc.divergence_bound * max(1.0, abs(sc.reference), abs(sc.disturbance)),
-            self._noise, window_end,
-            acc, div, ty, tu,
-        )
+        loop, options = self._statics
+        ideal = self.structure.derivative == "ideal" and bool(np.any(law[:, KD] != 0.0))
+        run_batch(law, *loop, ideal, *options, acc, div, ty, tu)  # type: ignore[call-arg]
         if trace:
             for i in np.flatnonzero(div >= 0):
                 ty[i, div[i]:] = np.nan
