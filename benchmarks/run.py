@@ -42,6 +42,17 @@ def median_time(fn, repeats: int) -> float:  # type: ignore[no-untyped-def]
     return statistics.median(times)
 
 
+def best_time(fn, repeats: int) -> float:  # type: ignore[no-untyped-def]
+    """The fastest of several timings: on a shared host, the least disturbed one."""
+    fn()
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - start)
+    return best
+
+
 def flops_per_step(nx: int, nm: int) -> int:
     """Multiply-adds counted as 2 flops: outputs, law, three state updates."""
     outputs = 2 * (2 * nx) + 2 * (3 * nm)  # y, dy/dt; ym, ymd, model derivative
@@ -85,26 +96,26 @@ def section_scaling() -> dict[str, list[tuple[float, float]]]:
     for steps in (10**3, 10**4, 10**5, 10**6):
         sc = Scenario(t_final=steps * 0.01, dt=0.01, disturbance_time=steps * 0.005)
         cost = BatchCost(g2, structure, sc)
-        per = median_time(lambda cost=cost: cost(base), 3)
+        per = best_time(lambda cost=cost: cost(base), 7)
         rows.append((steps, per / (32 * (steps + 1)) * 1e9))
     out["ns_per_step_vs_steps"] = rows
     rows = []
     for theta in (0.1, 1.0, 10.0, 100.0):
         cost = BatchCost(g2.with_delay(theta), structure, Scenario(t_final=300.0,
                                                                     disturbance_time=150.0))
-        rows.append((theta, median_time(lambda cost=cost: cost(base), 3) / (32 * 30001) * 1e9))
+        rows.append((theta, best_time(lambda cost=cost: cost(base), 7) / (32 * 30001) * 1e9))
     out["ns_per_step_vs_delay"] = rows
     rows = []
     cost = BatchCost(g2, structure, Scenario())
     for n in (1, 10, 100, 1000, 10000):
         x = np.tile(np.array(GAINS)[None, :], (n, 1))
-        rows.append((n, median_time(lambda x=x: cost(x), 3 if n < 1000 else 1) / (n * 10001) * 1e9))
+        rows.append((n, best_time(lambda x=x: cost(x), 7 if n < 1000 else 3) / (n * 10001) * 1e9))
     out["ns_per_step_vs_batch"] = rows
     rows = []
     for order in range(1, 9):
         plant = Plant((1.0,), tuple(np.poly([-1.0] * order)), 5.0)
         cost = BatchCost(plant, structure, Scenario())
-        rows.append((order, median_time(lambda cost=cost: cost(base), 3) / (32 * 10001) * 1e9))
+        rows.append((order, best_time(lambda cost=cost: cost(base), 7) / (32 * 10001) * 1e9))
     out["ns_per_step_vs_order"] = rows
     return out
 
@@ -173,7 +184,7 @@ def main() -> None:
     if not args.quick:
         scaling = section_scaling()
         result["scaling"] = scaling
-        print("3. scaling (ns per candidate-step, batch of 32 unless stated)")
+        print("3. scaling (ns per candidate-step, batch of 32 unless stated; best of 7)")
         for key, rows in scaling.items():
             print(f"  {key}: " + ", ".join(f"{x:g} -> {v:.1f}" for x, v in rows))
         seconds = section_reproduce()
