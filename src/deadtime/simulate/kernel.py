@@ -332,8 +332,9 @@ def _run_block_lanes(  # type: ignore[no-untyped-def]
     # One lane at a time within each step: for blocks too small to vectorize.
     # Every expression is the vector kernel's, in the same order. The set-up is
     # written out again on purpose: the vector kernel needs its lane arrays as
-    # separate allocations (views of one table alias, and aliasing stops the
-    # compiler from vectorizing: measured 27.7 vs 20.5 ns per step).
+    # separate allocations made in its own body: views of one table, or arrays
+    # returned by a helper, may alias as far as the compiler knows, and it then
+    # stops vectorizing (measured 27.7 and 28.0 vs 20.5 ns per step).
     nx = p_phi.shape[0]
     nm = m_phi.shape[0]
     trace = trace_y.shape[1] > 0
