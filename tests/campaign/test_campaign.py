@@ -96,7 +96,7 @@ def test_rerun_skips_what_is_stored(spec: Path, tmp_path: Path) -> None:
 def test_kill_and_resume_loses_nothing_and_stores_each_run_once(spec: Path,
                                                                 tmp_path: Path) -> None:
     slow = tmp_path / "slow.toml"
-    slow.write_text(SPEC.replace("iterations = 3", "iterations = 12")
+    slow.write_text(SPEC.replace("iterations = 3", "iterations = 25")
                     .replace("seeds = 2", "seeds = 3"))
     total = len(load_campaign(slow).runs)
     path = tmp_path / "killed.sqlite"
