@@ -67,6 +67,14 @@ class State:
         # np.minimum/np.maximum: several times faster than np.clip on tiny arrays
         return np.minimum(np.maximum(x, self.lower), self.upper)
 
+    def next_agent(self, agents: int) -> None:
+        """Sequential updates: move to the next agent; after the last, an iteration is done."""
+        cursor = self.extra["cursor"] + 1
+        if cursor == agents:
+            cursor = 0
+            self.nit += 1
+        self.extra["cursor"] = cursor
+
     def offer_best(self, x: FloatArray, f: float, *, ties: bool = False) -> None:
         """Keep (x, f) as the best so far if it is better (or equal, with ties=True)."""
         if f < self.best_f or (ties and f <= self.best_f):

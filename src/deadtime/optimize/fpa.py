@@ -147,13 +147,8 @@ class FPA(Optimizer):
 
     def _tell(self, state: State, X: FloatArray, f: FloatArray) -> None:
         if self.update == "sequential":
-            cursor = state.extra["cursor"]
-            self._accept(state, cursor, X[0], float(f[0]))
-            cursor += 1
-            if cursor == self.pop_size:
-                cursor = 0
-                state.nit += 1
-            state.extra["cursor"] = cursor
+            self._accept(state, state.extra["cursor"], X[0], float(f[0]))
+            state.next_agent(self.pop_size)
             return
         for i in range(self.pop_size):
             self._accept(state, i, X[i], float(f[i]))

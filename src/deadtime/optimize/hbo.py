@@ -153,7 +153,7 @@ class HBO(Optimizer):
             state.offer_best(state.X[c], state.F[c], ties=True)
         ranges = [colleague_range(c, self.degree, n) for c in range(n)]
         state.extra.update(heap_f=heap_f, heap_i=heap_i, ranges=ranges,
-                           order=self._order(), cursor=0, plan=None)
+                           order=self._order(), cursor=0)
 
     def _order(self) -> list[int]:
         """Nodes in the order they move within an iteration (HBO.m: c = N..2)."""
@@ -233,13 +233,8 @@ class HBO(Optimizer):
     def _tell(self, state: State, X: FloatArray, f: FloatArray) -> None:
         order = state.extra["order"]
         if self.update == "sequential":
-            cursor = state.extra["cursor"]
-            self._accept(state, order[cursor], X[0], float(f[0]))
-            cursor += 1
-            if cursor == len(order):
-                cursor = 0
-                state.nit += 1
-            state.extra["cursor"] = cursor
+            self._accept(state, order[state.extra["cursor"]], X[0], float(f[0]))
+            state.next_agent(len(order))
             return
         heap_i = state.extra["heap_i"]
         for solution, x, value in zip(state.extra["movers"], X, f, strict=True):
