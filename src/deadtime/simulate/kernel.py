@@ -19,25 +19,55 @@ Costs use the true (noise-free) error e = r − y: the trapezoid rule on the
 samples for ∫|e|, ∫e², ∫t|e|, ∫t e², and the exact integral of the held input
 for ∫|u|, ∫u². A candidate whose |y| or |u| exceeds the bound (or turns
 non-finite) stops; its step index is returned so the cost layer can grade it.
+
+Layout (why it is fast): candidates are simulated in blocks of ``lanes`` side by
+side, and one step of one candidate is a single pass of straight-line code over
+a table ``S[row, lane]`` that holds every per-candidate quantity. The plant and
+model orders, the lane count and the derivative mode are compile-time constants
+(one specialization per combination, cached on disk), so the small matrix
+products unroll and the lane loop is the innermost loop, which the compiler
+vectorizes. Coefficients are tuples (values, not memory) and every memory access
+in the lane loop is to ``S`` at a constant row, so nothing may alias and no
+run-time alias checks are needed; every load is unconditional, so the loop
+if-converts. Delay histories are copied in and out of ``S`` once per step.
+No fast-math flags, not even FMA contraction: every operation rounds as written,
+so the vector code and the one-lane code agree to the last bit and a candidate's
+result is the same alone or in any batch (with contraction the compiler fuses
+different products in vector and scalar code). It also keeps the delayed model
+of an integer model delay equal to the model's own past, so an unstable model's
+modes cancel in y − ym + ymd exactly.
 """
 
 from __future__ import annotations
 
-import numpy as np
-from numba import njit
+from collections.abc import Callable
+from typing import Any
 
-# Columns of the accumulator matrix returned by ``run_batch``.
+import numpy as np
+from numba import njit, typeof, types
+from numba.misc.special import literally
+from numba.np.unsafe.ndarray import to_fixed_tuple as _to_fixed_tuple
+
+# An intrinsic (array → tuple of a compile-time length); typed loosely for mypy.
+to_fixed_tuple: Any = _to_fixed_tuple
+
+# Columns of the accumulator matrix filled by ``run_batch``.
 ACC_COLUMNS = ("iae", "ise", "itae", "itse", "iau", "isu", "peak", "t10", "t90", "t_out")
 IAE, ISE, ITAE, ITSE, IAU, ISU, PEAK, T10, T90, T_OUT = range(len(ACC_COLUMNS))
 
-# Candidates simulated side by side. Each sample step is a chain of dependent
-# floating-point operations, so one candidate at a time is latency-bound;
-# interleaving a block of independent candidates keeps the FPU busy.
-BLOCK = 32
-# Below this many candidates the lane-by-lane kernel is faster (less loop overhead);
-# both kernels evaluate the same expressions in the same order, so a candidate's
-# result does not depend on which one ran it (tested to the last bit).
-MIN_VECTOR = 6
+# Lanes of a block for the bulk of a batch. Eight keeps a block's delay history
+# small enough to stay in cache for long delays (10^4 samples: 640 kB) and costs
+# little over wider blocks (measured 8.6 vs 7.2 ns per candidate-step at 32).
+VECTOR_LANES = 8
+# A remainder of up to this many candidates runs one lane at a time: a lone
+# candidate takes 31 ns per step, a padded block of eight 69 ns.
+SCALAR_TAIL = 2
+
+# Rows of the lane table S (one column per lane): gains, law and cost state,
+# the step's outputs and delay-history values; the states follow from STATES.
+(KPR, KPY, KI, KD, KC1, KC2, CW, INV_LAG, INV_NOW, INTEG, XF,
+ S_IAE, S_ISE, S_ITAE, S_ITSE, S_IAU, S_ISU, PEAK_ROW, T10_ROW, T90_ROW, T_OUT_ROW,
+ YN_PREV, ACTIVE, DIV, Y, U, V0, V1, W0, W1, V_NEW, W_NEW, STATES) = range(33)
 
 
 @njit(cache=True)
@@ -46,101 +76,54 @@ def _wrap(i, length):  # type: ignore[no-untyped-def]
     return i - length if i >= length else i
 
 
-@njit(cache=True)
-def run_batch(  # type: ignore[no-untyped-def]
-    law,
+@njit(cache=True, error_model="numpy")
+def _simulate(  # type: ignore[no-untyped-def]
+    # compile-time constants: orders, their squares, lanes per block, structure
+    nx, nm, nxx, nmm, lanes, predictor, ideal,
+    # the candidates law[first:first + count]
+    first, count, law,
     # plant: Φ, Γ0, Γ1, C, CA, CB, m, fractional; Γ0, Γ1, m, fractional per step
     # (S = K + 1 rows for a time-varying delay) or constant (S = 1)
     p_phi, p_g0, p_g1, p_c, p_ca, p_cb, p_m, p_frac,
     # model: Φ, Γ (delay-free), Γ0, Γ1 (delayed), C, CA, CB, m, fractional
-    predictor, m_phi, m_g, m_g0, m_g1, m_c, m_ca, m_cb, m_m, m_frac,
-    # controller options
-    ideal, filter_n,
-    # scenario
-    dt, n_steps, r_amp, k_ref, d_amp, k_dist, u_min, u_max, bound, noise, k_window_end,
+    m_phi, m_g, m_g0, m_g1, m_c, m_ca, m_cb, m_m, m_frac,
+    # controller and scenario
+    filter_n, dt, n_steps, r_amp, k_ref, d_amp, k_dist, u_min, u_max, bound, noise,
+    k_window_end,
     # outputs
     acc, div_step, trace_y, trace_u,
 ):
-    n = law.shape[0]
-    for start in range(0, n, BLOCK):
-        nb = min(BLOCK, n - start)
-        if nb >= MIN_VECTOR:
-            _run_block(
-                start, nb, law,
-                p_phi, p_g0, p_g1, p_c, p_ca, p_cb, p_m, p_frac,
-                predictor, m_phi, m_g, m_g0, m_g1, m_c, m_ca, m_cb, m_m, m_frac,
-                ideal, filter_n,
-                dt, n_steps, r_amp, k_ref, d_amp, k_dist, u_min, u_max, bound, noise,
-                k_window_end, acc, div_step, trace_y, trace_u,
-            )
-        else:
-            _run_block_lanes(
-                start, nb, law,
-                p_phi, p_g0, p_g1, p_c, p_ca, p_cb, p_m, p_frac,
-                predictor, m_phi, m_g, m_g0, m_g1, m_c, m_ca, m_cb, m_m, m_frac,
-                ideal, filter_n,
-                dt, n_steps, r_amp, k_ref, d_amp, k_dist, u_min, u_max, bound, noise,
-                k_window_end, acc, div_step, trace_y, trace_u,
-            )
-
-
-@njit(cache=True, fastmath={"contract"})
-def _run_block(  # type: ignore[no-untyped-def]
-    start, nb, law,
-    p_phi, p_g0, p_g1, p_c, p_ca, p_cb, p_m, p_frac,
-    predictor, m_phi, m_g, m_g0, m_g1, m_c, m_ca, m_cb, m_m, m_frac,
-    ideal, filter_n,
-    dt, n_steps, r_amp, k_ref, d_amp, k_dist, u_min, u_max, bound, noise, k_window_end,
-    acc, div_step, trace_y, trace_u,
-):
-    # Layout: states are (order, lane), so every inner loop runs over the lanes of
-    # the block with no branch that depends on the lane: the compiler vectorizes
-    # them. Step-level choices (delay read slots, derivative mode) are hoisted.
-    nx = p_phi.shape[0]
-    nm = m_phi.shape[0]
+    literally(nx)
+    literally(nm)
+    literally(nxx)
+    literally(nmm)
+    literally(lanes)
+    literally(predictor)
+    literally(ideal)
+    XP = STATES  # plant states
+    XM = XP + nx  # model states
+    XMD = XM + nm  # delayed-model states
+    NEW = XMD + nm  # next values of all three, written back after the step
+    pc = to_fixed_tuple(p_c, nx)
+    pca = to_fixed_tuple(p_ca, nx)
+    pphi = to_fixed_tuple(p_phi.ravel(), nxx)
+    mc = to_fixed_tuple(m_c, nm)
+    mca = to_fixed_tuple(m_ca, nm)
+    mphi = to_fixed_tuple(m_phi.ravel(), nmm)
+    mg = to_fixed_tuple(m_g, nm)
+    mg0 = to_fixed_tuple(m_g0, nm)
+    mg1 = to_fixed_tuple(m_g1, nm)
     trace = trace_y.shape[1] > 0
     has_noise = noise.shape[0] > 0
     tv = p_m.shape[0] > 1  # time-varying plant delay: Γ0, Γ1, m change per step
-    xp = np.zeros((nx, nb))
-    xp_next = np.zeros((nx, nb))
-    xm = np.zeros((nm, nb))
-    xm_next = np.zeros((nm, nb))
-    xmd = np.zeros((nm, nb))
-    xmd_next = np.zeros((nm, nb))
     # Ring buffers of length m + 2 hold v_{k-m-1} .. v_k; unwritten slots are zero
     # (the loop is at rest before t = 0).
     p_len = np.max(p_m) + 2
     m_len = m_m + 2
-    vbuf = np.zeros((p_len, nb))  # plant input history v = u + d
-    wbuf = np.zeros((m_len, nb))  # model input history u1
-    kpr = law[start:start + nb, 0].copy()
-    kpy = law[start:start + nb, 1].copy()
-    ki = law[start:start + nb, 2].copy()
-    kd = law[start:start + nb, 3].copy()
-    kc1 = law[start:start + nb, 4].copy()
-    kc2 = law[start:start + nb, 5].copy()
-    cw = law[start:start + nb, 6].copy()
-    integ = np.zeros(nb)
-    xf = np.zeros(nb)
-    s_iae = np.zeros(nb)
-    s_ise = np.zeros(nb)
-    s_itae = np.zeros(nb)
-    s_itse = np.zeros(nb)
-    s_iau = np.zeros(nb)
-    s_isu = np.zeros(nb)
-    peak = np.full(nb, -np.inf)
-    t10 = np.full(nb, np.nan)
-    t90 = np.full(nb, np.nan)
-    t_out = np.full(nb, np.nan)
-    yn_prev = np.zeros(nb)
-    active = np.ones(nb, dtype=np.bool_)
-    y = np.zeros(nb)
-    dq = np.zeros(nb)
-    ym = np.zeros(nb)
-    ymd = np.zeros(nb)
-    qm = np.zeros(nb)
-    u = np.zeros(nb)
-    u1e = np.zeros(nb)
+    # Allocated once: a table re-allocated per block loses its constant strides.
+    S = np.empty((NEW + nx + 2 * nm, lanes))
+    vbuf = np.empty((p_len, lanes))  # plant input history v = u + d
+    wbuf = np.empty((m_len, lanes))  # model input history u1
     m_now = (m_m == 0) and not m_frac
     pred = 1.0 if predictor else 0.0
     ndt = filter_n * dt
@@ -150,385 +133,239 @@ def _run_block(  # type: ignore[no-untyped-def]
     # degree one): the algebraic solve is one factor, with ("now") or without the
     # plant's current input. A singular law gives NaN, which the loop flags.
     beta = m_cb if (predictor and not m_now) else 0.0
-    inv_lag = np.ones(nb)
-    inv_now = np.ones(nb)
-    for j in range(nb):
-        div_step[start + j] = -1
-        if ideal:
-            d_lag = 1.0 + kd[j] * beta
-            d_now = 1.0 + kd[j] * (beta + p_cb)
-            inv_lag[j] = 1.0 / d_lag if abs(d_lag) >= 1e-12 else np.nan
-            inv_now[j] = 1.0 / d_now if abs(d_now) >= 1e-12 else np.nan
     # model-delay read weights (constant): the delayed model's input seen at t_k
     cm1 = m_cb if m_frac else 0.0
     cm0 = m_cb if (not m_frac and not m_now) else 0.0
-    pw = 0
-    mw = 0
-    n_active = nb
 
-    for k in range(n_steps + 1):
-        t = k * dt
-        r = r_amp if k >= k_ref else 0.0
-        d = d_amp if k >= k_dist else 0.0
-        nse = noise[k] if has_noise else 0.0
-        w = 0.5 if (k == 0 or k == n_steps) else 1.0
-        last = k == n_steps
-        g = k if tv else 0
-        m_k = p_m[g]
-        p_frac_k = p_frac[g]
-        p_now = m_k == 0 and not p_frac_k  # zero delay: the current input enters dy/dt
-        p_read0 = pw - m_k  # slot of v_{k-m}
-        if p_read0 < 0:
-            p_read0 += p_len
-        p_read1 = p_read0 - 1  # slot of v_{k-m-1}
-        if p_read1 < 0:
-            p_read1 += p_len
-        m_read0 = _wrap(mw + 2, m_len)
-        m_read1 = _wrap(mw + 1, m_len)
-        c_now = p_cb if p_now else 0.0
-        c1 = p_cb if p_frac_k else 0.0
-        c0 = p_cb if (not p_frac_k and not p_now) else 0.0
-        inv = inv_now if p_now else inv_lag
-
-        # outputs of plant and models
+    for start in range(first, first + count, lanes):
+        nb = min(lanes, first + count - start)  # lanes past nb are padding: inactive
+        S[:] = 0.0
+        vbuf[:] = 0.0
+        wbuf[:] = 0.0
         for j in range(nb):
-            y[j] = 0.0
-            dq[j] = 0.0
-        for a in range(nx):
-            ca = p_c[a]
-            cq = p_ca[a]
-            for j in range(nb):
-                y[j] += ca * xp[a, j]
-                dq[j] += cq * xp[a, j]
-        if predictor:
-            for j in range(nb):
-                ym[j] = 0.0
-                ymd[j] = 0.0
-                qm[j] = 0.0
-            for a in range(nm):
-                ca = m_c[a]
-                cq = m_ca[a]
-                for j in range(nb):
-                    ym[j] += ca * xm[a, j]
-                    ymd[j] += ca * xmd[a, j]
-                    qm[j] += cq * (xm[a, j] - xmd[a, j])
-
-        # the law, its limits, the costs: one pass over the lanes
-        for j in range(nb):
-            ymeas = y[j] + nse
-            yf = ymeas + ym[j] - ymd[j]
-            e = r - yf
-            e2 = pred * (ymeas - ymd[j])
-            base = kpr[j] * r - kpy[j] * yf + ki[j] * integ[j] - kc1[j] * ym[j]
+            for c in range(7):
+                S[c, j] = law[start + j, c]
+            S[ACTIVE, j] = 1.0
+        for j in range(lanes):
+            S[PEAK_ROW, j] = -np.inf
+            S[T10_ROW, j] = np.nan
+            S[T90_ROW, j] = np.nan
+            S[T_OUT_ROW, j] = np.nan
+            S[DIV, j] = -1.0
+            S[INV_LAG, j] = 1.0
+            S[INV_NOW, j] = 1.0
             if ideal:
-                q = (dq[j] + c_now * (d - kc2[j] * e2) + c1 * vbuf[p_read1, j]
-                     + c0 * vbuf[p_read0, j]
-                     + pred * (qm[j] - cm1 * wbuf[m_read1, j] - cm0 * wbuf[m_read0, j]))
-                u1 = (base - kd[j] * q) * inv[j]
-            else:
-                z = cw[j] * r - yf
-                xf[j] = (xf[j] + ndt * z) / (1.0 + ndt)
-                u1 = base + kd[j] * filter_n * (z - xf[j])
-            v_unsat = u1 - kc2[j] * e2
-            uj = min(max(v_unsat, u_min), u_max)
-            excess = v_unsat - uj
-            u[j] = uj
-            u1e[j] = u1 - excess  # the model sees what the plant is really driven by
-            ok = active[j] and abs(y[j]) <= bound and abs(uj) <= bound  # False on NaN
-            et = r - y[j]
-            ae = abs(et)
-            s_iae[j] += w * ae if ok else 0.0
-            s_ise[j] += w * et * et if ok else 0.0
-            s_itae[j] += w * t * ae if ok else 0.0
-            s_itse[j] += w * t * et * et if ok else 0.0
-            if not last:
-                s_iau[j] += abs(uj) if ok else 0.0
-                s_isu[j] += uj * uj if ok else 0.0
-            clamp = excess != 0.0 and ki[j] * e * excess > 0.0
-            integ[j] += 0.0 if clamp else dt * e
-            vbuf[pw, j] = uj + d
-            wbuf[mw, j] = u1e[j]
-
-        # lanes that just left the bound: record where, then ignore them
-        for j in range(nb):
-            if active[j] and not (abs(y[j]) <= bound and abs(u[j]) <= bound):
-                active[j] = False
-                div_step[start + j] = k
-                n_active -= 1
-        if trace:
-            for j in range(nb):
-                if active[j]:
-                    trace_y[start + j, k] = y[j]
-                    trace_u[start + j, k] = u[j]
-        if r_abs > 0.0 and k_ref <= k < k_window_end:
-            for j in range(nb):
-                if not active[j]:
-                    continue
-                yn = sign * y[j] / r_abs
-                if yn > peak[j]:
-                    peak[j] = yn
-                if np.isnan(t10[j]) and yn >= 0.1:
-                    t10[j] = t - dt * (yn - 0.1) / (yn - yn_prev[j]) if k > k_ref else t
-                if np.isnan(t90[j]) and yn >= 0.9:
-                    t90[j] = t - dt * (yn - 0.9) / (yn - yn_prev[j]) if k > k_ref else t
-                if abs(yn - 1.0) > 0.02:
-                    t_out[j] = t
-                yn_prev[j] = yn
-        if last or n_active == 0:
-            break
-
-        # advance plant, model and delayed model exactly over [t_k, t_k+1)
-        for a in range(nx):
-            g0 = p_g0[g, a]
-            g1 = p_g1[g, a]
-            for j in range(nb):
-                xp_next[a, j] = g0 * vbuf[p_read0, j] + g1 * vbuf[p_read1, j]
-            for b in range(nx):
-                f = p_phi[a, b]
-                for j in range(nb):
-                    xp_next[a, j] += f * xp[b, j]
-        xp, xp_next = xp_next, xp
-        if predictor:
-            for a in range(nm):
-                ga = m_g[a]
-                g0 = m_g0[a]
-                g1 = m_g1[a]
-                for j in range(nb):
-                    xm_next[a, j] = ga * u1e[j]
-                    xmd_next[a, j] = g0 * wbuf[m_read0, j] + g1 * wbuf[m_read1, j]
-                for b in range(nm):
-                    f = m_phi[a, b]
-                    for j in range(nb):
-                        xm_next[a, j] += f * xm[b, j]
-                        xmd_next[a, j] += f * xmd[b, j]
-            xm, xm_next = xm_next, xm
-            xmd, xmd_next = xmd_next, xmd
-        pw = _wrap(pw + 1, p_len)
-        mw = _wrap(mw + 1, m_len)
-
-    for j in range(nb):
-        row = start + j
-        acc[row, 0] = s_iae[j] * dt
-        acc[row, 1] = s_ise[j] * dt
-        acc[row, 2] = s_itae[j] * dt
-        acc[row, 3] = s_itse[j] * dt
-        acc[row, 4] = s_iau[j] * dt
-        acc[row, 5] = s_isu[j] * dt
-        acc[row, PEAK] = peak[j]
-        acc[row, T10] = t10[j]
-        acc[row, T90] = t90[j]
-        acc[row, T_OUT] = t_out[j]
-
-
-@njit(cache=True, fastmath={"contract"})
-def _run_block_lanes(  # type: ignore[no-untyped-def]
-    start, nb, law,
-    p_phi, p_g0, p_g1, p_c, p_ca, p_cb, p_m, p_frac,
-    predictor, m_phi, m_g, m_g0, m_g1, m_c, m_ca, m_cb, m_m, m_frac,
-    ideal, filter_n,
-    dt, n_steps, r_amp, k_ref, d_amp, k_dist, u_min, u_max, bound, noise, k_window_end,
-    acc, div_step, trace_y, trace_u,
-):
-    # One lane at a time within each step: for blocks too small to vectorize.
-    # Every expression is the vector kernel's, in the same order. The set-up is
-    # written out again on purpose: the vector kernel needs its lane arrays as
-    # separate allocations made in its own body: views of one table, or arrays
-    # returned by a helper, may alias as far as the compiler knows, and it then
-    # stops vectorizing (measured 27.7 and 28.0 vs 20.5 ns per step).
-    nx = p_phi.shape[0]
-    nm = m_phi.shape[0]
-    trace = trace_y.shape[1] > 0
-    has_noise = noise.shape[0] > 0
-    tv = p_m.shape[0] > 1  # time-varying plant delay: Γ0, Γ1, m change per step
-    xp = np.zeros((nx, nb))
-    xp_next = np.zeros((nx, nb))
-    xm = np.zeros((nm, nb))
-    xm_next = np.zeros((nm, nb))
-    xmd = np.zeros((nm, nb))
-    xmd_next = np.zeros((nm, nb))
-    # Ring buffers of length m + 2 hold v_{k-m-1} .. v_k; unwritten slots are zero
-    # (the loop is at rest before t = 0).
-    p_len = np.max(p_m) + 2
-    m_len = m_m + 2
-    vbuf = np.zeros((p_len, nb))  # plant input history v = u + d
-    wbuf = np.zeros((m_len, nb))  # model input history u1
-    kpr = law[start:start + nb, 0].copy()
-    kpy = law[start:start + nb, 1].copy()
-    ki = law[start:start + nb, 2].copy()
-    kd = law[start:start + nb, 3].copy()
-    kc1 = law[start:start + nb, 4].copy()
-    kc2 = law[start:start + nb, 5].copy()
-    cw = law[start:start + nb, 6].copy()
-    integ = np.zeros(nb)
-    xf = np.zeros(nb)
-    s_iae = np.zeros(nb)
-    s_ise = np.zeros(nb)
-    s_itae = np.zeros(nb)
-    s_itse = np.zeros(nb)
-    s_iau = np.zeros(nb)
-    s_isu = np.zeros(nb)
-    peak = np.full(nb, -np.inf)
-    t10 = np.full(nb, np.nan)
-    t90 = np.full(nb, np.nan)
-    t_out = np.full(nb, np.nan)
-    yn_prev = np.zeros(nb)
-    active = np.ones(nb, dtype=np.bool_)
-    m_now = (m_m == 0) and not m_frac
-    pred = 1.0 if predictor else 0.0
-    ndt = filter_n * dt
-    sign = 1.0 if r_amp >= 0.0 else -1.0
-    r_abs = abs(r_amp)
-    # Where the current u1 enters dyf/dt (zero plant or model delay with relative
-    # degree one): the algebraic solve is one factor, with ("now") or without the
-    # plant's current input. A singular law gives NaN, which the loop flags.
-    beta = m_cb if (predictor and not m_now) else 0.0
-    inv_lag = np.ones(nb)
-    inv_now = np.ones(nb)
-    for j in range(nb):
-        div_step[start + j] = -1
-        if ideal:
-            d_lag = 1.0 + kd[j] * beta
-            d_now = 1.0 + kd[j] * (beta + p_cb)
-            inv_lag[j] = 1.0 / d_lag if abs(d_lag) >= 1e-12 else np.nan
-            inv_now[j] = 1.0 / d_now if abs(d_now) >= 1e-12 else np.nan
-    # model-delay read weights (constant): the delayed model's input seen at t_k
-    cm1 = m_cb if m_frac else 0.0
-    cm0 = m_cb if (not m_frac and not m_now) else 0.0
-    pw = 0
-    mw = 0
-    n_active = nb
-
-    for k in range(n_steps + 1):
-        t = k * dt
-        r = r_amp if k >= k_ref else 0.0
-        d = d_amp if k >= k_dist else 0.0
-        nse = noise[k] if has_noise else 0.0
-        w = 0.5 if (k == 0 or k == n_steps) else 1.0
-        last = k == n_steps
-        g = k if tv else 0
-        m_k = p_m[g]
-        p_frac_k = p_frac[g]
-        p_now = m_k == 0 and not p_frac_k  # zero delay: the current input enters dy/dt
-        p_read0 = pw - m_k  # slot of v_{k-m}
-        if p_read0 < 0:
-            p_read0 += p_len
-        p_read1 = p_read0 - 1  # slot of v_{k-m-1}
-        if p_read1 < 0:
-            p_read1 += p_len
-        m_read0 = _wrap(mw + 2, m_len)
-        m_read1 = _wrap(mw + 1, m_len)
-        c_now = p_cb if p_now else 0.0
-        c1 = p_cb if p_frac_k else 0.0
-        c0 = p_cb if (not p_frac_k and not p_now) else 0.0
-        inv = inv_now if p_now else inv_lag
-
-        for j in range(nb):
-            if not active[j]:
-                continue
-            yj = 0.0
-            dqj = 0.0
-            for a in range(nx):
-                yj += p_c[a] * xp[a, j]
-                dqj += p_ca[a] * xp[a, j]
-            ymj = 0.0
-            ymdj = 0.0
-            qmj = 0.0
-            if predictor:
-                for a in range(nm):
-                    ymj += m_c[a] * xm[a, j]
-                    ymdj += m_c[a] * xmd[a, j]
-                    qmj += m_ca[a] * (xm[a, j] - xmd[a, j])
-            ymeas = yj + nse
-            yf = ymeas + ymj - ymdj
-            e = r - yf
-            e2 = pred * (ymeas - ymdj)
-            base = kpr[j] * r - kpy[j] * yf + ki[j] * integ[j] - kc1[j] * ymj
-            if ideal:
-                q = (dqj + c_now * (d - kc2[j] * e2) + c1 * vbuf[p_read1, j]
-                     + c0 * vbuf[p_read0, j]
-                     + pred * (qmj - cm1 * wbuf[m_read1, j] - cm0 * wbuf[m_read0, j]))
-                u1 = (base - kd[j] * q) * inv[j]
-            else:
-                z = cw[j] * r - yf
-                xf[j] = (xf[j] + ndt * z) / (1.0 + ndt)
-                u1 = base + kd[j] * filter_n * (z - xf[j])
-            v_unsat = u1 - kc2[j] * e2
-            uj = min(max(v_unsat, u_min), u_max)
-            excess = v_unsat - uj
-            u1e_j = u1 - excess
-            if not (abs(yj) <= bound and abs(uj) <= bound):  # also catches NaN
-                active[j] = False
-                div_step[start + j] = k
-                n_active -= 1
-                continue
-            et = r - yj
-            ae = abs(et)
-            s_iae[j] += w * ae
-            s_ise[j] += w * et * et
-            s_itae[j] += w * t * ae
-            s_itse[j] += w * t * et * et
-            if not last:
-                s_iau[j] += abs(uj)
-                s_isu[j] += uj * uj
-            clamp = excess != 0.0 and ki[j] * e * excess > 0.0
-            integ[j] += 0.0 if clamp else dt * e
-            vbuf[pw, j] = uj + d
-            wbuf[mw, j] = u1e_j
+                d_lag = 1.0 + S[KD, j] * beta
+                d_now = 1.0 + S[KD, j] * (beta + p_cb)
+                S[INV_LAG, j] = 1.0 / d_lag if abs(d_lag) >= 1e-12 else np.nan
+                S[INV_NOW, j] = 1.0 / d_now if abs(d_now) >= 1e-12 else np.nan
+        pw = 0
+        mw = 0
+        for k in range(n_steps + 1):
+            t = k * dt
+            r = r_amp if k >= k_ref else 0.0
+            d = d_amp if k >= k_dist else 0.0
+            nse = noise[k] if has_noise else 0.0
+            w = 0.5 if (k == 0 or k == n_steps) else 1.0  # trapezoid weights
+            wu = 0.0 if k == n_steps else 1.0  # the held input ends at t_K
+            g = k if tv else 0
+            pg0 = to_fixed_tuple(p_g0[g], nx)
+            pg1 = to_fixed_tuple(p_g1[g], nx)
+            m_k = p_m[g]
+            p_frac_k = p_frac[g]
+            p_now = m_k == 0 and not p_frac_k  # zero delay: the current input enters dy/dt
+            p_read0 = pw - m_k  # slot of v_{k-m}
+            if p_read0 < 0:
+                p_read0 += p_len
+            p_read1 = p_read0 - 1  # slot of v_{k-m-1}
+            if p_read1 < 0:
+                p_read1 += p_len
+            m_read0 = _wrap(mw + 2, m_len)
+            m_read1 = _wrap(mw + 1, m_len)
+            c_now = p_cb if p_now else 0.0
+            c1 = p_cb if p_frac_k else 0.0
+            c0 = p_cb if (not p_frac_k and not p_now) else 0.0
+            # with m = 0 the advance reads this step's input, known only inside the lane loop
+            p_cur = m_k == 0
+            m_cur = m_m == 0
+            in_window = r_abs > 0.0 and k_ref <= k < k_window_end
+            at_ref = k == k_ref
+            for j in range(lanes):
+                S[V0, j] = vbuf[p_read0, j]
+                S[V1, j] = vbuf[p_read1, j]
+                S[W0, j] = wbuf[m_read0, j]
+                S[W1, j] = wbuf[m_read1, j]
+            n_active = 0
+            for j in range(lanes):
+                # every load first and unconditionally, so the loop if-converts
+                kpr = S[KPR, j]
+                kpy = S[KPY, j]
+                ki = S[KI, j]
+                kd = S[KD, j]
+                kc1 = S[KC1, j]
+                kc2 = S[KC2, j]
+                integ = S[INTEG, j]
+                was = S[ACTIVE, j] > 0.0
+                div = S[DIV, j]
+                prev = S[YN_PREV, j]
+                peak = S[PEAK_ROW, j]
+                t10 = S[T10_ROW, j]
+                t90 = S[T90_ROW, j]
+                t_out = S[T_OUT_ROW, j]
+                # outputs of plant and models
+                y = 0.0
+                dq = 0.0
+                for a in range(nx):
+                    y += pc[a] * S[XP + a, j]
+                    dq += pca[a] * S[XP + a, j]
+                ym = 0.0
+                ymd = 0.0
+                qm = 0.0
+                if predictor:
+                    for a in range(nm):
+                        ym += mc[a] * S[XM + a, j]
+                        ymd += mc[a] * S[XMD + a, j]
+                        qm += mca[a] * (S[XM + a, j] - S[XMD + a, j])
+                # the law and its limits
+                ymeas = y + nse
+                yf = ymeas + ym - ymd
+                e = r - yf
+                e2 = pred * (ymeas - ymd)
+                base = kpr * r - kpy * yf + ki * integ - kc1 * ym
+                if ideal:
+                    q = (dq + c_now * (d - kc2 * e2) + c1 * S[V1, j] + c0 * S[V0, j]
+                         + pred * (qm - cm1 * S[W1, j] - cm0 * S[W0, j]))
+                    inv_now = S[INV_NOW, j]
+                    inv_lag = S[INV_LAG, j]
+                    inv = inv_now if p_now else inv_lag
+                    u1 = (base - kd * q) * inv
+                else:
+                    z = S[CW, j] * r - yf
+                    xf = (S[XF, j] + ndt * z) / (1.0 + ndt)
+                    S[XF, j] = xf
+                    u1 = base + kd * filter_n * (z - xf)
+                v_unsat = u1 - kc2 * e2
+                uj = min(max(v_unsat, u_min), u_max)
+                excess = v_unsat - uj
+                u1e = u1 - excess  # the model sees what the plant is really driven by
+                # costs; a lane that leaves the bound (or turns NaN) stops counting
+                inside = (abs(y) <= bound) & (abs(uj) <= bound)  # False on NaN
+                ok = was & inside
+                et = r - y
+                ae = abs(et)
+                S[S_IAE, j] += w * ae if ok else 0.0
+                S[S_ISE, j] += w * et * et if ok else 0.0
+                S[S_ITAE, j] += w * t * ae if ok else 0.0
+                S[S_ITSE, j] += w * t * et * et if ok else 0.0
+                S[S_IAU, j] += wu * abs(uj) if ok else 0.0
+                S[S_ISU, j] += wu * uj * uj if ok else 0.0
+                clamp = (excess != 0.0) & (ki * e * excess > 0.0)
+                S[INTEG, j] = integ + (0.0 if clamp else dt * e)
+                v_new = uj + d
+                S[V_NEW, j] = v_new
+                S[W_NEW, j] = u1e
+                S[DIV, j] = k if (was & ~inside) else div
+                S[ACTIVE, j] = 1.0 if ok else 0.0
+                n_active += 1 if ok else 0
+                S[Y, j] = y
+                S[U, j] = uj
+                # step-response figures over the reference-to-disturbance window
+                win = ok & in_window
+                yn = sign * y / r_abs
+                S[PEAK_ROW, j] = yn if (win & (yn > peak)) else peak
+                S[T10_ROW, j] = ((t if at_ref else t - dt * (yn - 0.1) / (yn - prev))
+                                 if (win & np.isnan(t10) & (yn >= 0.1)) else t10)
+                S[T90_ROW, j] = ((t if at_ref else t - dt * (yn - 0.9) / (yn - prev))
+                                 if (win & np.isnan(t90) & (yn >= 0.9)) else t90)
+                S[T_OUT_ROW, j] = t if (win & (abs(yn - 1.0) > 0.02)) else t_out
+                S[YN_PREV, j] = yn if win else prev
+                # advance plant, model and delayed model exactly over [t_k, t_k+1)
+                v0_held = S[V0, j]
+                v0 = v_new if p_cur else v0_held
+                v1 = S[V1, j]
+                for a in range(nx):
+                    sa = pg0[a] * v0 + pg1[a] * v1
+                    for b in range(nx):
+                        sa += pphi[a * nx + b] * S[XP + b, j]
+                    S[NEW + a, j] = sa
+                for a in range(nx):
+                    S[XP + a, j] = S[NEW + a, j]
+                if predictor:
+                    w0_held = S[W0, j]
+                    w0 = u1e if m_cur else w0_held
+                    w1 = S[W1, j]
+                    for a in range(nm):
+                        sm = mg[a] * u1e
+                        sd = mg0[a] * w0 + mg1[a] * w1
+                        for b in range(nm):
+                            sm += mphi[a * nm + b] * S[XM + b, j]
+                            sd += mphi[a * nm + b] * S[XMD + b, j]
+                        S[NEW + nx + a, j] = sm
+                        S[NEW + nx + nm + a, j] = sd
+                    for a in range(nm):
+                        S[XM + a, j] = S[NEW + nx + a, j]
+                        S[XMD + a, j] = S[NEW + nx + nm + a, j]
+            for j in range(lanes):
+                vbuf[pw, j] = S[V_NEW, j]
+                wbuf[mw, j] = S[W_NEW, j]
             if trace:
-                trace_y[start + j, k] = yj
-                trace_u[start + j, k] = uj
-            if r_abs > 0.0 and k_ref <= k < k_window_end:
-                yn = sign * yj / r_abs
-                if yn > peak[j]:
-                    peak[j] = yn
-                if np.isnan(t10[j]) and yn >= 0.1:
-                    t10[j] = t - dt * (yn - 0.1) / (yn - yn_prev[j]) if k > k_ref else t
-                if np.isnan(t90[j]) and yn >= 0.9:
-                    t90[j] = t - dt * (yn - 0.9) / (yn - yn_prev[j]) if k > k_ref else t
-                if abs(yn - 1.0) > 0.02:
-                    t_out[j] = t
-                yn_prev[j] = yn
-            if last:
-                continue
-            # advance this lane exactly over [t_k, t_k+1)
-            v0 = vbuf[p_read0, j]
-            v1 = vbuf[p_read1, j]
-            for a in range(nx):
-                sa = p_g0[g, a] * v0 + p_g1[g, a] * v1
-                for b in range(nx):
-                    sa += p_phi[a, b] * xp[b, j]
-                xp_next[a, j] = sa
-            for a in range(nx):
-                xp[a, j] = xp_next[a, j]
-            if predictor:
-                w0 = wbuf[m_read0, j]
-                w1 = wbuf[m_read1, j]
-                for a in range(nm):
-                    sm = m_g[a] * u1e_j
-                    sd = m_g0[a] * w0 + m_g1[a] * w1
-                    for b in range(nm):
-                        sm += m_phi[a, b] * xm[b, j]
-                        sd += m_phi[a, b] * xmd[b, j]
-                    xm_next[a, j] = sm
-                    xmd_next[a, j] = sd
-                for a in range(nm):
-                    xm[a, j] = xm_next[a, j]
-                    xmd[a, j] = xmd_next[a, j]
-        if last or n_active == 0:
-            break
+                for j in range(nb):
+                    if S[ACTIVE, j] > 0.0:
+                        trace_y[start + j, k] = S[Y, j]
+                        trace_u[start + j, k] = S[U, j]
+            if k == n_steps or n_active == 0:
+                break
+            pw = _wrap(pw + 1, p_len)
+            mw = _wrap(mw + 1, m_len)
 
-        pw = _wrap(pw + 1, p_len)
-        mw = _wrap(mw + 1, m_len)
+        for j in range(nb):
+            row = start + j
+            acc[row, IAE] = S[S_IAE, j] * dt
+            acc[row, ISE] = S[S_ISE, j] * dt
+            acc[row, ITAE] = S[S_ITAE, j] * dt
+            acc[row, ITSE] = S[S_ITSE, j] * dt
+            acc[row, IAU] = S[S_IAU, j] * dt
+            acc[row, ISU] = S[S_ISU, j] * dt
+            acc[row, PEAK] = S[PEAK_ROW, j]
+            acc[row, T10] = S[T10_ROW, j]
+            acc[row, T90] = S[T90_ROW, j]
+            acc[row, T_OUT] = S[T_OUT_ROW, j]
+            div_step[row] = int(S[DIV, j])
 
-    for j in range(nb):
-        row = start + j
-        acc[row, 0] = s_iae[j] * dt
-        acc[row, 1] = s_ise[j] * dt
-        acc[row, 2] = s_itae[j] * dt
-        acc[row, 3] = s_itse[j] * dt
-        acc[row, 4] = s_iau[j] * dt
-        acc[row, 5] = s_isu[j] * dt
-        acc[row, PEAK] = peak[j]
-        acc[row, T10] = t10[j]
-        acc[row, T90] = t90[j]
-        acc[row, T_OUT] = t_out[j]
+
+# Compiled specializations by their compile-time constants. Calling a dispatcher
+# with literal arguments re-types them on every call (~5 ms); the compiled entry
+# point costs what any call does.
+_ENTRY_POINTS: dict[tuple[Any, ...], Callable[..., None]] = {}
+
+
+def _specialization(constants: tuple[Any, ...], args: tuple[Any, ...]) -> Callable[..., None]:
+    entry = _ENTRY_POINTS.get(constants)
+    if entry is None:
+        signature = (tuple(types.literal(c) for c in constants)  # type: ignore[no-untyped-call]
+                     + tuple(typeof(a) for a in args))  # type: ignore[no-untyped-call]
+        entry = _ENTRY_POINTS[constants] = _simulate.compile(signature)  # or load from cache
+    return entry
+
+
+def run_batch(law: Any, loop: tuple[Any, ...], ideal: bool, options: tuple[Any, ...],
+              acc: Any, div_step: Any, trace_y: Any, trace_u: Any) -> None:
+    """Simulate every row of ``law`` (n, 7); fill acc (n, 10), div_step (n,) and the traces.
+
+    ``loop`` holds the discretized plant, the predictor flag and the model,
+    ``options`` the filter and scenario arguments (see ``Simulator``).
+    """
+    p_phi, p_g0, p_g1, p_c, p_ca, p_cb, p_m, p_frac, predictor, *model = loop
+    nx = p_phi.shape[0]
+    nm = model[0].shape[0]
+    plant = (p_phi, p_g0, p_g1, p_c, p_ca, p_cb, p_m, p_frac)
+    n = law.shape[0]
+    tail = n % VECTOR_LANES
+    if tail > SCALAR_TAIL:
+        tail = 0  # a padded last block is cheaper than this many single lanes
+    for lanes, first, count in ((VECTOR_LANES, 0, n - tail), (1, n - tail, tail)):
+        if count == 0:
+            continue
+        args = (first, count, law, *plant, *model, *options, acc, div_step, trace_y, trace_u)
+        constants = (nx, nm, nx * nx, nm * nm, lanes, bool(predictor), bool(ideal))
+        _specialization(constants, args)(*constants, *args)

@@ -193,7 +193,7 @@ class Simulator:
         tu = np.zeros(shape)
         loop, options = self._statics
         ideal = self.structure.derivative == "ideal" and bool(np.any(law[:, KD] != 0.0))
-        run_batch(law, *loop, ideal, *options, acc, div, ty, tu)  # type: ignore[call-arg]
+        run_batch(law, loop, ideal, options, acc, div, ty, tu)
         if trace:
             for i in np.flatnonzero(div >= 0):
                 ty[i, div[i]:] = np.nan
