@@ -157,3 +157,20 @@ def test_objective_weights() -> None:
 def test_biproper_plant_is_refused_for_closed_loop() -> None:
     with pytest.raises(ValueError, match="strictly proper"):
         BatchCost(Plant((1.0, 1.0), (1.0, 2.0), 1.0), PIPD())
+
+
+@pytest.mark.parametrize("weights", [{"iae": 1.0, "iau": 1.0},
+                                     {"ise": 2.0, "itae": 0.5, "isu": 0.1, "itse": 3.0}])
+def test_cost_from_the_integrals_equals_the_cost_from_metrics(weights) -> None:
+    objective = Objective(weights)
+    cost = BatchCost(G2, ModifiedSmithPredictor(), Scenario(t_final=40.0),
+                     objective)
+    assert objective.uses_accumulators_only
+    rng = np.random.default_rng(3)
+    low, high = np.array(cost.bounds).T
+    x = low + (high - low) * rng.random((12, cost.dim))
+    x[4] = high * 40.0  # diverges: the penalty path too
+    via_metrics = objective.combine(cost.metrics(x), cost.scenario)
+    assert cost.metrics(x).diverged[4] and not cost.metrics(x).diverged.all()
+    np.testing.assert_array_equal(cost(x), via_metrics)
+    assert not Objective({"iae": 1.0, "overshoot": 0.1}).uses_accumulators_only

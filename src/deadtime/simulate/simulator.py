@@ -27,6 +27,10 @@ def _check_memory(what: str, nbytes: float, fix: str) -> None:
                          f"{MAX_BYTES / 1024**3:.0f} GiB); {fix}")
 
 
+# Zero-size trace arrays: the kernel's "do not trace" (never written).
+_NO_TRACE = (np.zeros((0, 0)), np.zeros((0, 0)))
+
+
 class InternalStabilityWarning(UserWarning):
     """The chosen structure cannot be internally stable for this plant."""
 
@@ -176,9 +180,9 @@ class Simulator:
     def run(self, gains: ArrayLike, *, trace: bool = False) -> KernelOutput:
         """Simulate all gains (n, d) of the structure in one compiled call."""
         law = np.ascontiguousarray(self.structure.law(gains))
-        if self.structure.derivative == "ideal" and np.any(law[:, CW] != 0.0):
+        if self.structure.derivative == "ideal" and (law[:, CW] != 0.0).any():
             raise ValueError("a derivative set-point weight needs derivative='filtered'")
-        if not np.all(np.isfinite(law)):
+        if not np.isfinite(law).all():  # (method forms: half the call overhead)
             raise ValueError("gains must be finite")
         sc = self.scenario
         n = law.shape[0]
@@ -186,13 +190,11 @@ class Simulator:
         if trace:
             _check_memory(f"tracing {n} candidates over {steps + 1} samples",
                           2 * 8 * n * (steps + 1), "trace fewer candidates or raise dt")
-        acc = np.zeros((n, 10))
-        div = np.full(n, -1, dtype=np.int64)
-        shape = (n, steps + 1) if trace else (0, 0)
-        ty = np.zeros(shape)
-        tu = np.zeros(shape)
+        acc = np.empty((n, 10))  # the kernel writes every entry
+        div = np.empty(n, dtype=np.int64)
+        ty, tu = (np.zeros((n, steps + 1)), np.zeros((n, steps + 1))) if trace else _NO_TRACE
         loop, options = self._statics
-        ideal = self.structure.derivative == "ideal" and bool(np.any(law[:, KD] != 0.0))
+        ideal = self.structure.derivative == "ideal" and bool((law[:, KD] != 0.0).any())
         run_batch(law, loop, ideal, options, acc, div, ty, tu)
         if trace:
             for i in np.flatnonzero(div >= 0):
