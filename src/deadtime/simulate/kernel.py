@@ -78,10 +78,10 @@ def _wrap(i, length):  # type: ignore[no-untyped-def]
 
 @njit(cache=True, error_model="numpy")
 def _simulate(  # type: ignore[no-untyped-def]
-    # compile-time constants: orders, their squares, lanes per block, structure
-    nx, nm, nxx, nmm, lanes, predictor, ideal,
-    # the candidates law[first:first + count]
-    first, count, law,
+    # compile-time constants: orders, their squares, lanes per block, predictor or not
+    nx, nm, nxx, nmm, lanes, predictor,
+    # ideal (True) or filtered derivative; the candidates law[first:first + count]
+    ideal, first, count, law,
     # plant: Φ, Γ0, Γ1, C, CA, CB, m, fractional; Γ0, Γ1, m, fractional per step
     # (S = K + 1 rows for a time-varying delay) or constant (S = 1)
     p_phi, p_g0, p_g1, p_c, p_ca, p_cb, p_m, p_frac,
@@ -99,7 +99,6 @@ def _simulate(  # type: ignore[no-untyped-def]
     literally(nmm)
     literally(lanes)
     literally(predictor)
-    literally(ideal)
     XP = STATES  # plant states
     XM = XP + nx  # model states
     XMD = XM + nm  # delayed-model states
@@ -232,18 +231,19 @@ def _simulate(  # type: ignore[no-untyped-def]
                 e = r - yf
                 e2 = pred * (ymeas - ymd)
                 base = kpr * r - kpy * yf + ki * integ - kc1 * ym
-                if ideal:
-                    q = (dq + c_now * (d - kc2 * e2) + c1 * S[V1, j] + c0 * S[V0, j]
-                         + pred * (qm - cm1 * S[W1, j] - cm0 * S[W0, j]))
-                    inv_now = S[INV_NOW, j]
-                    inv_lag = S[INV_LAG, j]
-                    inv = inv_now if p_now else inv_lag
-                    u1 = (base - kd * q) * inv
-                else:
-                    z = S[CW, j] * r - yf
-                    xf = (S[XF, j] + ndt * z) / (1.0 + ndt)
-                    S[XF, j] = xf
-                    u1 = base + kd * filter_n * (z - xf)
+                # both derivative forms, then a select: a branch would stop the
+                # vectorizer, and one compiled kernel serves both
+                q = (dq + c_now * (d - kc2 * e2) + c1 * S[V1, j] + c0 * S[V0, j]
+                     + pred * (qm - cm1 * S[W1, j] - cm0 * S[W0, j]))
+                inv_now = S[INV_NOW, j]
+                inv_lag = S[INV_LAG, j]
+                inv = inv_now if p_now else inv_lag
+                u1_ideal = (base - kd * q) * inv
+                xf_old = S[XF, j]
+                z = S[CW, j] * r - yf
+                xf = (xf_old + ndt * z) / (1.0 + ndt)
+                S[XF, j] = xf_old if ideal else xf
+                u1 = u1_ideal if ideal else base + kd * filter_n * (z - xf)
                 v_unsat = u1 - kc2 * e2
                 uj = min(max(v_unsat, u_min), u_max)
                 excess = v_unsat - uj
@@ -366,6 +366,7 @@ def run_batch(law: Any, loop: tuple[Any, ...], ideal: bool, options: tuple[Any, 
     for lanes, first, count in ((VECTOR_LANES, 0, n - tail), (1, n - tail, tail)):
         if count == 0:
             continue
-        args = (first, count, law, *plant, *model, *options, acc, div_step, trace_y, trace_u)
-        constants = (nx, nm, nx * nx, nm * nm, lanes, bool(predictor), bool(ideal))
+        args = (bool(ideal), first, count, law, *plant, *model, *options,
+                acc, div_step, trace_y, trace_u)
+        constants = (nx, nm, nx * nx, nm * nm, lanes, bool(predictor))
         _specialization(constants, args)(*constants, *args)

@@ -209,3 +209,23 @@ class Simulator:
             return self.structure.gains_from_mapping(gains)
         arr = np.asarray(gains, dtype=float)
         return arr[None, :] if arr.ndim == 1 else arr
+
+
+def kernel_key(plant: Plant, structure: Structure) -> tuple[int, int, bool]:
+    """What selects the kernel's compiled code for a loop: orders and predictor."""
+    model = structure.model or plant
+    uses = structure.uses_predictor
+    return plant.order, model.order if uses else plant.order, uses
+
+
+def warm_kernels(job: tuple[Plant, Structure, int]) -> None:
+    """Compile (or load from the disk cache) the kernel code a loop uses for n candidates.
+
+    A study maps this over its distinct loops before its runs, so that its
+    workers compile different specializations side by side instead of each
+    compiling all of them (about 4 s each), then find them in the cache.
+    """
+    plant, structure, n = job
+    sim = Simulator(plant, structure, Scenario(t_final=0.05, dt=0.01, disturbance_time=0.02))
+    low, high = np.array(structure.bounds).T
+    sim.run(structure.expand(np.tile((low + high) / 2.0, (n, 1))))

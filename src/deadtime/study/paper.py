@@ -19,6 +19,8 @@ import numpy as np
 from deadtime.cost.objective import BatchCost
 from deadtime.plant.catalog import get_plant
 from deadtime.plant.model import Plant
+from deadtime.simulate.kernel import VECTOR_LANES
+from deadtime.simulate.simulator import kernel_key, warm_kernels
 from deadtime.structures import PID, Structure, make_structure
 from deadtime.study.config import MAX_SEEDS, StudyConfig
 from deadtime.study.executor import map_runs, resolve_workers
@@ -234,6 +236,17 @@ def margins_table(result: StudyResult) -> list[dict[str, Any]]:
     return rows
 
 
+def _kernel_jobs(specs: list[RunSpec]) -> list[tuple[Plant, Structure, int]]:
+    """One warm-up job per kernel specialization the runs will need."""
+    jobs: dict[tuple[object, ...], tuple[Plant, Structure, int]] = {}
+    for spec in specs:
+        plant = get_plant(spec.plant)
+        structure = make_structure(spec.structure, derivative=spec.derivative)
+        for n in (1, VECTOR_LANES):  # sequential optimizers and batches
+            jobs.setdefault((*kernel_key(plant, structure), n), (plant, structure, n))
+    return list(jobs.values())
+
+
 def run_study(
     config: StudyConfig,
     executor: int | Executor | None = None,
@@ -256,6 +269,9 @@ def run_study(
         workers = resolve_workers(workers)
         if workers > 1 and len(specs) < 2:
             workers = 1
+    if workers != 1:
+        map_runs(warm_kernels, _kernel_jobs(specs), workers, progress=progress,
+                 description="compiling")
     runs = map_runs(run_one, specs, workers, progress=progress, description="tuning runs")
     result = StudyResult(config=config, runs=runs)
     if on_runs_done is not None:
