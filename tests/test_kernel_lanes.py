@@ -55,3 +55,20 @@ def test_every_candidate_is_bitwise_the_same_alone_or_in_any_batch(name: str,
             assert batch.div_step[i] == alone[i].div_step[0]
             np.testing.assert_array_equal(batch.y[i], alone[i].y[0])
             np.testing.assert_array_equal(batch.u[i], alone[i].u[0])
+
+
+def test_a_study_warms_one_job_per_kernel_specialization() -> None:
+    from deadtime.simulate import kernel
+    from deadtime.simulate.simulator import warm_kernels
+    from deadtime.study.config import StudyConfig
+    from deadtime.study.paper import _kernel_jobs, plan_runs
+
+    config = StudyConfig(plants=("G1", "G2"), structures=("pipd", "msp-pipd"),
+                         optimizers=("hbo", "pso"), seeds=2)
+    jobs = _kernel_jobs(plan_runs(config))
+    # G1 is second order, G2 third; with and without the predictor; 1 and 8 lanes
+    assert len(jobs) == 2 * 2 * 2
+    plant, structure, n = next(j for j in jobs if j[0].order == 2 and j[1].uses_predictor
+                               and j[2] == 1)
+    warm_kernels((plant, structure, n))
+    assert (2, 2, 4, 4, 1, True) in kernel._ENTRY_POINTS

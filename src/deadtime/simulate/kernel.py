@@ -43,6 +43,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+import llvmlite.binding as llvm  # type: ignore[import-untyped]
 import numpy as np
 from numba import njit, typeof, types
 from numba.misc.special import literally
@@ -62,6 +63,14 @@ VECTOR_LANES = 8
 # A remainder of up to this many candidates runs one lane at a time: a lone
 # candidate takes 31 ns per step, a padded block of eight 69 ns.
 SCALAR_TAIL = 2
+
+# The state update unrolls into the lane loop only within LLVM's unroll budget:
+# above this order the kernel is compiled with a larger one (order 8: 227 → 26 ns
+# per candidate-step), not below it, where the larger one makes slower code
+# (order 3: 11 → 17-23 ns). The option is global to LLVM: set for the compile,
+# then put back to the -O3 value.
+UNROLL_ORDER = 5
+UNROLL_THRESHOLD, O3_UNROLL_THRESHOLD = 2000, 300
 
 # Rows of the lane table S (one column per lane): gains, law and cost state,
 # the step's outputs and delay-history values; the states follow from STATES.
@@ -283,6 +292,9 @@ def _simulate(  # type: ignore[no-untyped-def]
                 v0_held = S[V0, j]
                 v0 = v_new if p_cur else v0_held
                 v1 = S[V1, j]
+                w0_held = S[W0, j]
+                w0 = u1e if m_cur else w0_held
+                w1 = S[W1, j]
                 for a in range(nx):
                     sa = pg0[a] * v0 + pg1[a] * v1
                     for b in range(nx):
@@ -291,9 +303,6 @@ def _simulate(  # type: ignore[no-untyped-def]
                 for a in range(nx):
                     S[XP + a, j] = S[NEW + a, j]
                 if predictor:
-                    w0_held = S[W0, j]
-                    w0 = u1e if m_cur else w0_held
-                    w1 = S[W1, j]
                     for a in range(nm):
                         sm = mg[a] * u1e
                         sd = mg0[a] * w0 + mg1[a] * w1
@@ -344,7 +353,14 @@ def _specialization(constants: tuple[Any, ...], args: tuple[Any, ...]) -> Callab
     if entry is None:
         signature = (tuple(types.literal(c) for c in constants)  # type: ignore[no-untyped-call]
                      + tuple(typeof(a) for a in args))  # type: ignore[no-untyped-call]
-        entry = _ENTRY_POINTS[constants] = _simulate.compile(signature)  # or load from cache
+        high = max(constants[0], constants[1]) > UNROLL_ORDER
+        if high:
+            llvm.set_option("", f"-unroll-threshold={UNROLL_THRESHOLD}")
+        try:
+            entry = _ENTRY_POINTS[constants] = _simulate.compile(signature)  # or load from cache
+        finally:
+            if high:
+                llvm.set_option("", f"-unroll-threshold={O3_UNROLL_THRESHOLD}")
     return entry
 
 
