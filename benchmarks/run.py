@@ -30,16 +30,21 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 
 GAINS = (6.8, 0.54, 19.4, 1.2, 0.5, 0.1)
+MILD_GAINS = (0.3, 0.05, 0.2, 0.0, 0.5, 0.1)
 
 
-def median_time(fn, repeats: int) -> float:  # type: ignore[no-untyped-def]
+def timings(fn, repeats: int) -> list[float]:  # type: ignore[no-untyped-def]
     fn()
     times = []
     for _ in range(repeats):
         start = time.perf_counter()
         fn()
         times.append(time.perf_counter() - start)
-    return statistics.median(times)
+    return times
+
+
+def median_time(fn, repeats: int) -> float:  # type: ignore[no-untyped-def]
+    return statistics.median(timings(fn, repeats))
 
 
 def best_time(fn, repeats: int) -> float:  # type: ignore[no-untyped-def]
@@ -71,13 +76,18 @@ def section_peer(quick: bool) -> dict[str, float]:
     low, high = np.array(structure.bounds).T
     batch = low + (high - low) * rng.random((25, len(low)))
     batch[0] = GAINS
-    ours = median_time(lambda: cost(batch), 10 if quick else 30) / 25
-    peer = median_time(lambda: peer_cost(GAINS), 3 if quick else 10)
+    # Least-disturbed timings on both sides (this host is shared and its speed
+    # drifts by 2x within minutes); the medians are reported too.
+    ours_times = timings(lambda: cost(batch), 10 if quick else 30)
+    peer_times = timings(lambda: peer_cost(GAINS), 3 if quick else 10)
+    ours, peer = min(ours_times) / 25, min(peer_times)
     f_ours = float(cost(np.array([GAINS]))[0])
     f_peer = peer_cost(GAINS)
     steps = Scenario().steps + 1
     nx = G2.order
     return {"per_eval_ms": ours * 1e3, "peer_per_eval_ms": peer * 1e3,
+            "median_per_eval_ms": statistics.median(ours_times) / 25 * 1e3,
+            "median_peer_per_eval_ms": statistics.median(peer_times) * 1e3,
             "ratio_vs_peer": peer / ours, "ns_per_step": ours / steps * 1e9,
             "flops_per_step": flops_per_step(nx, nx),
             "gflops": flops_per_step(nx, nx) / (ours / steps) / 1e9,
@@ -112,42 +122,53 @@ def section_scaling() -> dict[str, list[tuple[float, float]]]:
         rows.append((n, best_time(lambda x=x: cost(x), 7 if n < 1000 else 3) / (n * 10001) * 1e9))
     out["ns_per_step_vs_batch"] = rows
     rows = []
+    # Mild gains, so that every order runs all its steps (the paper's G2 gains
+    # diverge within seconds on the slower high-order plants and would time less).
+    mild = np.tile(np.array(MILD_GAINS)[None, :], (32, 1))
     for order in range(1, 9):
         plant = Plant((1.0,), tuple(np.poly([-1.0] * order)), 5.0)
         cost = BatchCost(plant, structure, Scenario())
-        rows.append((order, best_time(lambda cost=cost: cost(base), 7) / (32 * 10001) * 1e9))
+        if cost.metrics(mild[:1]).diverged[0]:
+            raise RuntimeError(f"order {order}: the mild gains diverge; the timing would be short")
+        rows.append((order, best_time(lambda cost=cost: cost(mild), 7) / (32 * 10001) * 1e9))
     out["ns_per_step_vs_order"] = rows
     return out
 
 
 def section_tuning() -> dict[str, dict[str, float]]:
+    """Paper-budget runs; the kernel's own time is clocked around every call of it."""
     from deadtime import G2, BatchCost, Objective, make_structure
     from deadtime.optimize import FPA, HBO, minimize
+    from deadtime.simulate import simulator
 
     structure = make_structure("msp-pipd")
-    out = {}
-    for opt in (HBO(), FPA(preset="paper")):
-        cost = BatchCost(G2, structure, objective=Objective.paper(10.0, 1.0))
-        inside = [0.0]
+    kernel = simulator.run_batch
+    inside = [0.0]
 
-        def timed(x, cost=cost, inside=inside):  # type: ignore[no-untyped-def]
-            start = time.perf_counter()
-            values = cost(x)
-            inside[0] += time.perf_counter() - start
-            return values
-
-        minimize(timed, opt, bounds=structure.bounds, max_iter=2, seed=0)
-        inside[0] = 0.0
+    def clocked(*args):  # type: ignore[no-untyped-def]
         start = time.perf_counter()
-        res = minimize(timed, opt, bounds=structure.bounds, max_iter=30, seed=1)
-        wall = time.perf_counter() - start
-        # time inside the compiled kernel itself: the same evaluations, batched per call
-        best = structure.expand(res.x[None, :])
-        kernel = median_time(lambda c=cost, b=best: c._sim.run(b), 20)
-        kernel_total = kernel * res.nfev
-        out[opt.name + (" paper" if opt.preset else "")] = {
-            "wall_s": wall, "nfev": res.nfev, "cost_calls_s": inside[0],
-            "kernel_s": kernel_total, "outside_kernel_share": 1.0 - kernel_total / wall}
+        kernel(*args)
+        inside[0] += time.perf_counter() - start
+
+    out = {}
+    simulator.run_batch = clocked  # type: ignore[assignment]
+    try:
+        for opt in (HBO(), FPA(preset="paper")):
+            cost = BatchCost(G2, structure, objective=Objective.paper(10.0, 1.0))
+            minimize(cost, opt, bounds=structure.bounds, max_iter=2, seed=0)  # warm up
+            best = None
+            for _ in range(3):  # the least disturbed of three runs
+                inside[0] = 0.0
+                start = time.perf_counter()
+                res = minimize(cost, opt, bounds=structure.bounds, max_iter=30, seed=1)
+                wall = time.perf_counter() - start
+                row = {"wall_s": wall, "nfev": res.nfev, "kernel_s": inside[0],
+                       "outside_kernel_share": 1.0 - inside[0] / wall}
+                if best is None or wall < best["wall_s"]:
+                    best = row
+            out[opt.name + (" paper" if opt.preset else "")] = best
+    finally:
+        simulator.run_batch = kernel  # type: ignore[assignment]
     return out
 
 
@@ -168,8 +189,10 @@ def main() -> None:
     peer = section_peer(args.quick)
     result.update(peer)
     print("1-2. MSP + PI-PD on G2, t_sim = 100 s, dt = 0.01 s, batch of 25 (filtered derivative)")
-    print(f"  deadtime            : {peer['per_eval_ms']:.3f} ms per candidate")
-    print(f"  python-control+Padé : {peer['peer_per_eval_ms']:.1f} ms per candidate")
+    print(f"  deadtime            : {peer['per_eval_ms']:.3f} ms per candidate "
+          f"(best of the timings; median {peer['median_per_eval_ms']:.3f})")
+    print(f"  python-control+Padé : {peer['peer_per_eval_ms']:.1f} ms per candidate "
+          f"(median {peer['median_peer_per_eval_ms']:.1f})")
     print(f"  ratio               : {peer['ratio_vs_peer']:.0f}x  (target >= 300x)")
     print(f"  F: deadtime {peer['F_deadtime']:.5f} (exact delay), peer {peer['F_peer']:.5f} "
           f"(Padé 10): relative error {peer['peer_rel_error_F']:.2e}")
@@ -179,8 +202,9 @@ def main() -> None:
     result["tuning"] = tuning
     print("4. paper-budget tuning runs (25 x 30), MSP + PI-PD on G2")
     for name, row in tuning.items():
-        print(f"  {name:<10}: {row['wall_s']:.3f} s for {row['nfev']} evaluations; outside the "
-              f"kernel {row['outside_kernel_share']:.1%} (target <= 15 %)")
+        print(f"  {name:<10}: {row['wall_s']:.3f} s for {row['nfev']} evaluations "
+              f"(best of 3); outside the kernel {row['outside_kernel_share']:.1%} "
+              "(target <= 15 %)")
     if not args.quick:
         scaling = section_scaling()
         result["scaling"] = scaling
