@@ -7,7 +7,7 @@ process with an empty compile cache, so that LLVM really runs) with
 ``-pass-remarks*=loop-vectorize`` and prints how many loops were vectorized and
 why the others were not. With 8 lanes the lane loop shows as "vectorized loop
 (vectorization width: 4, interleaved count: 1)" (two 4-wide passes; the other
-vectorized loop is the table's zero fill); when it is missing, the step costs
+vectorized loop is one of the set-up loops); when it is missing, the step costs
 2-5x more (see README.md, "Profile"). LLVM's remarks carry no source positions
 for numba code, so the report counts reasons.
 """
@@ -25,7 +25,7 @@ CHILD = """
 import sys
 import llvmlite.binding as llvm
 for kind in ("", "-missed", "-analysis"):
-    llvm.set_option("", f"-pass-remarks{kind}=loop-vectorize|slp-vectorizer")
+    llvm.set_option("", f"-pass-remarks{kind}=loop-vectorize")
 import numpy as np
 from deadtime import BatchCost, Plant, Scenario, make_structure
 order, lanes = int(sys.argv[1]), int(sys.argv[2])

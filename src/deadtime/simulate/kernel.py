@@ -58,17 +58,18 @@ IAE, ISE, ITAE, ITSE, IAU, ISU, PEAK, T10, T90, T_OUT = range(len(ACC_COLUMNS))
 
 # Lanes of a block for the bulk of a batch. Eight keeps a block's delay history
 # small enough to stay in cache for long delays (10^4 samples: 640 kB) and costs
-# little over wider blocks (measured 8.6 vs 7.2 ns per candidate-step at 32).
+# little over wider blocks (measured 8.6 vs 7.2 ns per candidate-step at 32, MSP on G2).
 VECTOR_LANES = 8
 # A remainder of up to this many candidates runs one lane at a time: a lone
-# candidate takes 31 ns per step, a padded block of eight 69 ns.
+# candidate takes ~35 ns per step, a padded block of eight ~70 ns.
 SCALAR_TAIL = 2
 
 # The state update unrolls into the lane loop only within LLVM's unroll budget:
 # above this order the kernel is compiled with a larger one (order 8: 227 → 26 ns
 # per candidate-step), not below it, where the larger one makes slower code
 # (order 3: 11 → 17-23 ns). The option is global to LLVM: set for the compile,
-# then put back to the -O3 value.
+# then put back to the -O3 value (another thread compiling meanwhile would only
+# get differently unrolled code, never different results).
 UNROLL_ORDER = 5
 UNROLL_THRESHOLD, O3_UNROLL_THRESHOLD = 2000, 300
 
