@@ -71,4 +71,4 @@ def test_a_study_warms_one_job_per_kernel_specialization() -> None:
     plant, structure, n = next(j for j in jobs if j[0].order == 2 and j[1].uses_predictor
                                and j[2] == 1)
     warm_kernels((plant, structure, n))
-    assert (2, 2, 4, 4, 1, True) in kernel._ENTRY_POINTS
+    assert (2, 2, 1, True) in kernel._ENTRY_POINTS  # orders, lanes, predictor

@@ -40,3 +40,20 @@ def test_first_order_plant_with_delay_below_one_sample() -> None:
     tau = np.clip(response.t - 0.0042, 0.0, None)
     expected = 3.0 * (1.0 - np.exp(-tau / 3.0))
     assert np.max(np.abs(response.y[0] - expected)) <= 1e-12
+
+
+@pytest.mark.parametrize("order", [1, 6, 8, 9, 12])
+def test_high_order_lags_match_the_erlang_step(order: int) -> None:
+    # Orders around the kernel's code-generation switches (unroll budget above 5,
+    # Φ as an array above 8) against 1 − e^{-τ} Σ_{k<n} τ^k/k!, τ = t − θ.
+    import math
+
+    theta = 1.234
+    plant = Plant((1.0,), tuple(np.poly([-1.0] * order)), theta)
+    scenario = Scenario(t_final=40.0, dt=0.01, disturbance=0.0)
+    for batch in (1, 9):  # one lane and a block of eight plus a lane
+        response = simulate(plant, OpenLoop(), np.ones((batch, 1)), scenario)
+        tau = np.clip(response.t - theta, 0.0, None)
+        series = sum(tau**k / math.factorial(k) for k in range(order))
+        exact = np.where(response.t >= theta, 1.0 - np.exp(-tau) * series, 0.0)
+        assert np.max(np.abs(response.y - exact[None, :])) <= 1e-9

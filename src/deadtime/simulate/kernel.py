@@ -72,6 +72,8 @@ SCALAR_TAIL = 2
 # get differently unrolled code, never different results).
 UNROLL_ORDER = 5
 UNROLL_THRESHOLD, O3_UNROLL_THRESHOLD = 2000, 300
+# Up to this order Φ reaches the kernel as a tuple (see ``matrix_coefficients``).
+TUPLE_MAX_ORDER = 8
 
 # Rows of the lane table S (one column per lane): gains, law and cost state,
 # the step's outputs and delay-history values; the states follow from STATES.
@@ -88,15 +90,16 @@ def _wrap(i, length):  # type: ignore[no-untyped-def]
 
 @njit(cache=True, error_model="numpy")
 def _simulate(  # type: ignore[no-untyped-def]
-    # compile-time constants: orders, their squares, lanes per block, predictor or not
-    nx, nm, nxx, nmm, lanes, predictor,
+    # compile-time constants: orders, lanes per block, predictor or not
+    nx, nm, lanes, predictor,
     # ideal (True) or filtered derivative; the candidates law[first:first + count]
     ideal, first, count, law,
-    # plant: Φ, Γ0, Γ1, C, CA, CB, m, fractional; Γ0, Γ1, m, fractional per step
-    # (S = K + 1 rows for a time-varying delay) or constant (S = 1)
-    p_phi, p_g0, p_g1, p_c, p_ca, p_cb, p_m, p_frac,
-    # model: Φ, Γ (delay-free), Γ0, Γ1 (delayed), C, CA, CB, m, fractional
-    m_phi, m_g, m_g0, m_g1, m_c, m_ca, m_cb, m_m, m_frac,
+    # plant: Φ (row-major, see ``matrix_coefficients``), Γ0, Γ1, C, CA, CB, m, fractional;
+    # Γ0, Γ1, m, fractional per step (S = K + 1 rows for a time-varying delay) or
+    # constant (S = 1)
+    pphi, p_g0, p_g1, p_c, p_ca, p_cb, p_m, p_frac,
+    # model: Φ (row-major), Γ (delay-free), Γ0, Γ1 (delayed), C, CA, CB, m, fractional
+    mphi, m_g, m_g0, m_g1, m_c, m_ca, m_cb, m_m, m_frac,
     # controller and scenario
     filter_n, dt, n_steps, r_amp, k_ref, d_amp, k_dist, u_min, u_max, bound, noise,
     k_window_end,
@@ -105,8 +108,6 @@ def _simulate(  # type: ignore[no-untyped-def]
 ):
     literally(nx)
     literally(nm)
-    literally(nxx)
-    literally(nmm)
     literally(lanes)
     literally(predictor)
     XP = STATES  # plant states
@@ -115,10 +116,8 @@ def _simulate(  # type: ignore[no-untyped-def]
     NEW = XMD + nm  # next values of all three, written back after the step
     pc = to_fixed_tuple(p_c, nx)
     pca = to_fixed_tuple(p_ca, nx)
-    pphi = to_fixed_tuple(p_phi.ravel(), nxx)
     mc = to_fixed_tuple(m_c, nm)
     mca = to_fixed_tuple(m_ca, nm)
-    mphi = to_fixed_tuple(m_phi.ravel(), nmm)
     mg = to_fixed_tuple(m_g, nm)
     mg0 = to_fixed_tuple(m_g0, nm)
     mg1 = to_fixed_tuple(m_g1, nm)
@@ -349,12 +348,21 @@ def _simulate(  # type: ignore[no-untyped-def]
 _ENTRY_POINTS: dict[tuple[Any, ...], Callable[..., None]] = {}
 
 
+def matrix_coefficients(phi: Any) -> Any:
+    """Φ for the kernel, row-major: a tuple (values the compiler can keep in
+    registers, so the lane loop vectorizes) up to TUPLE_MAX_ORDER, above it the
+    flat array (numba refuses tuples of 1000 or more, and compiling unrolled
+    sums of hundreds of terms takes minutes; such loops run unvectorized)."""
+    flat = np.ascontiguousarray(phi, dtype=np.float64).ravel()
+    return tuple(flat.tolist()) if phi.shape[0] <= TUPLE_MAX_ORDER else flat
+
+
 def _specialization(constants: tuple[Any, ...], args: tuple[Any, ...]) -> Callable[..., None]:
     entry = _ENTRY_POINTS.get(constants)
     if entry is None:
         signature = (tuple(types.literal(c) for c in constants)  # type: ignore[no-untyped-call]
                      + tuple(typeof(a) for a in args))  # type: ignore[no-untyped-call]
-        high = max(constants[0], constants[1]) > UNROLL_ORDER
+        high = UNROLL_ORDER < max(constants[0], constants[1]) <= TUPLE_MAX_ORDER
         if high:
             llvm.set_option("", f"-unroll-threshold={UNROLL_THRESHOLD}")
         try:
@@ -369,13 +377,14 @@ def run_batch(law: Any, loop: tuple[Any, ...], ideal: bool, options: tuple[Any, 
               acc: Any, div_step: Any, trace_y: Any, trace_u: Any) -> None:
     """Simulate every row of ``law`` (n, 7); fill acc (n, 10), div_step (n,) and the traces.
 
-    ``loop`` holds the discretized plant, the predictor flag and the model,
-    ``options`` the filter and scenario arguments (see ``Simulator``).
+    ``loop`` holds the discretized plant, the predictor flag and the model (Φ
+    as ``matrix_coefficients``), ``options`` the filter and scenario arguments
+    (see ``Simulator``).
     """
-    p_phi, p_g0, p_g1, p_c, p_ca, p_cb, p_m, p_frac, predictor, *model = loop
-    nx = p_phi.shape[0]
-    nm = model[0].shape[0]
-    plant = (p_phi, p_g0, p_g1, p_c, p_ca, p_cb, p_m, p_frac)
+    pphi, p_g0, p_g1, p_c, p_ca, p_cb, p_m, p_frac, predictor, *model = loop
+    nx = p_c.shape[0]
+    nm = model[4].shape[0]  # the model's C
+    plant = (pphi, p_g0, p_g1, p_c, p_ca, p_cb, p_m, p_frac)
     n = law.shape[0]
     tail = n % VECTOR_LANES
     if tail > SCALAR_TAIL:
@@ -385,5 +394,5 @@ def run_batch(law: Any, loop: tuple[Any, ...], ideal: bool, options: tuple[Any, 
             continue
         args = (bool(ideal), first, count, law, *plant, *model, *options,
                 acc, div_step, trace_y, trace_u)
-        constants = (nx, nm, nx * nx, nm * nm, lanes, bool(predictor))
+        constants = (nx, nm, lanes, bool(predictor))
         _specialization(constants, args)(*constants, *args)

@@ -11,7 +11,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from deadtime.plant.model import Plant
 from deadtime.simulate.discretize import DelayedZOH, discretize, discretize_varying
-from deadtime.simulate.kernel import run_batch
+from deadtime.simulate.kernel import matrix_coefficients, run_batch
 from deadtime.simulate.scenario import Scenario
 from deadtime.structures.base import CW, KD, Structure
 
@@ -132,9 +132,9 @@ class Simulator:
         m = model_zoh
         g0, g1, p_m, p_frac = per_step
         statics = (
-            (plant_zoh.phi, g0, g1, plant_zoh.c, plant_zoh.ca, plant_zoh.cb, p_m, p_frac,
-             self.structure.uses_predictor, m.phi, m.gamma, m.gamma0, m.gamma1, m.c, m.ca,
-             m.cb, m.m, m.fractional),
+            (matrix_coefficients(plant_zoh.phi), g0, g1, plant_zoh.c, plant_zoh.ca, plant_zoh.cb,
+             p_m, p_frac, self.structure.uses_predictor, matrix_coefficients(m.phi), m.gamma,
+             m.gamma0, m.gamma1, m.c, m.ca, m.cb, m.m, m.fractional),
             (self.structure.filter_n, sc.dt, sc.steps, sc.reference,
              sc.index_of(sc.reference_time), sc.disturbance, sc.index_of(sc.disturbance_time),
              sc.u_min, sc.u_max,
