@@ -23,13 +23,15 @@ non-finite) stops; its step index is returned so the cost layer can grade it.
 Layout (why it is fast): candidates are simulated in blocks of ``lanes`` side by
 side, and one step of one candidate is a single pass of straight-line code over
 a table ``S[row, lane]`` that holds every per-candidate quantity. The plant and
-model orders, the lane count and the derivative mode are compile-time constants
-(one specialization per combination, cached on disk), so the small matrix
-products unroll and the lane loop is the innermost loop, which the compiler
-vectorizes. Coefficients are tuples (values, not memory) and every memory access
-in the lane loop is to ``S`` at a constant row, so nothing may alias and no
-run-time alias checks are needed; every load is unconditional, so the loop
-if-converts. Delay histories are copied in and out of ``S`` once per step.
+model orders, the lane count and whether there is a predictor are compile-time
+constants (one specialization per combination, cached on disk), so the small
+matrix products unroll and the lane loop is the innermost loop, which the
+compiler vectorizes. Coefficients are tuples (values, not memory; Φ only up to
+order 8, see ``matrix_coefficients``) and every memory access in the lane loop
+is to ``S`` at a constant row, so nothing may alias and no run-time alias
+checks are needed; every load is unconditional and the derivative form is a
+select, so the loop if-converts. Delay histories are copied in and out of ``S``
+once per step.
 No fast-math flags, not even FMA contraction: every operation rounds as written,
 so the vector code and the one-lane code agree to the last bit and a candidate's
 result is the same alone or in any batch (with contraction the compiler fuses
