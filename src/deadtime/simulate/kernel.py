@@ -32,6 +32,7 @@ is to ``S`` at a constant row, so nothing may alias and no run-time alias
 checks are needed; every load is unconditional and the derivative form is a
 select, so the loop if-converts. Delay histories are copied in and out of ``S``
 once per step.
+
 No fast-math flags, not even FMA contraction: every operation rounds as written,
 so the vector code and the one-lane code agree to the last bit and a candidate's
 result is the same alone or in any batch (with contraction the compiler fuses
