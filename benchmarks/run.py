@@ -137,7 +137,7 @@ def section_scaling() -> dict[str, list[tuple[float, float]]]:
 
 def section_tuning() -> dict[str, dict[str, float]]:
     """Paper-budget runs; the kernel's own time is clocked around every call of it."""
-    from deadtime import G2, BatchCost, Objective, make_structure
+    from deadtime import G2, BatchCost, Objective, Scenario, make_structure
     from deadtime.optimize import FPA, HBO, minimize
     from deadtime.simulate import simulator
 
@@ -166,10 +166,25 @@ def section_tuning() -> dict[str, dict[str, float]]:
                        "outside_kernel_share": 1.0 - inside[0] / wall}
                 if best is None or wall < best["wall_s"]:
                     best = row
+            # the Python around the kernel per evaluation: the same run on a 3-step loop
+            tiny = BatchCost(G2, structure, Scenario(t_final=0.02, dt=0.01),
+                             Objective.paper(10.0, 1.0))
+            minimize(tiny, opt, bounds=structure.bounds, max_iter=2, seed=0)
+            per_eval = min(_timed_run(tiny, opt, structure) for _ in range(3))
+            best["python_us_per_eval"] = per_eval * 1e6
             out[opt.name + (" paper" if opt.preset else "")] = best
     finally:
         simulator.run_batch = kernel  # type: ignore[assignment]
     return out
+
+
+def _timed_run(cost, opt, structure) -> float:  # type: ignore[no-untyped-def]
+    """Seconds per evaluation of one paper-budget run."""
+    from deadtime.optimize import minimize
+
+    start = time.perf_counter()
+    res = minimize(cost, opt, bounds=structure.bounds, max_iter=30, seed=1)
+    return (time.perf_counter() - start) / res.nfev
 
 
 def section_reproduce() -> float:
@@ -204,7 +219,7 @@ def main() -> None:
     for name, row in tuning.items():
         print(f"  {name:<10}: {row['wall_s']:.3f} s for {row['nfev']} evaluations "
               f"(best of 3); outside the kernel {row['outside_kernel_share']:.1%} "
-              "(target <= 15 %)")
+              f"(target <= 15 %); Python per evaluation {row['python_us_per_eval']:.0f} us")
     if not args.quick:
         scaling = section_scaling()
         result["scaling"] = scaling
