@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Literal
 
 import numpy as np
@@ -119,11 +120,20 @@ class Structure:
                 f"{self.key}: expected free gains of shape (n, {len(self.free_names)}) "
                 f"for {self.free_names}, got {x.shape}"
             )
+        free_columns, fixed_columns, fixed_values = self._expansion
         full = np.empty((x.shape[0], len(self.gain_names)))
-        columns = iter(range(x.shape[1]))
-        for j, name in enumerate(self.gain_names):
-            full[:, j] = self.fixed[name] if name in self.fixed else x[:, next(columns)]
+        full[:, free_columns] = x
+        full[:, fixed_columns] = fixed_values
         return full
+
+    @cached_property
+    def _expansion(self) -> tuple[NDArray[np.intp], NDArray[np.intp], FloatArray]:
+        """Columns of the free and the fixed gains, and the fixed values (built once:
+        ``expand`` runs once per evaluation of a sequential optimizer)."""
+        names = self.gain_names
+        free = np.array([j for j, n in enumerate(names) if n not in self.fixed], dtype=np.intp)
+        fixed = np.array([j for j, n in enumerate(names) if n in self.fixed], dtype=np.intp)
+        return free, fixed, np.array([self.fixed[names[j]] for j in fixed], dtype=float)
 
     def gains_from_mapping(self, gains: Mapping[str, float]) -> FloatArray:
         """All gains as a (1, d) array from a name → value mapping; fixed gains may be omitted."""
