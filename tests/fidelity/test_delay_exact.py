@@ -42,10 +42,10 @@ def test_first_order_plant_with_delay_below_one_sample() -> None:
     assert np.max(np.abs(response.y[0] - expected)) <= 1e-12
 
 
-@pytest.mark.parametrize("order", [1, 6, 8, 9, 12])
+@pytest.mark.parametrize("order", [1, 6, 9, 10, 12])
 def test_high_order_lags_match_the_erlang_step(order: int) -> None:
     # Orders around the kernel's code-generation switches (unroll budget above 5,
-    # Φ as an array above 8) against 1 − e^{-τ} Σ_{k<n} τ^k/k!, τ = t − θ.
+    # Φ as an array above 9) against 1 − e^{-τ} Σ_{k<n} τ^k/k!, τ = t − θ.
     import math
 
     theta = 1.234

@@ -27,7 +27,7 @@ model orders, the lane count and whether there is a predictor are compile-time
 constants (one specialization per combination, cached on disk), so the small
 matrix products unroll and the lane loop is the innermost loop, which the
 compiler vectorizes. Coefficients are tuples (values, not memory; Φ only up to
-order 8, see ``matrix_coefficients``) and every memory access in the lane loop
+order 9, see ``matrix_coefficients``) and every memory access in the lane loop
 is to ``S`` at a constant row, so nothing may alias and no run-time alias
 checks are needed; every load is unconditional and the derivative form is a
 select, so the loop if-converts. Delay histories are copied in and out of ``S``
@@ -76,7 +76,7 @@ SCALAR_TAIL = 2
 UNROLL_ORDER = 5
 UNROLL_THRESHOLD, O3_UNROLL_THRESHOLD = 2000, 300
 # Up to this order Φ reaches the kernel as a tuple (see ``matrix_coefficients``).
-TUPLE_MAX_ORDER = 8
+TUPLE_MAX_ORDER = 9
 
 # Rows of the lane table S (one column per lane): gains, law and cost state,
 # the step's outputs and delay-history values; the states follow from STATES.
