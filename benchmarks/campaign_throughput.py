@@ -2,7 +2,7 @@
 
 A campaign of paper-budget runs (HBO, 25 × 30, MSP + PI-PD on G2) is run into a
 fresh store with ``process:1`` and ``process:2``; the same runs are also timed
-directly in this process (``run_one``), which gives the per-run overhead of the
+directly in this process (``run_or_fail``), which gives the per-run overhead of the
 executor and the store. Targets (issue 6): scaling efficiency ≥ 80 % from 1 to
 2 workers; overhead ≤ 5 % of a paper-budget run.
 
@@ -26,7 +26,7 @@ plants = ["G2"]
 structures = ["msp-pipd"]
 [[campaign.optimizers]]
 name = "hbo"
-[campaign.objective]
+[campaign.objectives.tracking]
 w1 = 10.0
 w2 = 1.0
 """
@@ -41,16 +41,22 @@ def main() -> None:
 
     import tomllib
 
-    from deadtime.campaign import Store, campaign_from_mapping, open_executor, run_campaign
-    from deadtime.study.run import run_one
+    from deadtime.campaign import (
+        Store,
+        campaign_from_mapping,
+        open_executor,
+        run_campaign,
+        run_or_fail,
+    )
 
     campaign = campaign_from_mapping(tomllib.loads(SPEC.format(runs=args.runs)))
-    run_one(campaign.runs[0].spec)  # compile / load caches in this process
+    runs = campaign.runs()
+    run_or_fail(runs[0])  # compile / load caches in this process
 
     def direct_once() -> float:
         start = time.perf_counter()
-        for run in campaign.runs:
-            run_one(run.spec)
+        for run in runs:
+            run_or_fail(run)
         return time.perf_counter() - start
 
     walls: dict[int, float] = {1: float("inf"), 2: float("inf")}
@@ -62,16 +68,16 @@ def main() -> None:
                 path = Path(folder) / f"w{workers}_{attempt}.sqlite"
                 with open_executor(f"process:{workers}") as ex, Store(path) as store:
                     # warm the workers (import + compile cache) outside the timing
-                    list(ex.map(run_one, [campaign.runs[0].spec] * workers))  # type: ignore[union-attr]
+                    list(ex.map(run_or_fail, [runs[0]] * workers))  # type: ignore[union-attr]
                     start = time.perf_counter()
-                    counts = run_campaign(campaign, store, ex, progress=False)
+                    done = run_campaign(campaign, ex, store=store, progress=False)
                     walls[workers] = min(walls[workers], time.perf_counter() - start)
-                assert counts["done"] == len(campaign.runs)
-    per_run = direct / len(campaign.runs)
-    rate1, rate2 = len(campaign.runs) / walls[1], len(campaign.runs) / walls[2]
+                assert done.computed == len(runs) and done.failed == 0
+    per_run = direct / len(runs)
+    rate1, rate2 = len(runs) / walls[1], len(runs) / walls[2]
     efficiency = rate2 / (2 * rate1)
     overhead = (walls[1] - direct) / direct
-    print(f"{len(campaign.runs)} paper-budget runs (HBO 25 x 30, MSP + PI-PD on G2), best of "
+    print(f"{len(runs)} paper-budget runs (HBO 25 x 30, MSP + PI-PD on G2), best of "
           f"{args.repeats}")
     print(f"  direct, in process : {per_run:.3f} s per run")
     print(f"  process:1          : {rate1:.2f} runs/s ({walls[1]:.2f} s)")
@@ -79,7 +85,7 @@ def main() -> None:
     print(f"  scaling efficiency : {efficiency:.1%}  target >= 80 % -> "
           f"{'OK' if efficiency >= 0.8 else 'MISSED'}")
     print(f"  executor + store overhead per run : {overhead:+.1%} of a run "
-          f"({(walls[1] - direct) / len(campaign.runs) * 1e3:+.1f} ms)  target <= 5 % -> "
+          f"({(walls[1] - direct) / len(runs) * 1e3:+.1f} ms)  target <= 5 % -> "
           f"{'OK' if overhead <= 0.05 else 'MISSED'}")
 
 

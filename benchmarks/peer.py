@@ -1,6 +1,6 @@
 """The peer a Python user would write: python-control, Padé(10) delays, forced_response.
 
-It builds the MSP + PI-PD loop of STRUCTURES.md §3 from blocks with
+It builds the MSP + PI-PD loop of docs/structures.md §3 from blocks with
 ``control.interconnect`` for each candidate's gains and integrates it over the
 horizon, then computes the same F = w1·IAE + w2·∫|u|. The derivative is filtered
 (python-control cannot simulate an improper Kd·s), so deadtime is run with

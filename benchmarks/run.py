@@ -8,7 +8,7 @@
 2. ns per candidate per simulated step, against an estimate of the flops per step;
 3. scaling in horizon, delay, batch size and plant order (skipped with --quick);
 4. paper-budget tuning runs (HBO, FPA 25 × 30): wall time and share outside the kernel;
-5. ``deadtime reproduce --seeds 30`` wall time (skipped with --quick: ~8 min).
+5. ``deadtime reproduce --seeds 30`` wall time (skipped with --quick; about 5-6 min).
 
 Targets (issue 8): ≥ 300× the peer; ≤ 20 ns per candidate-step; flat in θ (10 %);
 outside-kernel share ≤ 15 %. All numbers come from this one run on this machine.

@@ -1,4 +1,4 @@
-"""Shared fixtures: the paper's plants and gains (PAPER.md), as the paper prints them."""
+"""Shared fixtures: the paper's plants and gains (docs/paper.md), as the paper prints them."""
 
 from __future__ import annotations
 

@@ -117,3 +117,26 @@ def test_console_script_runs_in_a_fresh_process() -> None:
     assert result.returncode == 2
     assert "Traceback" not in result.stderr
     assert result.stderr.strip().startswith("deadtime: error: pipd: missing gains")
+
+
+def test_an_internal_bug_keeps_its_traceback(monkeypatch: pytest.MonkeyPatch) -> None:
+    # User mistakes are DeadtimeError (exit 2, one line); anything else is a bug and
+    # must not be disguised as a usage error.
+    from deadtime.simulate import Simulator
+
+    def broken(*args: object, **kwargs: object) -> None:
+        raise ValueError("an internal bug")
+
+    monkeypatch.setattr(Simulator, "run", broken)
+    with pytest.raises(ValueError, match="an internal bug"):
+        main(["simulate", "--plant", "G2", "--structure", "pipd", "--gains",
+              "Kp1=1,Ki=0.1,Kd=1,Kp2=0.5"])
+
+
+def test_importing_deadtime_leaves_the_matplotlib_backend_alone() -> None:
+    code = ("import matplotlib; matplotlib.use('pdf'); import deadtime, deadtime.study, "
+            "deadtime.report, deadtime.report.tune, deadtime.cli; "
+            "print(matplotlib.get_backend())")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout
+    assert out.strip() == "pdf"

@@ -58,17 +58,21 @@ def test_every_candidate_is_bitwise_the_same_alone_or_in_any_batch(name: str,
 
 
 def test_a_study_warms_one_job_per_kernel_specialization() -> None:
+    from deadtime.campaign import campaign_from_mapping
+    from deadtime.campaign.executor import _warm_jobs
     from deadtime.simulate import kernel
     from deadtime.simulate.simulator import warm_kernels
-    from deadtime.study.config import StudyConfig
-    from deadtime.study.paper import _kernel_jobs, plan_runs
 
-    config = StudyConfig(plants=("G1", "G2"), structures=("pipd", "msp-pipd"),
-                         optimizers=("hbo", "pso"), seeds=2)
-    jobs = _kernel_jobs(plan_runs(config))
+    spec = campaign_from_mapping({"campaign": {
+        "plants": ["G1", "G2"], "structures": ["pipd", "msp-pipd"], "seeds": 2,
+        "optimizers": [{"name": "hbo"}, {"name": "pso"}]}})
+    jobs = _warm_jobs(spec.runs())
     # G1 is second order, G2 third; with and without the predictor; 1 and 8 lanes
     assert len(jobs) == 2 * 2 * 2
     plant, structure, n = next(j for j in jobs if j[0].order == 2 and j[1].uses_predictor
                                and j[2] == 1)
+    # In a full test run this specialization is compiled already: forget it first, so
+    # that only the warm-up can bring it back.
+    kernel._ENTRY_POINTS.pop((2, 2, 1, True), None)
     warm_kernels((plant, structure, n))
     assert (2, 2, 1, True) in kernel._ENTRY_POINTS  # orders, lanes, predictor

@@ -1,4 +1,4 @@
-"""The paper's tuned gains (Tables 2/4/6) re-simulated in our structures (PAPER.md)."""
+"""The paper's tuned gains (Tables 2/4/6) re-simulated in our structures (docs/paper.md)."""
 
 from __future__ import annotations
 
@@ -23,7 +23,7 @@ def test_paper_gains_diverge_standalone_and_are_stable_in_a_smith_predictor(
     f_alone = standalone(gains)[0]
     assert np.isfinite(f_alone) and f_alone >= Objective().penalty_base(standalone.scenario)
     assert not m_sp.diverged[0]
-    # PAPER.md: with d = 0.1 at 50 s over 100 s these predictor gains give F ≈ 103–106,
+    # docs/paper.md: with d = 0.1 at 50 s over 100 s these predictor gains give F ≈ 103–106,
     # dominated by ∫|u| ≈ 100·(1 − d/2)... close to 100.
     f_sp = predictor(gains)[0]
     assert 100.0 < f_sp < 110.0

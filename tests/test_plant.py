@@ -131,7 +131,7 @@ def test_denominator_is_normalized_to_monic() -> None:
 def test_from_ss_equals_from_tf() -> None:
     a = [[0.0, 1.0], [-2.0, -3.0]]
     plant = Plant.from_ss(a, [0.0, 1.0], [1.0, 0.0], 0.0, delay=1.5)
-    expected = Plant.from_tf([1.0], [1.0, 3.0, 2.0], 1.5)
+    expected = Plant((1.0,), (1.0, 3.0, 2.0), 1.5)
     np.testing.assert_allclose(plant.num, expected.num, atol=1e-14)
     np.testing.assert_allclose(plant.den, expected.den, atol=1e-14)
     assert plant.delay == 1.5

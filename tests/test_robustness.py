@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from deadtime import G2, Scenario, make_structure, parse_plant, simulate
+from deadtime import G2, Scenario, get_plant, make_structure, simulate
 from deadtime.cli import main
 from deadtime.cost import BatchCost, Objective, delay_set_cost
 from deadtime.delay import RandomWalkDelay, SineDelay, StepsDelay, parse_profile
@@ -83,7 +83,7 @@ def test_robust_tuning_lowers_the_worst_case_cost() -> None:
 
 
 def test_modified_predictor_stabilizes_an_unstable_plant_where_the_classical_one_cannot() -> None:
-    plant = parse_plant("exp(-0.5s)/(s-1)")
+    plant = get_plant("exp(-0.5s)/(s-1)")
     scenario = Scenario(t_final=60.0, disturbance=0.1, disturbance_time=30.0)
     msp = simulate(plant, make_structure("msp-pipd"),
                    {"Kp1": 2.0, "Ki": 0.5, "Kd": 0.5, "Kp2": 0.0, "Kc1": 3.0, "Kc2": 1.3},
@@ -99,7 +99,7 @@ def test_modified_predictor_stabilizes_an_unstable_plant_where_the_classical_one
 
 
 def test_integrating_plant_is_simulated_exactly_and_warned_about() -> None:
-    plant = parse_plant("exp(-2s)/s")
+    plant = get_plant("exp(-2s)/s")
     response = simulate(plant, make_structure("open-loop"), {"K": 0.5},
                         Scenario(t_final=10.0, disturbance=0.0))
     expected = 0.5 * np.clip(response.t - 2.0, 0.0, None)  # a delayed ramp
@@ -113,26 +113,27 @@ def test_sweep_over_delay_and_gain_mismatch() -> None:
 
     structure = make_structure("msp-pipd")
     gains = {"Kp1": 1.0, "Ki": 0.2, "Kd": 1.0, "Kp2": 0.2, "Kc1": 0.1, "Kc2": 0.3}
-    rows = sweep(G2, structure, gains, deltas=(-0.1, 0.0, 0.1), gain_factors=(0.8, 1.0, 1.25),
-                 profiles=(SineDelay(mean=5.0, amplitude=0.5, period=30.0),))
-    assert len(rows) == 3 * 3 + 1
-    nominal = next(r for r in rows if r["delta"] == 0.0 and r["gain_factor"] == 1.0)
+    points = sweep(G2, structure, gains, deltas=(-0.1, 0.0, 0.1),
+                   gain_factors=(0.8, 1.0, 1.25),
+                   profiles=(SineDelay(mean=5.0, amplitude=0.5, period=30.0),))
+    assert len(points) == 3 * 3 + 1
+    nominal = next(p for p in points if p.delta == 0.0 and p.gain_factor == 1.0)
     expected = BatchCost(G2, make_structure("msp-pipd", model_plant=G2))(
         np.array([[1.0, 0.2, 1.0, 0.2, 0.1, 0.3]]))[0]
-    assert nominal["F"] == expected
-    assert len({round(r["F"], 9) for r in rows}) == len(rows)  # every case differs
-    assert rows[-1]["profile"].startswith("sine")
+    assert nominal.F == expected
+    assert len({round(p.F, 9) for p in points}) == len(points)  # every case differs
+    assert points[-1].profile.startswith("sine") and points[-1].varying
 
 
 def test_msp_can_be_tuned_on_an_unstable_plant() -> None:
+    from deadtime import tune
     from deadtime.optimize import HBO
-    from deadtime.study import tune
 
-    plant = parse_plant("exp(-0.5s)/(s-1)")
+    plant = get_plant("exp(-0.5s)/(s-1)")
     structure = make_structure("msp-pipd", bounds_override={"Kc2": (0.0, 2.0)})
     result = tune(plant, structure, HBO(pop_size=12), max_iter=8, seed=0,
                   objective=Objective.paper(10.0, 1.0),
                   scenario=Scenario(t_final=60.0, disturbance_time=30.0))
-    assert result.metrics["diverged"] is False
+    assert result.metrics.diverged is False
     assert result.gains["Kc2"] > 1.0  # the disturbance loop needs Kc2·K > 1 to be stable
-    assert result.metrics["iae"] < 2.0
+    assert result.metrics.iae < 2.0

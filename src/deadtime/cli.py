@@ -6,7 +6,6 @@ Every user mistake ends with exit status 2 and one line on stderr, never a trace
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 from collections.abc import Sequence
@@ -14,6 +13,7 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from deadtime import __version__
+from deadtime.errors import DeadtimeError, WorkerDied
 
 
 class UsageError(Exception):
@@ -174,7 +174,9 @@ def _structure_from(args: argparse.Namespace, plant: Any, *,
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
+    from deadtime.campaign.keys import scenario_content
     from deadtime.cost import Metrics, Objective
+    from deadtime.files import json_text
     from deadtime.plant import get_plant
     from deadtime.simulate import Response, Simulator
 
@@ -191,7 +193,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     metrics = Metrics.from_kernel(out, sim)
     cost = float(objective.combine(metrics, scenario)[0])
     if args.out is not None:
-        from deadtime.report.files import write_text_atomic
+        from deadtime.files import write_text_atomic
 
         if Path(args.out).is_dir():
             raise UsageError(f"--out {args.out} is a folder; give a file name such as run.csv")
@@ -205,15 +207,13 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         "structure": structure.key,
         "gains": dict(zip(structure.gain_names, map(float, g[0]), strict=True)),
         "derivative": structure.derivative,
-        "scenario": {k: (v if math.isfinite(v) else str(v)) if isinstance(v, float) else v
-                     for k, v in vars(scenario).items() if k != "plant_delay"}
-        | {"plant_delay": scenario.plant_delay.describe() if scenario.plant_delay else None},
+        "scenario": scenario_content(scenario),
         "weights": {"w1": w1, "w2": w2},
         "F": cost,
-        **metrics.row(0),
+        **metrics.at(0).to_dict(),
     }
     if args.json:
-        print(json.dumps(summary, indent=2, ensure_ascii=False))
+        print(json_text(summary, indent=2))
     else:
         state = f"DIVERGED at t = {metrics.diverged_at[0]:.2f} s" \
             if metrics.diverged[0] else "stable"
@@ -264,7 +264,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     from deadtime.optimize import make_optimizer
     from deadtime.plant import get_plant
     from deadtime.report.tune import write_tune_outputs
-    from deadtime.study import tune
+    from deadtime.tuning import tune
 
     out = Path(args.out)
     _prepare_out_dir(out, args.force)
@@ -315,6 +315,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
 
 def _cmd_margins(args: argparse.Namespace) -> int:
     from deadtime.analysis import margins
+    from deadtime.files import json_text
     from deadtime.plant import get_plant
 
     plant = get_plant(args.plant)
@@ -322,87 +323,144 @@ def _cmd_margins(args: argparse.Namespace) -> int:
     gains = _parse_assignments(args.gains, "--gains")
     structure.gains_from_mapping(gains)  # names what is missing or unknown
     result = margins(plant, structure, gains)
-    print(json.dumps({"plant": str(plant), "structure": structure.key,
-                      "derivative": structure.derivative, "gains": gains,
-                      **result.to_dict()}, indent=2, ensure_ascii=False))
+    print(json_text({"plant": str(plant), "structure": structure.key,
+                     "derivative": structure.derivative, "gains": gains,
+                     **result.to_dict()}, indent=2))
     return 0
 
 
+def _executor_text(args: argparse.Namespace) -> str:
+    """--executor, or --workers N as process:N (reproduce's older spelling)."""
+    workers = getattr(args, "workers", None)
+    if workers is not None:
+        if args.executor is not None:
+            raise UsageError("give --executor or --workers, not both")
+        if workers < 1:
+            raise UsageError(f"--workers must be >= 1, got {workers}")
+        return "serial" if workers == 1 else f"process:{workers}"
+    return str(args.executor or "process")
+
+
+def _open_store(path: str, *, create: bool) -> Any:
+    from deadtime.campaign import Store
+
+    if not create and not Path(path).exists():
+        raise UsageError(f"{path}: no such store")
+    return Store(path)
+
+
+def _spec_id(store: Any, args: argparse.Namespace) -> int:
+    """The stored spec that status/export/report speak of: --spec FILE, else the latest."""
+    from deadtime.campaign import load_campaign
+
+    if getattr(args, "spec", None) is None:
+        return int(store.latest_spec()[0])
+    spec_id = store.spec_id(load_campaign(args.spec))
+    if spec_id is None:
+        raise UsageError(f"{args.spec} has not been run against {store.path}; run it first "
+                         "(deadtime campaign run)")
+    return int(spec_id)
+
+
 def _cmd_campaign(args: argparse.Namespace) -> int:
-    from deadtime.campaign import Store, load_campaign, open_executor, run_campaign
+    from deadtime.campaign import load_campaign, open_executor, run_campaign
 
     if args.action == "run":
         campaign = load_campaign(args.spec)  # a bad spec fails before the store is touched
-        with open_executor(args.executor) as executor, Store(args.store) as store:
-            try:
-                counts = run_campaign(campaign, store, executor)
-            except RuntimeError as exc:
-                print(f"deadtime: {exc}", file=sys.stderr)
-                return 1
-        print(f"{campaign.name}: {len(campaign.runs)} runs — {counts['done']} done now, "
-              f"{counts['failed']} failed, {counts['skipped']} already stored")
+        with open_executor(args.executor) as executor, \
+                _open_store(args.store, create=True) as store:
+            done = run_campaign(campaign, executor, store=store)
+        print(f"{campaign.name}: {campaign.size} runs — {done.computed - done.failed} done now, "
+              f"{done.failed} failed, {done.skipped} already stored")
         return 0
-    path = Path(args.store)
-    if not path.exists():
-        raise UsageError(f"{path}: no such store")
-    with Store(path) as store:
+    with _open_store(args.store, create=False) as store:
+        spec_id = _spec_id(store, args)
         if args.action == "status":
-            rows = store.status()
-            width = max((len(r["group"]) for r in rows), default=5)
+            status = store.status(spec_id)
+            width = max((len(g.group) for g in status.groups), default=5)
+            print(f"spec {status.name!r}")
             print(f"{'group':<{width}}  done  failed  pending")
-            for r in rows:
-                print(f"{r['group']:<{width}}  {r['done']:>4}  {r['failed']:>6}  {r['pending']:>7}")
-            total = {k: sum(r[k] for r in rows) for k in ("done", "failed", "pending")}
-            print(f"{'total':<{width}}  {total['done']:>4}  {total['failed']:>6}  "
-                  f"{total['pending']:>7}")
+            for g in status.groups:
+                print(f"{g.group:<{width}}  {g.done:>4}  {g.failed:>6}  {g.pending:>7}")
+            total = [sum(getattr(g, k) for g in status.groups)
+                     for k in ("done", "failed", "pending")]
+            print(f"{'total':<{width}}  {total[0]:>4}  {total[1]:>6}  {total[2]:>7}")
+            if status.not_in_spec:
+                print(f"{status.not_in_spec} stored run(s) not in this spec (from other "
+                      "specs or earlier versions of it)")
             return 0
-        rows = store.rows()
-    from deadtime.report.files import write_csv
-
+        planned = store.spec_records(spec_id)
+        everything = store.all_records() if getattr(args, "all", False) else None
+        name = store.status(spec_id).name
     if args.action == "export":
-        gains = sorted({k for r in rows if r["gains"] for k in r["gains"]})
-        table = [{"run_id": r["run_id"], "index": r["index"], "group": r["group"],
-                  "status": r["status"], "F": r["fun"], "seconds": r["seconds"],
-                  "error": r["error"], "seed_index": r["spec"]["seed_index"]}
-                 | {g: (r["gains"] or {}).get(g) for g in gains} for r in rows]
-        write_csv(Path(args.csv), table)
-        print(f"{len(table)} rows written to {args.csv}")
+        from deadtime.files import write_csv
+        from deadtime.report.tables import run_row
+
+        rows = ([run_row(r) for r in everything] if everything is not None else
+                [run_row(r) if r is not None else {"run_id": run_id, "status": "pending",
+                                                    "objective": labels.objective,
+                                                    "plant": labels.plant,
+                                                    "structure": labels.structure,
+                                                    "optimizer": labels.optimizer,
+                                                    "scenario": labels.scenario,
+                                                    "seed_index": labels.seed_index}
+                 for run_id, labels, r in planned])
+        write_csv(Path(args.csv), rows)
+        print(f"{len(rows)} rows written to {args.csv}")
         return 0
     from deadtime.report.campaign import write_campaign_report
 
     out = Path(args.out)
     _prepare_out_dir(out, args.force)
-    report = write_campaign_report(rows, out)
+    report = write_campaign_report(name, [(labels, r) for _, labels, r in planned], out)
     print(f"report: {report}")
     return 0
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from deadtime.campaign import campaign_from_mapping, load_campaign, open_executor
     from deadtime.report import write_report
-    from deadtime.study import StudyConfig, load_config, run_study
+    from deadtime.study import paper_study, run_study
 
     out = Path(args.out)
     _prepare_out_dir(out, args.force)
-    config = load_config(args.config) if args.config else StudyConfig()
-    overrides: dict[str, Any] = {}
-    if args.seeds is not None:
-        overrides["seeds"] = args.seeds
-    if args.workers is not None:
-        overrides["workers"] = args.workers
-    if overrides:
-        config = StudyConfig(**(vars(config) | overrides))
-    print(f"deadtime reproduce: {len(config.plants)} plants × {len(config.structures)} "
-          f"structures × {len(config.optimizers)} optimizers × {len(config.objectives)} "
-          f"objectives × {config.seeds} seeds", file=sys.stderr)
-    result = run_study(config)
-    paths = write_report(result, out)
-    print(f"{len(result.runs)} runs in {result.info['seconds']:.1f} s; report: "
-          f"{paths['report']}")
-    from deadtime.study.verdicts import judge
-
-    for v in judge(result):
-        print(f"  [{v['objective']}] {v['verdict']:>13}: {v['claim']}")
+    if args.config:
+        campaign = load_campaign(args.config)
+        if args.seeds is not None:
+            mapping = campaign.to_mapping()
+            mapping["campaign"]["seeds"] = _seeds(args.seeds)
+            campaign = campaign_from_mapping(mapping, where=args.config)
+    else:
+        campaign = paper_study(seeds=_seeds(args.seeds) if args.seeds is not None else 5)
+    shape = " × ".join(f"{n} {what}" for n, what in (
+        (len(campaign.plants), "plants"), (len(campaign.structures), "structures"),
+        (len(campaign.optimizers), "optimizers"), (len(campaign.objectives), "objectives"),
+        (campaign.seeds, "seeds")))
+    with open_executor(_executor_text(args)) as executor:
+        print(f"deadtime reproduce: {shape} = {campaign.size} runs", file=sys.stderr)
+        if args.store is not None:
+            with _open_store(args.store, create=True) as store:
+                result = run_study(campaign, executor, store=store)
+        else:
+            result = run_study(campaign, executor)
+    files = write_report(result, out)
+    print(f"{len(result.records)} runs in {result.info['seconds']:.1f} s; report: "
+          f"{files.report}")
+    if result.failed:
+        print(f"deadtime: warning: {len(result.failed)} run(s) failed (first: "
+              f"{result.failed[0].error}); see {out / 'tables' / 'runs.csv'}", file=sys.stderr)
+    for v in files.verdicts:
+        print(f"  [{v.objective}] {v.verdict:>13}: {v.claim}")
     return 0
+
+
+def _seeds(value: int) -> int:
+    from deadtime.campaign.spec import LIMITS
+
+    low, high = LIMITS["seeds"]
+    if not low <= value <= high:
+        raise UsageError(f"--seeds must be in [{low}, {high}], got {value}")
+    return value
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -473,14 +531,20 @@ def build_parser() -> argparse.ArgumentParser:
     crun.add_argument("--executor", default="process", metavar="KIND",
                       help="serial | process[:N] (default: one per core) | dask:local | "
                            "dask:tcp://HOST:PORT")
-    cstat = csub.add_parser("status", help="done / failed / pending per group")
+    spec_help = "the spec to speak of (default: the one run last against the store)"
+    cstat = csub.add_parser("status", help="done / failed / pending per group of a spec")
     cstat.add_argument("store", metavar="FILE.sqlite")
-    cexp = csub.add_parser("export", help="every run as CSV")
+    cstat.add_argument("--spec", default=None, metavar="SPEC.toml", help=spec_help)
+    cexp = csub.add_parser("export", help="a spec's runs (or every stored run) as CSV")
     cexp.add_argument("store", metavar="FILE.sqlite")
     cexp.add_argument("--csv", required=True, metavar="FILE.csv")
-    crep = csub.add_parser("report", help="statistics per group as CSV and HTML")
+    which = cexp.add_mutually_exclusive_group()
+    which.add_argument("--spec", default=None, metavar="SPEC.toml", help=spec_help)
+    which.add_argument("--all", action="store_true", help="every stored run, of any spec")
+    crep = csub.add_parser("report", help="statistics per group of a spec, as CSV and HTML")
     crep.add_argument("store", metavar="FILE.sqlite")
     crep.add_argument("--out", required=True, metavar="DIR")
+    crep.add_argument("--spec", default=None, metavar="SPEC.toml", help=spec_help)
     crep.add_argument("--force", action="store_true")
     camp.set_defaults(handler=_cmd_campaign)
 
@@ -492,10 +556,16 @@ def build_parser() -> argparse.ArgumentParser:
                      help="output folder (deadtime-report)")
     rep.add_argument("--seeds", type=int, default=None, help="seeds per cell (5; 30 for the "
                      "full statistics)")
-    rep.add_argument("--config", default=None, metavar="FILE.toml",
-                     help="a study configuration (see config.toml in a report)")
+    rep.add_argument("--config", default=None, metavar="SPEC.toml",
+                     help="a study's spec, a [campaign] table (see config.toml in a report)")
+    rep.add_argument("--store", default=None, metavar="FILE.sqlite",
+                     help="keep every finished run here: a killed study resumes where it "
+                          "stopped, a grown one computes only its new runs")
+    rep.add_argument("--executor", default=None, metavar="KIND",
+                     help="serial | process[:N] (default: one per core) | dask:local | "
+                          "dask:tcp://HOST:PORT")
     rep.add_argument("--workers", type=int, default=None,
-                     help="local worker processes (default: one per core)")
+                     help="local worker processes, the same as --executor process:N")
     rep.add_argument("--force", action="store_true", help="write into a non-empty --out")
     rep.set_defaults(handler=_cmd_reproduce)
     return parser
@@ -525,9 +595,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 2
         code: int = args.handler(args)
         return code
-    except (UsageError, ValueError) as exc:
+    except (UsageError, DeadtimeError) as exc:
         print(f"deadtime: error: {exc}", file=sys.stderr)
         return 2
+    except WorkerDied as exc:
+        print(f"deadtime: {exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("deadtime: interrupted", file=sys.stderr)
         return 130

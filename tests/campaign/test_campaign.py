@@ -13,7 +13,14 @@ from pathlib import Path
 
 import pytest
 
-from deadtime.campaign import Store, StoreError, load_campaign, open_executor, run_campaign
+from deadtime.campaign import (
+    Execution,
+    Store,
+    StoreError,
+    load_campaign,
+    open_executor,
+    run_campaign,
+)
 from deadtime.cli import main
 
 SPEC = """
@@ -42,7 +49,7 @@ name = "sine"
 t_final = 40.0
 plant_delay = "sine:mean=2,amplitude=0.2,period=20"
 
-[campaign.objective]
+[campaign.objectives.tracking]
 w1 = 10.0
 w2 = 1.0
 """
@@ -57,17 +64,17 @@ def spec(tmp_path: Path) -> Path:
 
 def stored(path: Path) -> dict[str, tuple[float, str]]:
     with Store(path) as store:
-        return {r["run_id"]: (r["fun"], repr(r["gains"])) for r in store.rows()}
+        return {r.run_id: (r.fun, repr(r.gains)) for r in store.all_records()}
 
 
-def run(spec: Path, store: Path, executor: str) -> dict[str, int]:
+def run(spec: Path, store: Path, executor: str) -> Execution:
     with open_executor(executor) as ex, Store(store) as s:
-        return run_campaign(load_campaign(spec), s, ex, progress=False)
+        return run_campaign(load_campaign(spec), ex, store=s, progress=False)
 
 
 def test_same_results_on_every_executor(spec: Path, tmp_path: Path) -> None:
     reference = tmp_path / "serial.sqlite"
-    assert run(spec, reference, "serial")["done"] == 32
+    assert run(spec, reference, "serial").computed == 32
     expected = stored(reference)
     assert len(expected) == 32 and all(v[0] is not None for v in expected.values())
     executors = ["process:2"]
@@ -79,7 +86,7 @@ def test_same_results_on_every_executor(spec: Path, tmp_path: Path) -> None:
         pass
     for executor in executors:
         path = tmp_path / f"{executor.replace(':', '_')}.sqlite"
-        assert run(spec, path, executor)["done"] == 32
+        assert run(spec, path, executor).computed == 32
         assert stored(path) == expected, executor  # gains and costs bit-identical
 
 
@@ -87,10 +94,10 @@ def test_rerun_skips_what_is_stored(spec: Path, tmp_path: Path) -> None:
     path = tmp_path / "s.sqlite"
     run(spec, path, "serial")
     again = run(spec, path, "serial")
-    assert again == {"skipped": 32, "done": 0, "failed": 0}
+    assert (again.skipped, again.computed, again.failed) == (32, 0, 0)
     with Store(path) as s:
         assert s.count() == 32
-        assert all(g["pending"] == 0 for g in s.status())
+        assert all(g.pending == 0 for g in s.status().groups)
 
 
 def test_kill_and_resume_loses_nothing_and_stores_each_run_once(spec: Path,
@@ -98,7 +105,7 @@ def test_kill_and_resume_loses_nothing_and_stores_each_run_once(spec: Path,
     slow = tmp_path / "slow.toml"
     slow.write_text(SPEC.replace("iterations = 3", "iterations = 25")
                     .replace("seeds = 2", "seeds = 3"))
-    total = len(load_campaign(slow).runs)
+    total = load_campaign(slow).size
     path = tmp_path / "killed.sqlite"
     cmd = [sys.executable, "-m", "deadtime.cli", "campaign", "run", str(slow), "--store",
            str(path), "--executor", "process:2"]
@@ -138,10 +145,10 @@ def test_a_failing_run_is_recorded_and_the_campaign_goes_on(tmp_path: Path) -> N
                                  'plants = ["G1", "(s+2)/(s+1)"]'))
     path = tmp_path / "f.sqlite"
     counts = run(spec, path, "serial")
-    assert counts["failed"] == 16 and counts["done"] == 16
+    assert counts.failed == 16 and counts.computed == 32
     with Store(path) as s:
-        failed = [r for r in s.rows() if r["status"] == "failed"]
-    assert failed and "strictly proper" in failed[0]["error"]
+        failed = [r for r in s.all_records() if not r.done]
+    assert len(failed) == 16 and "strictly proper" in (failed[0].error or "")
 
 
 def _digest(path: Path) -> str:
@@ -174,6 +181,8 @@ def test_corrupt_or_foreign_stores_are_refused_untouched(
         (("seeds = 2", "sedes = 2"), "unknown key(s) in [campaign]: ['sedes']"),
         (('name = "hbo"', 'name = "hbx"'), "unknown optimizer 'hbx'"),
         (('name = "hbo"', 'name = "hbo"\npop = 3'), "unknown option(s) ['pop']"),
+        (('name = "hbo"', 'name = "pso"\ninertia = "0.7"'), "inertia = '0.7' has the wrong type"),
+        (("mutation = [0.5, 1.0]", "mutation = [0.5]"), "a (low, high) pair"),
         (("t_final = 40.0", "t_final = nan"), "t_final must be finite"),
         (("t_final = 40.0", "t_final = 40.0\nwind = 3"), "unknown key(s) ['wind']"),
         (('"G1",', '"exp(-s/(s+1)",'), "campaign.plants[0]"),
@@ -211,12 +220,12 @@ def test_status_export_and_report(spec: Path, tmp_path: Path,
     run(spec, path, "serial")
     assert main(["campaign", "status", str(path)]) == 0
     out = capsys.readouterr().out
-    assert "G1 | pipd | hbo | nominal" in out and out.strip().splitlines()[-1].split()[1:] == [
-        "32", "0", "0"]
+    assert "G1 | pipd | hbo | nominal | tracking" in out
+    assert out.strip().splitlines()[-1].split()[1:] == ["32", "0", "0"]
     csv_path = tmp_path / "runs.csv"
     assert main(["campaign", "export", str(path), "--csv", str(csv_path)]) == 0
     lines = csv_path.read_text().splitlines()
-    assert len(lines) == 33 and lines[0].startswith("run_id,index,group,status,F")
+    assert len(lines) == 33 and lines[0].startswith("run_id,objective,plant,structure,optimizer")
     assert main(["campaign", "report", str(path), "--out", str(tmp_path / "rep")]) == 0
     assert "statistics.csv" in (tmp_path / "rep" / "report.html").read_text()
 
@@ -235,14 +244,20 @@ def test_campaign_names_cannot_be_paths(tmp_path: Path, name: str) -> None:
     ("table", "fragment"),
     [
         ({"plants": "G1"}, "campaign.plants"),
-        ({"structures": ["pipd", 3]}, "unknown 3"),
+        ({"structures": ["pipd", 3]}, "campaign.structures[1]: a structure is a name"),
         ({"optimizers": ["hbo"]}, "campaign.optimizers[0]"),
         ({"seeds": 10**9}, "campaign.seeds"),
         ({"root_seed": -1}, "campaign.root_seed"),
-        ({"objective": {"w1": float("nan")}}, "weights must be finite"),
-        ({"objective": {"w3": 1.0}}, "takes w1 and w2"),
-        ({"scenarios": [{"dt": "fast"}]}, "dt must be a number"),
-        ({"scenarios": [{"name": "a"}, {"name": "a"}]}, "names must differ"),
+        ({"objectives": {"a": {"w1": float("nan")}}}, "campaign.objectives.a.w1"),
+        ({"objectives": {"a": {"w3": 1.0}}}, "unknown key(s) ['w3']"),
+        ({"objective": {"w1": 1.0}}, "unknown key(s) in [campaign]: ['objective']"),
+        ({"plants": ["G1", "exp(-4s)/(s^2+2s+1)"]}, "define the same runs"),
+        ({"optimizers": [{"name": "random"}, {"name": "random", "label": "r2"}]},
+         "define the same runs"),
+        ({"structures": ["pipd", {"name": "pipd"}]}, "two entries are labelled 'pipd'"),
+        ({"structures": [{"name": "pipd", "fixed": {"Kq": 1.0}}]}, "cannot fix unknown gain"),
+        ({"scenarios": [{"dt": "fast"}]}, "campaign.scenarios[0].dt: must be a number"),
+        ({"scenarios": [{"name": "a"}, {"name": "a"}]}, "two entries are labelled 'a'"),
         ({"scenarios": [{"t_final": 1e300, "dt": 1e-300}]}, "exceeds the limit"),
     ],
 )
@@ -252,3 +267,117 @@ def test_spec_values_of_the_wrong_type_or_size(table: dict, fragment: str) -> No
     base = {"plants": ["G1"], "structures": ["pipd"], "optimizers": [{"name": "random"}]}
     with pytest.raises(ValueError, match=pytest.importorskip("re").escape(fragment)):
         campaign_from_mapping({"campaign": base | table})
+
+
+GROWING = """
+[campaign]
+name = "grow"
+root_seed = 5
+seeds = {seeds}
+pop_size = 4
+iterations = 2
+plants = {plants}
+structures = ["pipd", "msp-pipd"]
+{optimizers}
+[[campaign.scenarios]]
+name = "short"
+t_final = 20.0
+disturbance_time = 10.0
+"""
+HBO_DE = '[[campaign.optimizers]]\nname = "hbo"\n[[campaign.optimizers]]\nname = "de"\n'
+DE_HBO = '[[campaign.optimizers]]\nname = "de"\n[[campaign.optimizers]]\nname = "hbo"\n'
+
+
+def _grown(tmp_path: Path, name: str, seeds: int, plants: str, optimizers: str) -> Path:
+    path = tmp_path / f"{name}.toml"
+    path.write_text(GROWING.format(seeds=seeds, plants=plants, optimizers=optimizers))
+    return path
+
+
+def _results(path: Path) -> dict[str, tuple[float, tuple[int, ...], str]]:
+    with Store(path) as store:
+        return {r.run_id: (r.fun, r.spawn_key, repr(dict(r.gains)))
+                for r in store.all_records()}
+
+
+def test_growing_or_reordering_a_spec_computes_only_its_new_runs(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    store = tmp_path / "grow.sqlite"
+    two = '["G1", "exp(-2s)/(s+1)^2"]'
+    steps = [  # (what changes, spec, runs in it, runs it must compute, groups)
+        ("start", _grown(tmp_path, "a", 2, '["G1"]', HBO_DE), 8, 8, 4),
+        ("one more seed", _grown(tmp_path, "b", 3, '["G1"]', HBO_DE), 12, 4, 4),
+        ("one more plant", _grown(tmp_path, "c", 3, two, HBO_DE), 24, 12, 8),
+        ("optimizers reordered", _grown(tmp_path, "d", 3, two, DE_HBO), 24, 0, 8),
+    ]
+    before: dict[str, tuple[float, tuple[int, ...], str]] = {}
+    for what, spec, size, new, groups in steps:
+        done = run(spec, store, "serial")
+        assert (len(done.records), done.computed, done.skipped) == (size, new, size - new), what
+        after = _results(store)
+        assert len(after) == len(before) + new, what  # nothing stored twice
+        assert all(after[k] == v for k, v in before.items()), what  # ids, seeds, F unchanged
+        before = after
+        assert main(["campaign", "status", str(store)]) == 0
+        lines = capsys.readouterr().out.strip().splitlines()
+        assert lines[0] == "spec 'grow'" and lines[-1].split()[1:] == [str(size), "0", "0"]
+        assert len(lines) == 2 + groups + 1, what  # one line per group of this spec only
+    # Shrinking the spec leaves the other runs stored, counted apart from its groups.
+    small = _grown(tmp_path, "e", 1, '["G1"]', HBO_DE)
+    assert run(small, store, "serial").computed == 0
+    assert main(["campaign", "status", str(store)]) == 0
+    out = capsys.readouterr().out
+    assert out.strip().splitlines()[-2].split()[1:] == ["4", "0", "0"]
+    assert "20 stored run(s) not in this spec" in out
+    assert "exp(-2s)" not in out
+    # Export speaks of one spec (the latest, or --spec), or of everything with --all.
+    for extra, rows in (([], 4), (["--spec", str(steps[1][1])], 12), (["--all"], 24)):
+        csv_path = tmp_path / "x.csv"
+        assert main(["campaign", "export", str(store), "--csv", str(csv_path), *extra]) == 0
+        assert len(csv_path.read_text().splitlines()) == rows + 1, extra
+    capsys.readouterr()
+    unrun = _grown(tmp_path, "f", 7, '["G1"]', HBO_DE)
+    assert main(["campaign", "status", str(store), "--spec", str(unrun)]) == 2
+    assert "has not been run against" in capsys.readouterr().err
+
+
+def test_labels_and_positions_are_not_content(tmp_path: Path) -> None:
+    from deadtime.campaign import campaign_from_mapping
+
+    def runs(plants: list[str], label: str) -> dict[str, tuple[str, tuple[int, ...]]]:
+        spec = {"campaign": {"plants": plants, "structures": ["pipd"], "seeds": 2,
+                             "optimizers": [{"name": "random", "label": label}]}}
+        return {r.labels.plant + r.labels.optimizer + str(r.labels.seed_index):
+                (r.run_id, r.spawn_key) for r in campaign_from_mapping(spec).runs()}
+
+    a = runs(["G1", "G2"], "random")
+    b = runs(["G2", "G1"], "random")
+    assert a == b
+    renamed = runs(["G1", "G2"], "uniform")
+    assert sorted(a.values()) == sorted(renamed.values())
+    assert len({v[0] for v in a.values()}) == 4  # distinct runs, distinct ids
+    assert len({v[1] for v in a.values()}) == 4  # and distinct generators
+
+
+def test_a_store_of_the_old_schema_is_refused_untouched(tmp_path: Path) -> None:
+    path = tmp_path / "old.sqlite"
+    with sqlite3.connect(path) as conn:
+        conn.execute("PRAGMA application_id = 1684365668")  # "dead"
+        conn.execute("PRAGMA user_version = 1")
+        conn.execute("CREATE TABLE planned (run_id TEXT PRIMARY KEY)")
+    before = _digest(path)
+    with pytest.raises(StoreError, match="schema 1"):
+        Store(path)
+    assert _digest(path) == before
+
+
+def test_the_documented_spec_is_a_valid_spec(tmp_path: Path) -> None:
+    text = (Path(__file__).parents[2] / "docs" / "campaigns.md").read_text()
+    block = text.split("```toml\n", 1)[1].split("```", 1)[0]
+    path = tmp_path / "documented.toml"
+    path.write_text(block)
+    spec = load_campaign(path)
+    assert [e.label for e in spec.structures] == ["pipd", "sp-pipd", "msp-kc2-0"]
+    assert spec.structures[2].value.fixed == {"Kc2": 0.0}
+    assert spec.optimizers[2].value.mutation == (0.5, 1.0)
+    assert spec.size == 2 * 1 * 3 * 3 * 3 * 5

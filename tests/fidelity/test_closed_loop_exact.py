@@ -1,4 +1,4 @@
-"""Closed loops against exact references (STRUCTURES.md §3) and finer simulations."""
+"""Closed loops against exact references (docs/structures.md §3) and finer simulations."""
 
 from __future__ import annotations
 
@@ -35,7 +35,7 @@ def setpoint_error(dt: float, t_end: float = 60.0) -> float:
 
 
 def test_msp_setpoint_equals_delayed_rational_closed_loop() -> None:
-    assert setpoint_error(0.01) <= 5e-3
+    assert setpoint_error(0.01) <= 2.5e-3  # observed 2.20e-3: first order in dt
 
 
 def test_msp_setpoint_error_falls_at_least_first_order() -> None:
@@ -62,7 +62,7 @@ def disturbance_error(dt: float) -> float:
 
 
 def test_msp_disturbance_response_equals_exact_reference() -> None:
-    assert disturbance_error(0.01) <= 5e-3
+    assert disturbance_error(0.01) <= 1e-4  # observed 4.2e-5
 
 
 def test_msp_disturbance_error_falls_at_least_first_order() -> None:

@@ -5,11 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from deadtime import G1, G2, G3, Scenario, make_structure, simulate
+from deadtime import G1, G2, G3, Scenario, make_structure, simulate, tune
 from deadtime.analysis import loop_response, margins
 from deadtime.cost import Objective
 from deadtime.optimize import HBO
-from deadtime.study import tune
 from deadtime.tuning import half_rule_fopdt, simc_pi
 
 control = pytest.importorskip("control")
@@ -97,3 +96,23 @@ def test_margins_cli_prints_one_json_object(capsys) -> None:
     assert data["delay_margin"] == pytest.approx(
         margins(G2, make_structure("sp-pipd"), {"Kp1": 6.8, "Ki": 0.54, "Kd": 19.4,
                                                "Kp2": 1.2}).delay_margin)
+
+
+def test_margins_are_floats_inside_and_inf_only_at_the_json_edge(capsys) -> None:
+    import json
+    import math
+
+    from deadtime.cli import main
+    from deadtime.plant import fopdt
+
+    # PI on a delay-free first-order lag: the phase stays above −180°, so there is no
+    # phase crossover and the gain margin is infinite.
+    gains = {"Kp": 1.0, "Ki": 0.5}
+    m = margins(fopdt(1.0, 1.0, 0.0), make_structure("pid", fixed={"Kd": 0.0}), gains)
+    values = m.to_dict()
+    assert all(isinstance(v, float) for v in values.values())
+    assert values["gain_margin"] == math.inf and math.isnan(values["phase_crossover"])
+    assert main(["margins", "--plant", "1/(s+1)", "--structure", "pid", "--gains",
+                 "Kp=1,Ki=0.5,Kd=0"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["gain_margin"] == "inf" and data["phase_crossover"] is None

@@ -56,7 +56,7 @@ BAD: list[tuple[list[str], str]] = [
     (["reproduce", "--out", "OUT", "--seeds", "0"], "seeds"),
     (["reproduce", "--out", "OUT", "--seeds", "many"], "--seeds"),
     (["reproduce", "--out", "OUT", "--workers", "-1"], "workers"),
-    (["reproduce", "--out", "OUT", "--config", "MISSING.toml"], "No such file"),
+    (["reproduce", "--out", "OUT", "--config", "MISSING.toml"], "no such spec file"),
     (["campaign"], "required"),
     (["campaign", "run", "MISSING.toml", "--store", "S.sqlite"], "no such spec file"),
     (["campaign", "status", "MISSING.sqlite"], "no such store"),

@@ -162,6 +162,18 @@ def test_callback_sees_every_iteration_and_can_stop() -> None:
         (lambda: DE(pop_size=3), "pop_size must be >= 4"),
         (lambda: DE(crossover=-0.1), "crossover"),
         (lambda: DE(mutation=3.0), "mutation"),
+        # a tuple is a (low, high) dithering pair, nothing else
+        (lambda: DE(mutation=(0.5,)), "a \\(low, high\\) pair"),
+        (lambda: DE(mutation=(0.5, 0.7, 0.9)), "a \\(low, high\\) pair"),
+        (lambda: DE(mutation=(0.9, 0.5)), "low <= high"),
+        # at β = 2 Mantegna's σ_u is sin(π)-small: every Lévy move would be a no-op
+        (lambda: FPA(beta=2.0), "beta must be in \\[0.3, 1.99\\]"),
+        (lambda: FPA(beta=0.1), "beta must be in"),
+        (lambda: make_optimizer("pso", inertia="0.7"),
+         "option inertia = '0.7' has the wrong type \\(str\\); it takes float"),
+        (lambda: make_optimizer("hbo", preset=1), "option preset = 1 has the wrong type"),
+        (lambda: make_optimizer("de", mutation="big"), "it takes float or a \\(float, float\\)"),
+        (lambda: make_optimizer("hbo", pop=3), "unknown option\\(s\\) \\['pop'\\]"),
         (lambda: PSO(inertia=-1.0), "inertia"),
         (lambda: make_optimizer("cmaes"), "unknown optimizer"),
     ],
@@ -169,6 +181,13 @@ def test_callback_sees_every_iteration_and_can_stop() -> None:
 def test_invalid_hyperparameters_name_the_field(make, fragment: str) -> None:
     with pytest.raises(ValueError, match=fragment):
         make()
+
+
+def test_the_edges_of_the_valid_ranges_are_accepted() -> None:
+    assert FPA(beta=1.99).beta == 1.99 and FPA(beta=0.3).beta == 0.3
+    assert mantegna_sigma(1.99) > 0.05  # steps still move at the top of the range
+    assert DE(mutation=(0.5, 0.5)).mutation == (0.5, 0.5)
+    assert make_optimizer("pso", inertia=1).inertia == 1  # an int where a float is expected
 
 
 def test_invalid_bounds_and_fun() -> None:

@@ -4,33 +4,34 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 import struct
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from deadtime.campaign import campaign_from_mapping, load_campaign
 from deadtime.cli import main
 from deadtime.report import TABLES
-from deadtime.study import PAPER_COST, StudyConfig, load_config, run_study
+from deadtime.study import PAPER_COST, PAPER_GAINS, paper_study_mapping, run_study
 from deadtime.study.verdicts import idle_cost, judge
 
-REDUCED = """
-[study]
-seeds = 2
-pop_size = 6
-iterations = 4
-workers = 2
-"""
+
+def reduced_spec(seeds: int = 2, pop_size: int = 6, iterations: int = 4) -> str:
+    """The paper study with a small budget, as the TOML a user would write."""
+    mapping = paper_study_mapping(seeds)
+    mapping["campaign"] |= {"name": "reduced", "pop_size": pop_size, "iterations": iterations}
+    return campaign_from_mapping(mapping).to_toml()
 
 
 @pytest.fixture(scope="module")
 def reduced(tmp_path_factory: pytest.TempPathFactory) -> Path:
     folder = tmp_path_factory.mktemp("reproduce")
     config = folder / "reduced.toml"
-    config.write_text(REDUCED)
+    config.write_text(reduced_spec())
     out = folder / "out"
-    assert main(["reproduce", "--out", str(out), "--config", str(config)]) == 0
+    assert main(["reproduce", "--out", str(out), "--config", str(config), "--workers", "2"]) == 0
     return out
 
 
@@ -95,16 +96,26 @@ def test_figures_are_valid_images_and_the_report_references_everything(reduced: 
     for name in TABLES:
         assert f"tables/{name}.csv" in html
     assert html.count("data:image/png;base64,") == len(pngs)  # embedded: opens offline
-    assert "[study.objectives]" in html  # the configuration is printed
+    assert "[campaign.objectives.tracking]" in html  # the spec is printed
 
 
 def test_results_json_has_every_run_and_its_seed(reduced: Path) -> None:
     data = json.loads((reduced / "results.json").read_text())
     assert len(data["runs"]) == 2 * 3 * 3 * 5 * 2
-    assert data["config"]["root_seed"] == 2026
-    indices = {r["index"] for r in data["runs"]}
-    assert len(indices) == len(data["runs"])
+    assert data["spec"]["campaign"]["root_seed"] == 2026
+    assert len({r["run_id"] for r in data["runs"]}) == len(data["runs"])
     assert all(len(r["history_best"]) == 5 for r in data["runs"])
+    # Every run's generator is in the file: re-running one by hand gives its F.
+    from deadtime import tune
+
+    spec = load_campaign(reduced / "config.toml")
+    run = next(r for r in spec.runs() if r.labels.structure == "msp-pipd")
+    stored = next(r for r in data["runs"] if r["run_id"] == run.run_id)
+    again = tune(run.plant, run.structure, run.optimizer, scenario=run.scenario,
+                 objective=run.objective, max_iter=run.iterations,
+                 seed=np.random.SeedSequence(stored["root_seed"],
+                                             spawn_key=stored["spawn_key"]))
+    assert again.fun == stored["fun"]
 
 
 def test_existing_output_is_not_overwritten_without_force(
@@ -116,22 +127,24 @@ def test_existing_output_is_not_overwritten_without_force(
 
 @pytest.fixture(scope="module")
 def study():
-    config = StudyConfig(seeds=2, pop_size=8, iterations=5, optimizers=("hbo", "fpa", "pso"),
-                         structures=("pipd", "msp-pipd"))
-    return run_study(config, executor=2, progress=False)
+    mapping = paper_study_mapping(seeds=2)
+    mapping["campaign"] |= {"pop_size": 8, "iterations": 5, "structures": ["pipd", "msp-pipd"],
+                            "optimizers": [{"name": "hbo"}, {"name": "fpa", "preset": "paper"},
+                                           {"name": "pso"}]}
+    return run_study(campaign_from_mapping(mapping), executor=2, progress=False)
 
 
 def test_main_claim_msp_beats_standalone_pipd_for_every_plant(study) -> None:
     # Under an objective where control pays (w1 = 10), for every plant.
-    for plant in study.config.plants:
-        msp = min(r["fun"] for r in study.runs if r["objective"] == "tracking"
-                  and r["plant"] == plant and r["structure"] == "msp-pipd")
-        alone = min(r["fun"] for r in study.runs if r["objective"] == "tracking"
-                    and r["plant"] == plant and r["structure"] == "pipd")
+    for plant in study.plants:
+        msp = min(r.fun for r in study.runs if r.labels.objective == "tracking"
+                  and r.labels.plant == plant and r.labels.structure == "msp-pipd")
+        alone = min(r.fun for r in study.runs if r.labels.objective == "tracking"
+                    and r.labels.plant == plant and r.labels.structure == "pipd")
         assert msp < alone
-    verdict = next(v for v in judge(study) if v["objective"] == "tracking"
-                   and v["claim"].startswith("MSP+PI-PD reaches a lower F"))
-    assert verdict["verdict"] == "holds"
+    verdict = next(v for v in judge(study) if v.objective == "tracking"
+                   and v.claim.startswith("MSP+PI-PD reaches a lower F"))
+    assert verdict.verdict == "holds"
 
 
 def test_the_paper_cost_is_minimized_by_doing_nothing(study) -> None:
@@ -140,12 +153,12 @@ def test_the_paper_cost_is_minimized_by_doing_nothing(study) -> None:
     tau = np.linspace(0.0, 46.0, 460_001)
     analytic = 100.0 - 0.1 * np.trapezoid(1.0 - np.exp(-tau) * (1.0 + tau), tau)
     assert idle_cost(study, "G1", "paper") == pytest.approx(analytic, abs=2e-3)
-    for plant in study.config.plants:
+    for plant in study.plants:
         idle = idle_cost(study, plant, "paper")
         assert idle < min(v for (p, _, _), v in PAPER_COST.items() if p == plant)
-    verdict = next(v for v in judge(study) if v["objective"] == "paper"
-                   and v["claim"].startswith("The cost F rewards control"))
-    assert verdict["verdict"] == "does not hold"
+    verdict = next(v for v in judge(study) if v.objective == "paper"
+                   and v.claim.startswith("The cost F rewards control"))
+    assert verdict.verdict == "does not hold"
 
 
 def test_study_result_to_frame(study) -> None:
@@ -155,24 +168,54 @@ def test_study_result_to_frame(study) -> None:
     assert {"objective", "plant", "structure", "optimizer", "fun", "gain_Kp1"} <= set(frame)
 
 
-def test_config_round_trips_and_rejects_typos(tmp_path: Path) -> None:
-    config = StudyConfig(seeds=3, objectives={"a": (2.0, 1.0)}, presets={"hbo": "paper"})
+def test_spec_round_trips_and_rejects_typos(tmp_path: Path) -> None:
     path = tmp_path / "c.toml"
-    path.write_text(config.to_toml())
-    assert load_config(path) == config
+    path.write_text(reduced_spec(seeds=3))
+    spec = load_campaign(path)
+    assert spec.seeds == 3 and spec.pop_size == 6
+    path.write_text(spec.to_toml())
+    assert load_campaign(path) == spec
     bad = tmp_path / "bad.toml"
     for text, fragment in [
-        ("[study]\nseed = 3\n", "unknown key(s) in [study]: ['seed']"),
-        ("[studdy]\n", "unknown table"),
-        ("[study]\nseeds = 'many'\n", "seeds must be an int"),
-        ("[study]\nt_final = nan\n", "t_final must be finite"),
-        ("[study]\nplants = ['exp(-s)/(s+1']\n", "cannot parse plant"),
-        ("[study]\noptimizers = ['cmaes']\n", "unknown 'cmaes'"),
-        ("[study.objectives]\nx = [1.0]\n", "must be [w1, w2]"),
-        ("[study]\nseeds = 10000000\n", "seeds must be an int in"),
+        ("[campaign]\nseed = 3\n", "unknown key(s) in [campaign]: ['seed']"),
+        ("[study]\nseeds = 3\n", "the [study] table is gone"),
+        ("[campaing]\n", "expected exactly one [campaign] table"),
+        ("[campaign]\nseeds = 'many'\n", "campaign.seeds: must be an int"),
+        ("[campaign]\nplants = ['G1']\n", "campaign.structures: is required"),
+        ("[campaign]\nplants = ['exp(-s)/(s+1']\n", "cannot parse plant"),
+        ("[campaign]\nplants = ['G1']\nstructures = ['pipd']\noptimizers = [{name = 'cmaes'}]",
+         "unknown optimizer 'cmaes'"),
+        ("[campaign]\nseeds = 10000000\n", "campaign.seeds: must be an int in"),
         ("not = toml = at all", "not valid TOML"),
     ]:
         bad.write_text(text)
-        with pytest.raises(ValueError, match=fragment.replace("[", r"\[").replace("]", r"\]")
-                           .replace("(", r"\(").replace(")", r"\)")):
-            load_config(bad)
+        with pytest.raises(ValueError, match=re.escape(fragment)):
+            load_campaign(bad)
+
+
+def test_report_files_honour_the_umask(reduced: Path) -> None:
+    # A report copied to a web server or a shared folder must be readable there: the
+    # temporary-file rename must not keep mkstemp's 0600.
+    import os
+
+    umask = os.umask(0)
+    os.umask(umask)
+    for name in ("report.html", "results.json", "config.toml", "tables/runs.csv",
+                 "figures/convergence_tracking_G1.png"):
+        assert (reduced / name).stat().st_mode & 0o777 == 0o666 & ~umask, name
+
+
+def test_the_paper_numbers_print_as_the_paper_prints_them(reduced: Path) -> None:
+    html = (reduced / "report.html").read_text()
+    for printed in ("98.113", "124.426", "112.089", "133.805", "18.86", "0.43"):
+        assert f"<td>{printed}</td>" in html, printed
+    assert "<td>134</td>" in html and "<td>150</td>" in html  # 134 and 150, not 134.0
+    # and docs/paper-tables.csv, the paper's numbers as printed, agrees with the code
+    rows = read_csv(Path(__file__).parents[2] / "docs" / "paper-tables.csv")
+    for r in rows:
+        key = (r["plant"], r["optimizer"].lower())
+        if r["quantity"] == "F":
+            structure = {"PI-PD": "pipd", "MSP+PI-PD": "msp-pipd"}[r["structure"]]
+            assert f"{PAPER_COST[(*key, structure)]:g}" == r["value"]
+        else:
+            assert f"{PAPER_GAINS[key][r['quantity']]:g}" == r["value"]

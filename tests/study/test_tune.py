@@ -9,11 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from deadtime import G2, ModifiedSmithPredictor, Scenario
+from deadtime import G2, ModifiedSmithPredictor, Scenario, tune
 from deadtime.cli import main
 from deadtime.cost import BatchCost, Objective
 from deadtime.optimize import HBO
-from deadtime.study import tune
 
 
 def test_tune_cli_writes_gains_history_and_figures(tmp_path: Path,
@@ -72,7 +71,12 @@ def test_tune_api_is_reproducible_and_respects_fixed_gains() -> None:
     b = tune(G2, structure, HBO(pop_size=5), **kwargs)
     assert a.gains == b.gains and a.fun == b.fun
     assert a.gains["Kc2"] == 0.0
-    assert a.metrics["diverged"] is False or a.fun > 1e6
+    # What tune reports is the tuned controller's own: its F and metrics re-simulated,
+    # and the last point of the convergence history.
+    cost = BatchCost(G2, structure, Scenario(t_final=40.0))
+    free = structure.free_from_mapping(a.gains)
+    assert cost(free)[0] == a.fun == a.optimization.history.best[-1]
+    assert cost.metrics(free).at(0).to_dict() == a.metrics.to_dict()  # NaN → None
 
 
 def test_plant_from_python_control_and_controller_export() -> None:
@@ -86,7 +90,7 @@ def test_plant_from_python_control_and_controller_export() -> None:
     gains = {"Kp1": 6.8, "Ki": 0.54, "Kd": 19.4, "Kp2": 1.2, "Kc1": 0.5, "Kc2": 0.0}
     blocks = controller_to_control(ModifiedSmithPredictor(), gains)
     g = control.tf([1.0], [1.0, 3.0, 3.0, 1.0])
-    # Delay-free set-point loop from the exported blocks vs the STRUCTURES.md formula.
+    # Delay-free set-point loop from the exported blocks vs the docs/structures.md formula.
     loop = blocks["reference"] * g / (1 + (blocks["feedback"] + blocks["Kc1"]) * g)
     num, den = msp_setpoint_tf(np.array([1.0]), np.array([1.0, 3.0, 3.0, 1.0]),
                                6.8, 0.54, 19.4, 1.2, 0.5)

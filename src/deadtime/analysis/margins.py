@@ -71,9 +71,9 @@ class Margins:
     phase_crossover: float
     ms_frequency: float
 
-    def to_dict(self) -> dict[str, float | None]:
-        return {k: (None if math.isnan(v) else ("inf" if math.isinf(v) else v))  # type: ignore[misc]
-                for k, v in asdict(self).items()}
+    def to_dict(self) -> dict[str, float]:
+        """Floats, inf and NaN included (``deadtime.files.jsonable`` makes them JSON)."""
+        return asdict(self)
 
 
 def _crossings(x: NDArray[np.float64], f: NDArray[np.float64]) -> list[int]:

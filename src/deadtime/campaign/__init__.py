@@ -1,15 +1,43 @@
-"""Campaigns: many tuning runs from a TOML spec, on local processes or Dask, stored in SQLite."""
+"""The run pipeline: specs (TOML or Python) → content-keyed runs → one executor layer → SQLite.
 
-from deadtime.campaign.run import open_executor, run_campaign, run_or_fail
-from deadtime.campaign.spec import Campaign, CampaignRun, campaign_from_mapping, load_campaign
-from deadtime.campaign.store import Store, StoreError
+``deadtime campaign`` and ``deadtime reproduce`` are both this pipeline; a
+study is a campaign plus its report (``deadtime.study``).
+"""
+
+from deadtime.campaign.executor import (
+    Execution,
+    execute,
+    open_executor,
+    run_campaign,
+    run_or_fail,
+)
+from deadtime.campaign.record import Convergence, RunRecord
+from deadtime.campaign.runs import Run, RunLabels
+from deadtime.campaign.spec import (
+    Campaign,
+    Entry,
+    ReportSettings,
+    campaign_from_mapping,
+    load_campaign,
+)
+from deadtime.campaign.store import SpecStatus, Store, StoreError
+from deadtime.errors import WorkerDied
 
 __all__ = [
     "Campaign",
-    "CampaignRun",
+    "Convergence",
+    "Entry",
+    "Execution",
+    "ReportSettings",
+    "Run",
+    "RunLabels",
+    "RunRecord",
+    "SpecStatus",
     "Store",
     "StoreError",
+    "WorkerDied",
     "campaign_from_mapping",
+    "execute",
     "load_campaign",
     "open_executor",
     "run_campaign",

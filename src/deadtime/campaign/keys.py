@@ -39,7 +39,7 @@ from deadtime.structures.base import Structure
 JSONValue = Any  # what json.dumps takes: the canonical content is plain JSON
 
 
-def _plain(value: object) -> JSONValue:
+def plain(value: object) -> JSONValue:
     """Floats stay floats (inf as a string, JSON has none), tuples become lists."""
     if isinstance(value, bool) or value is None or isinstance(value, str | int):
         return value
@@ -51,14 +51,14 @@ def _plain(value: object) -> JSONValue:
     if isinstance(value, np.integer):
         return int(value)
     if isinstance(value, Mapping):
-        return {str(k): _plain(v) for k, v in value.items()}
+        return {str(k): plain(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
-        return [_plain(v) for v in value]
+        return [plain(v) for v in value]
     raise TypeError(f"cannot put {type(value).__name__} into a run's content")
 
 
 def plant_content(plant: Plant) -> JSONValue:
-    return _plain({"num": plant.num, "den": plant.den, "delay": plant.delay})
+    return plain({"num": plant.num, "den": plant.den, "delay": plant.delay})
 
 
 def profile_content(profile: DelayProfile | None) -> JSONValue:
@@ -67,7 +67,7 @@ def profile_content(profile: DelayProfile | None) -> JSONValue:
     out: dict[str, object] = {"kind": profile.kind}
     for f in dataclasses.fields(profile):
         out[f.metadata.get("name", f.name)] = getattr(profile, f.name)
-    return _plain(out)
+    return plain(out)
 
 
 def structure_content(structure: Structure) -> JSONValue:
@@ -79,7 +79,7 @@ def structure_content(structure: Structure) -> JSONValue:
             continue
         out[f.name] = plant_content(value) if isinstance(value, Plant) else value
     out["bounds"] = dict(zip(structure.free_names, structure.bounds, strict=True))
-    return _plain(out)
+    return plain(out)
 
 
 def scenario_content(scenario: Scenario) -> JSONValue:
@@ -87,11 +87,11 @@ def scenario_content(scenario: Scenario) -> JSONValue:
     for f in dataclasses.fields(scenario):
         value = getattr(scenario, f.name)
         out[f.name] = profile_content(value) if f.name == "plant_delay" else value
-    return _plain(out)
+    return plain(out)
 
 
 def objective_content(objective: Objective) -> JSONValue:
-    return _plain({"weights": dict(sorted(objective.weights.items()))})
+    return plain({"weights": dict(sorted(objective.weights.items()))})
 
 
 def run_content(plant: Plant, structure: Structure, optimizer: Optimizer, iterations: int,
@@ -100,7 +100,7 @@ def run_content(plant: Plant, structure: Structure, optimizer: Optimizer, iterat
     return {
         "plant": plant_content(plant),
         "structure": structure_content(structure),
-        "optimizer": _plain(optimizer.describe()),
+        "optimizer": plain(optimizer.describe()),
         "iterations": int(iterations),
         "scenario": scenario_content(scenario),
         "objective": objective_content(objective),

@@ -1,188 +1,369 @@
-"""Campaign specs (TOML): the runs they expand to, each with a stable id and seed."""
+"""The one spec model: what a campaign (and a study, which is a campaign plus its report) runs.
+
+A spec is a ``[campaign]`` table (TOML, or the same mapping in Python); the
+format, every key and its default are in ``docs/campaigns.md``. One validator
+(:func:`campaign_from_mapping`) serves ``deadtime campaign run``,
+``deadtime reproduce --config`` and the Python API; every mistake names its key.
+The runs a spec expands to are keyed by content (``deadtime.campaign.keys``).
+"""
 
 from __future__ import annotations
 
-import hashlib
-import itertools
-import json
 import math
 import re
 import tomllib
-from dataclasses import dataclass, fields
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any
+from typing import Any, Generic, TypeVar
 
 from deadtime.cost.objective import Objective
 from deadtime.delay import parse_profile
-from deadtime.optimize import make_optimizer, optimizer_names
+from deadtime.errors import DeadtimeError
+from deadtime.optimize import Optimizer, make_optimizer
 from deadtime.plant.catalog import get_plant
+from deadtime.plant.model import Plant
 from deadtime.simulate.scenario import Scenario
-from deadtime.structures import STRUCTURE_NAMES, make_structure
-from deadtime.study.run import RunSpec
+from deadtime.structures import STRUCTURE_NAMES, Structure, make_structure
 
-TOP_KEYS = {"name", "root_seed", "seeds", "pop_size", "iterations", "plants", "structures",
-            "optimizers", "scenarios", "objective", "derivative"}
-SCENARIO_KEYS = {f.name for f in fields(Scenario)} | {"name"}
+TOP_KEYS = ("name", "root_seed", "seeds", "pop_size", "iterations", "derivative", "plants",
+            "structures", "optimizers", "scenarios", "objectives", "report")
+STRUCTURE_KEYS = ("name", "label", "fixed", "bounds", "derivative", "filter_n")
+SCENARIO_KEYS = ("name", *(f.name for f in fields(Scenario)))
+OBJECTIVE_KEYS = ("w1", "w2")
+REPORT_KEYS = ("delay_deltas", "sine_amplitude", "sine_period")
+LIMITS = {"root_seed": (0, 2**63 - 1), "seeds": (1, 10_000), "pop_size": (2, 10_000),
+          "iterations": (1, 100_000)}
+DEFAULTS: dict[str, int | str] = {"name": "campaign", "root_seed": 0, "seeds": 1,
+                                  "pop_size": 25, "iterations": 30, "derivative": "ideal"}
 MAX_RUNS = 1_000_000
 SAFE_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]{0,63}")  # usable as a file name, no path
+LABEL = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.+-]{0,63}")
+T = TypeVar("T")
 
 
 def _require(cond: bool, where: str, message: str) -> None:
     if not cond:
-        raise ValueError(f"{where}: {message}")
+        raise DeadtimeError(f"{where}: {message}")
 
 
-def _scenario(entry: dict[str, Any], where: str) -> tuple[str, Scenario, dict[str, Any]]:
-    unknown = sorted(set(entry) - SCENARIO_KEYS)
-    _require(not unknown, where, f"unknown key(s) {unknown}; known: {sorted(SCENARIO_KEYS)}")
-    name = entry.get("name", "nominal")
-    _require(isinstance(name, str) and name.isidentifier(), where,
-             f"name must be an identifier, got {name!r}")
-    values = {k: v for k, v in entry.items() if k != "name"}
-    canonical = dict(values)
-    if "plant_delay" in values:
-        _require(isinstance(values["plant_delay"], str), where,
-                 "plant_delay must be a profile string such as 'sine:mean=5,...'")
-        values["plant_delay"] = parse_profile(values["plant_delay"])
+def _is_int(value: object) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _is_number(value: object) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def _unknown(table: Mapping[str, object], known: Sequence[str], where: str) -> None:
+    extra = sorted(set(table) - set(known))
+    _require(not extra, where, f"unknown key(s) {extra}; known: {sorted(known)}")
+
+
+def _label(value: object, where: str) -> str:
+    _require(isinstance(value, str) and bool(LABEL.fullmatch(value)), where,
+             f"a label is letters, digits and _ . + - (at most 64), got {value!r}")
+    return str(value)
+
+
+def _built(where: str, build: Any, *args: Any, **kwargs: Any) -> Any:
+    """Build an object, prefixing its own validation error with where it was asked for."""
     try:
-        scenario = Scenario(**values)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{where}: {exc}") from None
-    return name, scenario, canonical
+        return build(*args, **kwargs)
+    except (DeadtimeError, TypeError) as exc:
+        raise DeadtimeError(f"{where}: {exc}") from None
 
 
 @dataclass(frozen=True)
-class CampaignRun:
-    """One run of a campaign: its stable id, its group and what the worker needs."""
+class Entry(Generic[T]):
+    """One value along an axis of a spec (a plant, a structure, an optimizer …).
 
-    run_id: str
-    index: int
-    group: str
-    canonical: str  # the canonical JSON spec the id is hashed from
-    spec: RunSpec
+    Attributes:
+        label: its name in groups, tables and figures.
+        given: what the spec said for it (TOML-ready), written back by ``to_toml``.
+        value: the validated object.
+    """
+
+    label: str
+    given: Any
+    value: T
+
+
+@dataclass(frozen=True)
+class ReportSettings:
+    """What a study's report checks beyond the runs (not part of any run).
+
+    Attributes:
+        delay_deltas: relative plant-delay errors δ of the robustness table, θ(1 + δ).
+        sine_amplitude: relative amplitude a of the sine-varying delay θ(1 + a·sin(2πt/P)).
+        sine_period: its period P in seconds.
+    """
+
+    delay_deltas: tuple[float, ...] = (-0.2, -0.1, 0.0, 0.1, 0.2)
+    sine_amplitude: float = 0.1
+    sine_period: float = 30.0
 
 
 @dataclass(frozen=True)
 class Campaign:
+    """A validated spec: the axes whose product, times the seeds, is the set of runs.
+
+    Build one with :func:`campaign_from_mapping` or :func:`load_campaign`;
+    :meth:`runs` expands it (``deadtime.campaign.runs``).
+    """
+
     name: str
-    runs: tuple[CampaignRun, ...]
+    root_seed: int
+    seeds: int
+    pop_size: int
+    iterations: int
+    derivative: str
+    plants: tuple[Entry[Plant], ...]
+    structures: tuple[Entry[Structure], ...]
+    optimizers: tuple[Entry[Optimizer], ...]
+    scenarios: tuple[Entry[Scenario], ...]
+    objectives: tuple[Entry[Objective], ...]
+    report: ReportSettings = field(default_factory=ReportSettings)
 
-    def groups(self) -> list[str]:
-        return list(dict.fromkeys(r.group for r in self.runs))
+    @property
+    def size(self) -> int:
+        """The number of runs."""
+        return (len(self.plants) * len(self.structures) * len(self.optimizers)
+                * len(self.scenarios) * len(self.objectives) * self.seeds)
+
+    def plant(self, label: str) -> Plant:
+        return next(e.value for e in self.plants if e.label == label)
+
+    def structure(self, label: str) -> Structure:
+        return next(e.value for e in self.structures if e.label == label)
+
+    def objective(self, label: str) -> Objective:
+        return next(e.value for e in self.objectives if e.label == label)
+
+    def runs(self) -> tuple[Any, ...]:
+        """Every run, in spec order (objective, scenario, plant, structure, optimizer, seed)."""
+        from deadtime.campaign.runs import expand
+
+        return expand(self)
+
+    def to_mapping(self) -> dict[str, Any]:
+        """The spec as the mapping :func:`campaign_from_mapping` reads, every key explicit."""
+        return {"campaign": {
+            "name": self.name, "root_seed": self.root_seed, "seeds": self.seeds,
+            "pop_size": self.pop_size, "iterations": self.iterations,
+            "derivative": self.derivative,
+            "plants": [e.given for e in self.plants],
+            "structures": [e.given for e in self.structures],
+            "optimizers": [e.given for e in self.optimizers],
+            "scenarios": [e.given for e in self.scenarios],
+            "objectives": {e.label: e.given for e in self.objectives},
+            "report": {"delay_deltas": list(self.report.delay_deltas),
+                       "sine_amplitude": self.report.sine_amplitude,
+                       "sine_period": self.report.sine_period},
+        }}
+
+    def to_toml(self) -> str:
+        from deadtime.campaign.toml import dump_campaign
+
+        return dump_campaign(self.to_mapping())
 
 
-def campaign_from_mapping(data: dict[str, Any], where: str = "spec") -> Campaign:
-    """Expand a parsed TOML spec ([campaign] table) into runs; every mistake names its key."""
-    _require(set(data) == {"campaign"}, where,
+# ---------------------------------------------------------------------- axes
+def _plants(value: object, where: str) -> tuple[Entry[Plant], ...]:
+    _require(isinstance(value, list) and bool(value) and all(isinstance(p, str) for p in value),
+             where, "must be a non-empty list of catalog names or plant expressions")
+    assert isinstance(value, list)
+    return tuple(Entry(p, p, _built(f"{where}[{i}]", get_plant, p))
+                 for i, p in enumerate(value))
+
+
+def _structure(entry: object, derivative: str, where: str) -> Entry[Structure]:
+    if isinstance(entry, str):
+        entry = {"name": entry}
+    _require(isinstance(entry, dict) and isinstance(entry.get("name"), str), where,
+             f"a structure is a name or a table with name = one of {list(STRUCTURE_NAMES)}")
+    assert isinstance(entry, dict)
+    _unknown(entry, STRUCTURE_KEYS, where)
+    name = entry["name"]
+    _require(name in STRUCTURE_NAMES, where, f"unknown {name!r}; choose from {STRUCTURE_NAMES}")
+    options: dict[str, Any] = {"derivative": entry.get("derivative", derivative)}
+    fixed = entry.get("fixed", {})
+    _require(isinstance(fixed, dict) and all(_is_number(v) for v in fixed.values()),
+             f"{where}.fixed", f"must be a table of gain = number, got {fixed!r}")
+    bounds = entry.get("bounds", {})
+    _require(isinstance(bounds, dict) and all(
+        isinstance(b, list) and len(b) == 2 and all(_is_number(x) for x in b)
+        for b in bounds.values()), f"{where}.bounds",
+        f"must be a table of gain = [low, high], got {bounds!r}")
+    options["fixed"] = {k: float(v) for k, v in fixed.items()}
+    options["bounds_override"] = {k: (float(b[0]), float(b[1])) for k, b in bounds.items()}
+    if "filter_n" in entry:
+        _require(_is_number(entry["filter_n"]), f"{where}.filter_n", "must be a number")
+        options["filter_n"] = float(entry["filter_n"])
+    structure = _built(where, make_structure, name, **options)
+    label = _label(entry.get("label", name), f"{where}.label")
+    given: Any = name if set(entry) == {"name"} else dict(entry)
+    return Entry(label, given, structure)
+
+
+def _optimizer(entry: object, pop_size: int, where: str) -> Entry[Optimizer]:
+    _require(isinstance(entry, dict) and isinstance(entry.get("name"), str), where,
+             "needs name = 'hbo' | 'fpa' | 'pso' | 'de' | 'random'")
+    assert isinstance(entry, dict)
+    _require("pop_size" not in entry, where,
+             "pop_size is set once for all optimizers, in [campaign] (equal budgets)")
+    options = {k: tuple(v) if isinstance(v, list) else v
+               for k, v in entry.items() if k not in ("name", "label")}
+    optimizer = _built(where, make_optimizer, entry["name"], pop_size=pop_size, **options)
+    label = _label(entry.get("label", entry["name"]), f"{where}.label")
+    return Entry(label, dict(entry), optimizer)
+
+
+def _scenario(entry: object, where: str) -> Entry[Scenario]:
+    _require(isinstance(entry, dict), where, "a scenario is a table of Scenario fields")
+    assert isinstance(entry, dict)
+    _unknown(entry, SCENARIO_KEYS, where)
+    label = _label(entry.get("name", "nominal"), f"{where}.name")
+    values = {k: v for k, v in entry.items() if k != "name"}
+    for key, value in values.items():
+        if key == "plant_delay":
+            _require(isinstance(value, str), f"{where}.plant_delay",
+                     "must be a profile string such as 'sine:mean=5,amplitude=0.5,period=30'")
+            values[key] = _built(f"{where}.plant_delay", parse_profile, value)
+        elif key == "noise_seed":
+            _require(_is_int(value), f"{where}.noise_seed", f"must be an int, got {value!r}")
+        else:
+            _require(_is_number(value), f"{where}.{key}", f"must be a number, got {value!r}")
+    return Entry(label, {"name": label} | {k: v for k, v in entry.items()
+                                                   if k != "name"},
+                         _built(where, Scenario, **values))
+
+
+def _objective(label: str, entry: object, where: str) -> Entry[Objective]:
+    _require(isinstance(entry, dict), where, "an objective is a table with w1 and w2")
+    assert isinstance(entry, dict)
+    _unknown(entry, OBJECTIVE_KEYS, where)
+    weights = {k: entry.get(k, 1.0) for k in OBJECTIVE_KEYS}
+    for key, w in weights.items():
+        _require(_is_number(w) and math.isfinite(w), f"{where}.{key}",
+                 f"must be a finite number, got {w!r}")
+    objective = _built(where, Objective.paper, float(weights["w1"]), float(weights["w2"]))
+    return Entry(_label(label, where), {k: float(v) for k, v in weights.items()},
+                          objective)
+
+
+def _report(entry: object, where: str) -> ReportSettings:
+    _require(isinstance(entry, dict), where, "must be a table")
+    assert isinstance(entry, dict)
+    _unknown(entry, REPORT_KEYS, where)
+    base = ReportSettings()
+    deltas = entry.get("delay_deltas", list(base.delay_deltas))
+    _require(isinstance(deltas, list) and bool(deltas) and all(
+        _is_number(d) and math.isfinite(d) and d > -1.0 for d in deltas),
+        f"{where}.delay_deltas", f"must be a non-empty list of numbers > -1, got {deltas!r}")
+    amplitude = entry.get("sine_amplitude", base.sine_amplitude)
+    _require(_is_number(amplitude) and 0.0 <= amplitude <= 1.0, f"{where}.sine_amplitude",
+             f"must be in [0, 1], got {amplitude!r}")
+    period = entry.get("sine_period", base.sine_period)
+    _require(_is_number(period) and math.isfinite(period) and period > 0,
+             f"{where}.sine_period", f"must be finite and > 0, got {period!r}")
+    return ReportSettings(tuple(float(d) for d in deltas), float(amplitude), float(period))
+
+
+def _unique(entries: Sequence[Entry[Any]], contents: Sequence[str], where: str) -> None:
+    labels = [e.label for e in entries]
+    for i, label in enumerate(labels):
+        _require(label not in labels[:i], where,
+                 f"two entries are labelled {label!r}; give one of them another label")
+    for i, content in enumerate(contents):
+        if content in contents[:i]:
+            j = contents.index(content)
+            raise DeadtimeError(f"{where}: {labels[j]!r} and {labels[i]!r} define the same "
+                                "runs; drop one of them")
+
+
+def campaign_from_mapping(data: Mapping[str, Any], where: str = "spec") -> Campaign:
+    """Validate a parsed spec ({"campaign": {...}}); every mistake names its key."""
+    from deadtime.campaign import keys
+
+    _require(isinstance(data, Mapping) and set(data) == {"campaign"}
+             and isinstance(data["campaign"], Mapping), where,
              f"expected exactly one [campaign] table, got {sorted(data)}")
     c = data["campaign"]
-    unknown = sorted(set(c) - TOP_KEYS)
-    _require(not unknown, where,
-             f"unknown key(s) in [campaign]: {unknown}; known: {sorted(TOP_KEYS)}")
-    name = c.get("name", "campaign")
-    _require(isinstance(name, str) and bool(SAFE_NAME.fullmatch(name)),
-             f"{where}: campaign.name",
+    _require(set(c) <= set(TOP_KEYS), where,
+             f"unknown key(s) in [campaign]: {sorted(set(c) - set(TOP_KEYS))}; "
+             f"known: {sorted(TOP_KEYS)}")
+    at = f"{where}: campaign"
+    name = c.get("name", DEFAULTS["name"])
+    _require(isinstance(name, str) and bool(SAFE_NAME.fullmatch(name)), f"{at}.name",
              f"must be a plain name (letters, digits, _ . -; no path), got {name!r}")
-    ints = {"root_seed": (0, 2**63 - 1), "seeds": (1, 10_000), "pop_size": (2, 100_000),
-            "iterations": (1, 1_000_000)}
-    values: dict[str, int] = {}
-    for key, (low, high) in ints.items():
-        v = c.get(key, {"root_seed": 0, "seeds": 1, "pop_size": 25, "iterations": 30}[key])
-        _require(isinstance(v, int) and not isinstance(v, bool) and low <= v <= high,
-                 f"{where}: campaign.{key}", f"must be an int in [{low}, {high}], got {v!r}")
-        values[key] = v
-    plants = c.get("plants")
-    _require(isinstance(plants, list) and bool(plants)
-             and all(isinstance(p, str) for p in plants),
-             f"{where}: campaign.plants", "must be a non-empty list of names or expressions")
-    for i, p in enumerate(plants):
-        try:
-            get_plant(p)
-        except ValueError as exc:
-            raise ValueError(f"{where}: campaign.plants[{i}]: {exc}") from None
-    structures = c.get("structures")
-    _require(isinstance(structures, list) and bool(structures), f"{where}: campaign.structures",
-             "must be a non-empty list")
-    for s in structures:
-        _require(s in STRUCTURE_NAMES, f"{where}: campaign.structures",
-                 f"unknown {s!r}; choose from {STRUCTURE_NAMES}")
-    derivative = c.get("derivative", "ideal")
-    _require(derivative in ("ideal", "filtered"), f"{where}: campaign.derivative",
+    ints: dict[str, int] = {}
+    for key, (low, high) in LIMITS.items():
+        v = c.get(key, DEFAULTS[key])
+        _require(_is_int(v) and low <= v <= high, f"{at}.{key}",
+                 f"must be an int in [{low}, {high}], got {v!r}")
+        ints[key] = int(v)
+    derivative = c.get("derivative", DEFAULTS["derivative"])
+    _require(derivative in ("ideal", "filtered"), f"{at}.derivative",
              f"must be 'ideal' or 'filtered', got {derivative!r}")
-    optimizers = c.get("optimizers")
-    _require(isinstance(optimizers, list) and bool(optimizers), f"{where}: campaign.optimizers",
-             "must be a non-empty list of tables with a name")
-    opt_entries = []
-    for i, entry in enumerate(optimizers):
-        at = f"{where}: campaign.optimizers[{i}]"
-        _require(isinstance(entry, dict) and isinstance(entry.get("name"), str), at,
-                 "needs name = 'hbo' | 'fpa' | 'pso' | 'de' | 'random'")
-        _require(entry["name"] in optimizer_names(), at, f"unknown optimizer {entry['name']!r}")
-        options = {k: tuple(v) if isinstance(v, list) else v
-                   for k, v in entry.items() if k != "name"}
-        try:
-            make_optimizer(entry["name"], pop_size=values["pop_size"], **options)
-        except TypeError as exc:
-            raise ValueError(f"{at}: {exc}") from None
-        except ValueError as exc:
-            raise ValueError(f"{at}: {exc}") from None
-        opt_entries.append((entry["name"], options))
-    scenarios = c.get("scenarios", [{}])
-    _require(isinstance(scenarios, list) and bool(scenarios), f"{where}: campaign.scenarios",
-             "must be a list of tables")
-    scen = [_scenario(s, f"{where}: campaign.scenarios[{i}]") for i, s in enumerate(scenarios)]
-    names = [s[0] for s in scen]
-    _require(len(set(names)) == len(names), f"{where}: campaign.scenarios",
-             f"scenario names must differ, got {names}")
-    obj = c.get("objective", {"w1": 1.0, "w2": 1.0})
-    _require(isinstance(obj, dict) and set(obj) <= {"w1", "w2"}, f"{where}: campaign.objective",
-             "takes w1 and w2")
-    w1, w2 = (float(obj.get(k, 1.0)) for k in ("w1", "w2"))
-    _require(all(math.isfinite(w) for w in (w1, w2)), f"{where}: campaign.objective",
-             "weights must be finite")
-    try:
-        objective = Objective.paper(w1, w2)
-    except ValueError as exc:
-        raise ValueError(f"{where}: campaign.objective: {exc}") from None
-    total = len(plants) * len(structures) * len(opt_entries) * len(scen) * values["seeds"]
-    _require(total <= MAX_RUNS, where, f"{total} runs exceed the limit of {MAX_RUNS}")
+    _require("plants" in c, f"{at}.plants", "is required")
+    plants = _plants(c["plants"], f"{at}.plants")
+    _require("structures" in c, f"{at}.structures", "is required")
+    structures_given = c["structures"]
+    _require(isinstance(structures_given, list) and bool(structures_given),
+             f"{at}.structures", "must be a non-empty list")
+    structures = tuple(_structure(s, derivative, f"{at}.structures[{i}]")
+                       for i, s in enumerate(structures_given))
+    _require("optimizers" in c, f"{at}.optimizers", "is required")
+    optimizers_given = c["optimizers"]
+    _require(isinstance(optimizers_given, list) and bool(optimizers_given),
+             f"{at}.optimizers", "must be a non-empty list of tables with a name")
+    optimizers = tuple(_optimizer(o, ints["pop_size"], f"{at}.optimizers[{i}]")
+                       for i, o in enumerate(optimizers_given))
+    scenarios_given = c.get("scenarios", [{"name": "nominal"}])
+    _require(isinstance(scenarios_given, list) and bool(scenarios_given), f"{at}.scenarios",
+             "must be a non-empty list of tables")
+    scenarios = tuple(_scenario(s, f"{at}.scenarios[{i}]")
+                      for i, s in enumerate(scenarios_given))
+    objectives_given = c.get("objectives", {"paper": {"w1": 1.0, "w2": 1.0}})
+    _require(isinstance(objectives_given, dict) and bool(objectives_given),
+             f"{at}.objectives", "must be a table of name = {w1 = ..., w2 = ...}")
+    objectives = tuple(_objective(k, v, f"{at}.objectives.{k}")
+                       for k, v in objectives_given.items())
+    report = _report(c.get("report", {}), f"{at}.report")
 
-    runs = []
-    cells = itertools.product(plants, structures, opt_entries, scen)
-    index = 0
-    for plant, structure, (opt_name, opt_options), (sname, scenario, scanon) in cells:
-        make_structure(structure)  # names a bad structure before anything runs
-        group = f"{plant} | {structure} | {opt_name} | {sname}"
-        for seed_index in range(values["seeds"]):
-            canonical = json.dumps({
-                "index": index, "root_seed": values["root_seed"], "plant": plant,
-                "structure": structure, "derivative": derivative,
-                "optimizer": {"name": opt_name, **opt_options}, "pop_size": values["pop_size"],
-                "iterations": values["iterations"], "scenario": {"name": sname, **scanon},
-                "objective": {"w1": w1, "w2": w2}, "seed_index": seed_index,
-            }, sort_keys=True, separators=(",", ":"))
-            spec = RunSpec(
-                index=index, plant=plant, structure=structure, optimizer=opt_name,
-                seed_index=seed_index, root_seed=values["root_seed"],
-                pop_size=values["pop_size"], iterations=values["iterations"],
-                scenario=scenario, objective=objective, objective_name=sname,
-                preset=opt_options.get("preset"), derivative=derivative,
-                optimizer_options={k: v for k, v in opt_options.items() if k != "preset"},
-            )
-            run_id = hashlib.sha256(canonical.encode()).hexdigest()[:20]
-            runs.append(CampaignRun(run_id, index, group, canonical, spec))
-            index += 1
-    return Campaign(name=str(name), runs=tuple(runs))
+    canon = keys.canonical_json
+    _unique(plants, [canon(keys.plant_content(e.value)) for e in plants], f"{at}.plants")
+    _unique(structures, [canon(keys.structure_content(e.value)) for e in structures],
+            f"{at}.structures")
+    _unique(optimizers, [canon(keys.plain(e.value.describe())) for e in optimizers],
+            f"{at}.optimizers")
+    _unique(scenarios, [canon(keys.scenario_content(e.value)) for e in scenarios],
+            f"{at}.scenarios")
+    _unique(objectives, [canon(keys.objective_content(e.value)) for e in objectives],
+            f"{at}.objectives")
+    campaign = Campaign(name=name, derivative=derivative, plants=plants, structures=structures,
+                        optimizers=optimizers, scenarios=scenarios, objectives=objectives,
+                        report=report, **ints)
+    _require(campaign.size <= MAX_RUNS, where,
+             f"{campaign.size} runs exceed the limit of {MAX_RUNS}")
+    return campaign
 
 
 def load_campaign(path: str | Path) -> Campaign:
+    """Read and validate a spec file."""
     p = Path(path)
     try:
         data = tomllib.loads(p.read_text())
     except FileNotFoundError:
-        raise ValueError(f"{p}: no such spec file") from None
+        raise DeadtimeError(f"{p}: no such spec file") from None
+    except IsADirectoryError:
+        raise DeadtimeError(f"{p}: is a folder, not a spec file") from None
     except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"{p}: not valid TOML: {exc}") from None
+        raise DeadtimeError(f"{p}: not valid TOML: {exc}") from None
     except UnicodeDecodeError:
-        raise ValueError(f"{p}: not a text file") from None
+        raise DeadtimeError(f"{p}: not a text file") from None
+    if "study" in data:
+        raise DeadtimeError(f"{p}: the [study] table is gone; a study is a [campaign] table "
+                            "(see docs/campaigns.md, or the config.toml of a new report)")
     return campaign_from_mapping(data, where=str(p))

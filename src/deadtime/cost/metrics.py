@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+from collections.abc import Mapping
 from dataclasses import dataclass, fields
 
 import numpy as np
@@ -91,16 +93,44 @@ class Metrics:
             diverged_at=np.where(diverged, out.div_step * sc.dt, np.nan),
         )
 
-    def row(self, index: int = 0) -> dict[str, float | bool | None]:
-        """One candidate's metrics as a JSON-ready dict (NaN → None)."""
-        out: dict[str, float | bool | None] = {}
-        for f in fields(self):
-            value = getattr(self, f.name)[index]
-            if f.name == "diverged":
-                out[f.name] = bool(value)
-            else:
-                out[f.name] = None if not np.isfinite(value) else float(value)
-        return out
+    def at(self, index: int = 0) -> ControllerMetrics:
+        """One candidate's metrics."""
+        return ControllerMetrics(
+            iae=float(self.iae[index]), ise=float(self.ise[index]),
+            itae=float(self.itae[index]), itse=float(self.itse[index]),
+            iau=float(self.iau[index]), isu=float(self.isu[index]),
+            overshoot=float(self.overshoot[index]), rise_time=float(self.rise_time[index]),
+            settling_time=float(self.settling_time[index]),
+            diverged=bool(self.diverged[index]), diverged_at=float(self.diverged_at[index]))
+
+
+@dataclass(frozen=True)
+class ControllerMetrics:
+    """The metrics of one controller (see :class:`Metrics`); NaN where undefined
+    (no overshoot without a reference step, ``diverged_at`` of a stable loop)."""
+
+    iae: float
+    ise: float
+    itae: float
+    itse: float
+    iau: float
+    isu: float
+    overshoot: float
+    rise_time: float
+    settling_time: float
+    diverged: bool
+    diverged_at: float
+
+    def to_dict(self) -> dict[str, float | bool | None]:
+        """JSON-ready: NaN becomes None."""
+        return {f.name: v if isinstance(v := getattr(self, f.name), bool)
+                else (None if math.isnan(v) else v) for f in fields(self)}
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, float | bool | None]) -> ControllerMetrics:
+        return cls(**{f.name: bool(data[f.name]) if f.name == "diverged"
+                      else (math.nan if data[f.name] is None else float(data[f.name]))  # type: ignore[arg-type]
+                      for f in fields(cls)})
 
 
 def evaluate_metrics(sim: Simulator, gains: FloatArray) -> Metrics:

@@ -10,6 +10,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from deadtime.cost.metrics import METRIC_NAMES, Metrics, evaluate_metrics
+from deadtime.errors import DeadtimeError
 from deadtime.plant.model import Plant
 from deadtime.simulate.kernel import IAE, IAU, ISE, ISU, ITAE, ITSE
 from deadtime.simulate.scenario import Scenario
@@ -36,14 +37,15 @@ class Objective:
         clean: dict[str, float] = {}
         for name, w in dict(self.weights).items():
             if name not in METRIC_NAMES:
-                raise ValueError(f"unknown metric {name!r}; choose from {', '.join(METRIC_NAMES)}")
+                raise DeadtimeError(f"unknown metric {name!r}; choose from "
+                                    f"{', '.join(METRIC_NAMES)}")
             w = float(w)
             if not math.isfinite(w) or w < 0.0:
-                raise ValueError(f"weight of {name} must be finite and >= 0, got {w!r}")
+                raise DeadtimeError(f"weight of {name} must be finite and >= 0, got {w!r}")
             if w:
                 clean[name] = w
         if not clean:
-            raise ValueError("an objective needs at least one positive weight")
+            raise DeadtimeError("an objective needs at least one positive weight")
         object.__setattr__(self, "weights", clean)
 
     @classmethod
@@ -58,8 +60,7 @@ class Objective:
         Diverged candidates cost between this and twice this, so they always
         rank below every candidate that stayed bounded.
         """
-        big = scenario.divergence_bound * max(1.0, abs(scenario.reference),
-                                              abs(scenario.disturbance))
+        big = scenario.signal_bound
         err = big + abs(scenario.reference)
         horizon = scenario.t_final
         bounds = {
@@ -136,7 +137,7 @@ class BatchCost:
         if self.scenario.reference == 0.0 and any(
             name in self.objective.weights for name in ("overshoot", "rise_time", "settling_time")
         ):
-            raise ValueError("overshoot, rise and settling time need a non-zero reference step")
+            raise DeadtimeError("overshoot, rise and settling time need a non-zero reference step")
         object.__setattr__(self, "_sim", Simulator(self.plant, self.structure, self.scenario))
         object.__setattr__(self, "_base", self.objective.penalty_base(self.scenario))
 

@@ -11,6 +11,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from deadtime.cost.objective import BatchCost, Objective
 from deadtime.delay.profiles import ConstantDelay, DelayProfile
+from deadtime.errors import DeadtimeError
 from deadtime.plant.model import Plant
 from deadtime.simulate.scenario import Scenario
 from deadtime.structures.base import Structure
@@ -33,12 +34,12 @@ class RobustCost:
 
     def __post_init__(self) -> None:
         if not self.members:
-            raise ValueError("a robust cost needs at least one scenario")
+            raise DeadtimeError("a robust cost needs at least one scenario")
         if self.aggregate not in ("max", "mean"):
-            raise ValueError(f"aggregate must be 'max' or 'mean', got {self.aggregate!r}")
+            raise DeadtimeError(f"aggregate must be 'max' or 'mean', got {self.aggregate!r}")
         names = {m.names for m in self.members}
         if len(names) != 1:
-            raise ValueError("every scenario of a robust cost must tune the same gains")
+            raise DeadtimeError("every scenario of a robust cost must tune the same gains")
         object.__setattr__(self, "members", tuple(self.members))
 
     @property
@@ -79,10 +80,10 @@ def delay_set_cost(
     varying delay looks from the controller.
     """
     if not deltas and not profiles:
-        raise ValueError("give delay errors (deltas) or delay profiles")
+        raise DeadtimeError("give delay errors (deltas) or delay profiles")
     for d in deltas:
         if not (np.isfinite(d) and d > -1.0):
-            raise ValueError(f"delay errors must be finite and > -100 %, got {d!r}")
+            raise DeadtimeError(f"delay errors must be finite and > -100 %, got {d!r}")
     scenarios = [replace(scenario, plant_delay=ConstantDelay(plant.delay * (1.0 + d)))
                  for d in deltas]
     scenarios += [replace(scenario, plant_delay=p) for p in profiles]

@@ -15,6 +15,8 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 from numpy.typing import NDArray
 
+from deadtime.errors import DeadtimeError
+
 FloatArray = NDArray[np.float64]
 
 
@@ -23,13 +25,13 @@ def _finite(name: str, value: float, *, minimum: float | None = None,
     try:
         v = float(value)
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
+        raise DeadtimeError(f"{name} must be a number, got {value!r}") from None
     if not math.isfinite(v):
-        raise ValueError(f"{name} must be finite, got {value!r}")
+        raise DeadtimeError(f"{name} must be finite, got {value!r}")
     if positive and v <= 0.0:
-        raise ValueError(f"{name} must be > 0, got {value!r}")
+        raise DeadtimeError(f"{name} must be > 0, got {value!r}")
     if minimum is not None and v < minimum:
-        raise ValueError(f"{name} must be >= {minimum:g}, got {value!r}")
+        raise DeadtimeError(f"{name} must be >= {minimum:g}, got {value!r}")
     return v
 
 
@@ -87,8 +89,8 @@ class SineDelay(DelayProfile):
         mean = _finite("sine: mean", self.mean, minimum=0.0)
         amplitude = _finite("sine: amplitude", self.amplitude, minimum=0.0)
         if amplitude > mean:
-            raise ValueError(f"sine: amplitude ({amplitude:g}) > mean ({mean:g}) would make "
-                             "the delay negative")
+            raise DeadtimeError(f"sine: amplitude ({amplitude:g}) > mean ({mean:g}) would make "
+                                "the delay negative")
         object.__setattr__(self, "mean", mean)
         object.__setattr__(self, "amplitude", amplitude)
         object.__setattr__(self, "period", _finite("sine: period", self.period, positive=True))
@@ -123,11 +125,11 @@ class StepsDelay(DelayProfile):
         times = tuple(_finite("steps: time", t, minimum=0.0) for t in self.times)
         vals = tuple(_finite("steps: value", v, minimum=0.0) for v in self.values_)
         if not times or len(times) != len(vals):
-            raise ValueError("steps: give as many values as times (at least one)")
+            raise DeadtimeError("steps: give as many values as times (at least one)")
         if times[0] != 0.0:
-            raise ValueError("steps: the first time must be 0 (the delay from the start)")
+            raise DeadtimeError("steps: the first time must be 0 (the delay from the start)")
         if any(b <= a for a, b in itertools.pairwise(times)):
-            raise ValueError(f"steps: times must increase, got {list(times)}")
+            raise DeadtimeError(f"steps: times must increase, got {list(times)}")
         object.__setattr__(self, "times", times)
         object.__setattr__(self, "values_", vals)
 
@@ -168,10 +170,10 @@ class RandomWalkDelay(DelayProfile):
         object.__setattr__(self, "interval", _finite("walk: interval", self.interval,
                                                      positive=True))
         if not self.low <= self.start <= self.high:
-            raise ValueError(f"walk: need low <= start <= high, got {self.low:g}, "
-                             f"{self.start:g}, {self.high:g}")
+            raise DeadtimeError(f"walk: need low <= start <= high, got {self.low:g}, "
+                                f"{self.start:g}, {self.high:g}")
         if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
-            raise ValueError(f"walk: seed must be a non-negative int, got {self.seed!r}")
+            raise DeadtimeError(f"walk: seed must be a non-negative int, got {self.seed!r}")
 
     def values(self, t: FloatArray) -> FloatArray:
         times = np.asarray(t, dtype=float)
@@ -210,37 +212,37 @@ def parse_profile(text: str) -> DelayProfile:
     ``"walk:start=5,step=0.1,low=4,high=6,seed=1"``, ``"constant:value=5"``."""
     kind, _, rest = text.strip().partition(":")
     if kind not in _KINDS:
-        raise ValueError(f"unknown delay profile {kind!r}; choose one of {', '.join(_KINDS)}")
+        raise DeadtimeError(f"unknown delay profile {kind!r}; choose one of {', '.join(_KINDS)}")
     fields_: dict[str, object] = {}
     for part in filter(None, (p.strip() for p in rest.split(","))):
         key, sep, value = part.partition("=")
         if not sep:
-            raise ValueError(f"{kind}: expected KEY=VALUE, got {part!r}")
+            raise DeadtimeError(f"{kind}: expected KEY=VALUE, got {part!r}")
         key = key.strip()
         if key in ("times", "values"):
             try:
                 fields_["values_" if key == "values" else key] = tuple(
                     float(v) for v in value.split(";"))
             except ValueError:
-                raise ValueError(f"{kind}: {key} must be numbers separated by ';'") from None
+                raise DeadtimeError(f"{kind}: {key} must be numbers separated by ';'") from None
         elif key == "seed":
             try:
                 fields_[key] = int(value)
             except ValueError:
-                raise ValueError(f"{kind}: seed must be an int, got {value!r}") from None
+                raise DeadtimeError(f"{kind}: seed must be an int, got {value!r}") from None
         else:
             try:
                 fields_[key] = float(value)
             except ValueError:
-                raise ValueError(f"{kind}: {key}={value!r} is not a number") from None
+                raise DeadtimeError(f"{kind}: {key}={value!r} is not a number") from None
     cls = _KINDS[kind]
     allowed = {f.name for f in fields(cls)}
     unknown = sorted(set(fields_) - allowed)
     if unknown:
         names = sorted(f if f != "values_" else "values" for f in allowed)
-        raise ValueError(f"{kind}: unknown parameter(s) {unknown}; it takes {names}")
+        raise DeadtimeError(f"{kind}: unknown parameter(s) {unknown}; it takes {names}")
     try:
         profile: DelayProfile = cls(**fields_)
         return profile
     except TypeError as exc:
-        raise ValueError(f"{kind}: missing parameters ({exc})") from None
+        raise DeadtimeError(f"{kind}: missing parameters ({exc})") from None

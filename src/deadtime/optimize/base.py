@@ -16,6 +16,8 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from deadtime.errors import DeadtimeError
+
 FloatArray = NDArray[np.float64]
 
 
@@ -23,14 +25,14 @@ def as_bounds(bounds: Sequence[tuple[float, float]] | ArrayLike) -> tuple[FloatA
     """(low, high) pairs → lower and upper arrays, validated."""
     arr = np.asarray(bounds, dtype=float)
     if arr.ndim != 2 or arr.shape[1] != 2 or arr.shape[0] == 0:
-        raise ValueError(
+        raise DeadtimeError(
             f"bounds must be a non-empty sequence of (low, high) pairs, got shape {arr.shape}"
         )
     lower, upper = arr[:, 0].copy(), arr[:, 1].copy()
     bad = np.flatnonzero(~(np.isfinite(lower) & np.isfinite(upper) & (lower < upper)))
     if bad.size:
         i = int(bad[0])
-        raise ValueError(f"bounds[{i}] = ({lower[i]}, {upper[i]}): need finite low < high")
+        raise DeadtimeError(f"bounds[{i}] = ({lower[i]}, {upper[i]}): need finite low < high")
     return lower, upper
 
 
@@ -96,9 +98,9 @@ class Optimizer(ABC):
 
     def __post_init__(self) -> None:
         if not isinstance(self.pop_size, int | np.integer) or isinstance(self.pop_size, bool):
-            raise ValueError(f"{self.name}: pop_size must be an int, got {self.pop_size!r}")
+            raise DeadtimeError(f"{self.name}: pop_size must be an int, got {self.pop_size!r}")
         if self.pop_size < self.min_pop_size():
-            raise ValueError(
+            raise DeadtimeError(
                 f"{self.name}: pop_size must be >= {self.min_pop_size()}, got {self.pop_size}"
             )
 
@@ -118,7 +120,7 @@ class Optimizer(ABC):
     def iterations_for(self, budget: int) -> int:
         """The most iterations whose evaluations fit in ``budget``."""
         if budget < self.initial_evaluations():
-            raise ValueError(
+            raise DeadtimeError(
                 f"{self.name}: budget ({budget}) is smaller than the initial population "
                 f"({self.initial_evaluations()} evaluations)"
             )
@@ -207,9 +209,9 @@ class IterationInfo:
 
 def check_probability(name: str, field_name: str, value: float) -> None:
     if not (isinstance(value, int | float) and 0.0 <= float(value) <= 1.0):
-        raise ValueError(f"{name}: {field_name} must be in [0, 1], got {value!r}")
+        raise DeadtimeError(f"{name}: {field_name} must be in [0, 1], got {value!r}")
 
 
 def check_choice(name: str, field_name: str, value: object, allowed: tuple[str, ...]) -> None:
     if value not in allowed:
-        raise ValueError(f"{name}: {field_name} must be one of {allowed}, got {value!r}")
+        raise DeadtimeError(f"{name}: {field_name} must be one of {allowed}, got {value!r}")

@@ -17,6 +17,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from deadtime.errors import DeadtimeError
 from deadtime.optimize.base import FloatArray, Optimizer, State, check_probability
 
 
@@ -46,9 +47,9 @@ class PSO(Optimizer):
         for key in ("inertia", "cognitive", "social", "v_max"):
             value = getattr(self, key)
             if not (math.isfinite(value) and value >= 0.0):
-                raise ValueError(f"PSO: {key} must be finite and >= 0, got {value!r}")
+                raise DeadtimeError(f"PSO: {key} must be finite and >= 0, got {value!r}")
         if self.v_max == 0.0:
-            raise ValueError("PSO: v_max must be > 0")
+            raise DeadtimeError("PSO: v_max must be > 0")
 
     def _initialize(self, state: State) -> None:
         super()._initialize(state)
@@ -105,10 +106,13 @@ class DE(Optimizer):
     def __post_init__(self) -> None:
         super().__post_init__()
         check_probability(self.name, "crossover", self.crossover)
+        pair = isinstance(self.mutation, tuple)
         values = self.mutation if isinstance(self.mutation, tuple) else (self.mutation,)
-        if not all(math.isfinite(v) and 0.0 < v <= 2.0 for v in values) or len(values) > 2:
-            raise ValueError(f"DE: mutation must be in (0, 2] or a (low, high) pair, "
-                             f"got {self.mutation!r}")
+        if (pair and (len(values) != 2 or values[0] > values[1])) or not all(
+                isinstance(v, int | float) and math.isfinite(v) and 0.0 < v <= 2.0
+                for v in values):
+            raise DeadtimeError(f"DE: mutation must be in (0, 2], or a (low, high) pair in "
+                                f"(0, 2] with low <= high for dithering, got {self.mutation!r}")
 
     def _ask(self, state: State) -> FloatArray:
         rng, n, d = state.rng, self.pop_size, state.dim

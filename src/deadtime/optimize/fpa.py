@@ -18,7 +18,12 @@ from typing import ClassVar, Literal
 import numpy as np
 from numba import njit
 
+from deadtime.errors import DeadtimeError
 from deadtime.optimize.base import FloatArray, Optimizer, State, check_choice, check_probability
+
+# Mantegna (1994) states his algorithm for 0.3 ≤ β ≤ 1.99; at β = 2, sin(πβ/2) = 0
+# makes σ_u = 0 and every Lévy move a no-op.
+BETA_RANGE = (0.3, 1.99)
 
 
 def mantegna_sigma(beta: float) -> float:
@@ -99,9 +104,11 @@ class FPA(Optimizer):
         check_choice(self.name, "local_base", self.local_base, ("previous", "current"))
         check_choice(self.name, "update", self.update, ("sequential", "generational"))
         if not (math.isfinite(self.levy_scale) and self.levy_scale > 0):
-            raise ValueError(f"FPA: levy_scale must be finite and > 0, got {self.levy_scale!r}")
-        if not (0.0 < self.beta <= 2.0):
-            raise ValueError(f"FPA: beta must be in (0, 2], got {self.beta!r}")
+            raise DeadtimeError(f"FPA: levy_scale must be finite and > 0, got {self.levy_scale!r}")
+        if not (BETA_RANGE[0] <= self.beta <= BETA_RANGE[1]):
+            raise DeadtimeError(f"FPA: beta must be in [{BETA_RANGE[0]}, {BETA_RANGE[1]}] "
+                                f"(Mantegna's algorithm; at 2 every Lévy step is 0), "
+                                f"got {self.beta!r}")
 
     def _initialize(self, state: State) -> None:
         super()._initialize(state)

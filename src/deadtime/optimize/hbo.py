@@ -17,6 +17,7 @@ from typing import ClassVar, Literal
 import numpy as np
 from numba import njit
 
+from deadtime.errors import DeadtimeError
 from deadtime.optimize.base import FloatArray, Optimizer, State, check_choice
 
 GammaForm = Literal["code", "formula", "linear"]
@@ -128,7 +129,7 @@ class HBO(Optimizer):
             object.__setattr__(self, "boss", "best")
             object.__setattr__(self, "colleagues", "any")
         if not isinstance(self.degree, int) or self.degree < 2:
-            raise ValueError(f"HBO: degree must be an int >= 2, got {self.degree!r}")
+            raise DeadtimeError(f"HBO: degree must be an int >= 2, got {self.degree!r}")
         check_choice(self.name, "gamma_form", self.gamma_form, ("code", "formula", "linear"))
         check_choice(self.name, "boss", self.boss, ("parent", "best"))
         check_choice(self.name, "colleagues", self.colleagues, ("level", "any"))

@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from deadtime.errors import DeadtimeError
 from deadtime.optimize.base import (
     FloatArray,
     History,
@@ -27,11 +28,11 @@ def _iterations(optimizer: Optimizer, budget: int | None, max_iter: int | None) 
     for name, value in (("budget", budget), ("max_iter", max_iter)):
         if value is not None and (not isinstance(value, int | np.integer) or isinstance(value,
                                                                                        bool)):
-            raise ValueError(f"{name} must be an int, got {value!r}")
+            raise DeadtimeError(f"{name} must be an int, got {value!r}")
     if max_iter is not None and max_iter < 0:
-        raise ValueError(f"max_iter must be >= 0, got {max_iter}")
+        raise DeadtimeError(f"max_iter must be >= 0, got {max_iter}")
     if budget is None and max_iter is None:
-        raise ValueError("give max_iter (iterations) or budget (evaluations)")
+        raise DeadtimeError("give max_iter (iterations) or budget (evaluations)")
     limits = []
     if max_iter is not None:
         limits.append(int(max_iter))
@@ -73,13 +74,13 @@ def minimize(
     # population, candidates, velocities/previous, random draws: about 8 arrays of (N, d)
     need = 8 * 8 * optimizer.pop_size * lower.size
     if need > MAX_STATE_BYTES:
-        raise ValueError(
+        raise DeadtimeError(
             f"{optimizer.name}: pop_size {optimizer.pop_size} in {lower.size} dimensions needs "
             f"about {need / 1024**3:.1f} GiB of optimizer state; the limit is "
             f"{MAX_STATE_BYTES / 1024**3:.0f} GiB"
         )
     if isinstance(seed, int | np.integer) and not isinstance(seed, bool) and seed < 0:
-        raise ValueError(f"seed must be >= 0, got {seed}")
+        raise DeadtimeError(f"seed must be >= 0, got {seed}")
     rng = np.random.default_rng(seed)
     state = optimizer.start(lower, upper, iterations, rng)
     hist_nit: list[int] = []
@@ -92,7 +93,7 @@ def minimize(
         X = optimizer.ask(state)
         raw = np.asarray(fun(X), dtype=float)
         if raw.shape != (X.shape[0],):
-            raise ValueError(
+            raise DeadtimeError(
                 f"fun must map candidates of shape (n, d) to costs of shape (n,); "
                 f"got {raw.shape} for n = {X.shape[0]}"
             )

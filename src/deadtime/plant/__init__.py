@@ -13,8 +13,8 @@ from deadtime.plant.catalog import (
     unstable_fopdt,
 )
 from deadtime.plant.interop import from_control, to_control
-from deadtime.plant.model import Plant
-from deadtime.plant.parser import PlantSyntaxError, format_plant, parse_plant
+from deadtime.plant.model import Plant, format_plant
+from deadtime.plant.parser import PlantSyntaxError, parse_plant
 
 __all__ = [
     "G1",

@@ -7,12 +7,14 @@ from collections.abc import Callable
 
 import numpy as np
 
+from deadtime.errors import DeadtimeError
 from deadtime.plant.model import Plant
+from deadtime.plant.parser import parse_plant
 
 
 def _check_positive(name: str, value: float) -> None:
     if not (math.isfinite(value) and value > 0.0):
-        raise ValueError(f"{name} must be finite and > 0, got {value!r}")
+        raise DeadtimeError(f"{name} must be finite and > 0, got {value!r}")
 
 
 def fopdt(gain: float, time_constant: float, delay: float) -> Plant:
@@ -32,7 +34,7 @@ def integrating(gain: float, delay: float, time_constant: float = 0.0) -> Plant:
     """Integrating plant K e^{-θs}/s, or K e^{-θs}/(s (T s + 1)) when T > 0."""
     den = (1.0, 0.0) if time_constant == 0.0 else (time_constant, 1.0, 0.0)
     if time_constant < 0.0:
-        raise ValueError(f"time_constant must be >= 0, got {time_constant!r}")
+        raise DeadtimeError(f"time_constant must be >= 0, got {time_constant!r}")
     return Plant((gain,), den, delay)
 
 
@@ -65,4 +67,4 @@ def get_plant(spec: str) -> Plant:
     key = spec.strip()
     if key.upper() in _NAMED:
         return _NAMED[key.upper()]()
-    return Plant.parse(key)
+    return parse_plant(key)

@@ -6,6 +6,7 @@ from typing import Any
 
 import numpy as np
 
+from deadtime.errors import DeadtimeError
 from deadtime.plant.model import Plant
 
 
@@ -24,14 +25,14 @@ def from_control(system: Any, delay: float = 0.0) -> Plant:
     if not isinstance(system, control.TransferFunction):
         raise TypeError(f"expected a control.TransferFunction, got {type(system).__name__}")
     if system.ninputs != 1 or system.noutputs != 1:
-        raise ValueError("only SISO systems are plants here")
+        raise DeadtimeError("only SISO systems are plants here")
     if not system.isctime():
-        raise ValueError("the plant must be a continuous-time system")
+        raise DeadtimeError("the plant must be a continuous-time system")
     num = np.asarray(system.num_array[0, 0] if hasattr(system, "num_array")
                      else system.num[0][0], dtype=float)
     den = np.asarray(system.den_array[0, 0] if hasattr(system, "den_array")
                      else system.den[0][0], dtype=float)
-    return Plant.from_tf(num, den, delay)
+    return Plant(tuple(num), tuple(den), delay)
 
 
 def to_control(plant: Plant) -> tuple[Any, float]:

@@ -1,14 +1,23 @@
-"""The plant: a rational transfer function G(s) times an input delay e^{-θs}."""
+"""The plant: a rational transfer function G(s) times an input delay e^{-θs}.
+
+Three ways to build one, and only these: ``Plant(num, den, delay)`` from
+coefficients (descending powers of s), ``Plant.from_ss(A, B, C, D, delay)`` from
+a state-space realization, and ``deadtime.plant.get_plant(text)`` from a catalog
+name (``"G2"``) or an expression (``"exp(-5s)/(s+1)^3"``, see
+``deadtime.plant.parser``). ``str(plant)`` is an expression that parses back to
+the same plant.
+"""
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from deadtime.errors import DeadtimeError
 
 FloatArray = NDArray[np.float64]
 
@@ -20,9 +29,9 @@ _ZERO_RTOL = 1e-14
 def _as_coefficients(values: ArrayLike, field: str) -> tuple[float, ...]:
     arr = np.atleast_1d(np.asarray(values, dtype=float))
     if arr.ndim != 1 or arr.size == 0:
-        raise ValueError(f"{field} must be a non-empty 1-D sequence of coefficients")
+        raise DeadtimeError(f"{field} must be a non-empty 1-D sequence of coefficients")
     if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{field} has non-finite coefficients: {arr.tolist()}")
+        raise DeadtimeError(f"{field} has non-finite coefficients: {arr.tolist()}")
     scale = float(np.max(np.abs(arr)))
     if scale == 0.0:
         return (0.0,)
@@ -52,9 +61,9 @@ class Plant:
         num = _as_coefficients(self.num, "num")
         den = _as_coefficients(self.den, "den")
         if den == (0.0,):
-            raise ValueError("den is identically zero: G(s) has no denominator")
+            raise DeadtimeError("den is identically zero: G(s) has no denominator")
         if len(num) > len(den):
-            raise ValueError(
+            raise DeadtimeError(
                 f"improper transfer function: numerator degree {len(num) - 1} exceeds "
                 f"denominator degree {len(den) - 1}; a physical plant has deg num <= deg den"
             )
@@ -63,16 +72,10 @@ class Plant:
         object.__setattr__(self, "den", tuple(c / lead for c in den))
         delay = float(self.delay)
         if not math.isfinite(delay) or delay < 0.0:
-            raise ValueError(f"delay must be finite and >= 0, got {self.delay!r}")
+            raise DeadtimeError(f"delay must be finite and >= 0, got {self.delay!r}")
         object.__setattr__(self, "delay", delay)
 
     # ------------------------------------------------------------------ constructors
-    @classmethod
-    def from_tf(cls, num: ArrayLike, den: ArrayLike, delay: float = 0.0) -> Plant:
-        """Plant from numerator/denominator coefficients (descending powers)."""
-        return cls(tuple(np.atleast_1d(np.asarray(num, float))),
-                   tuple(np.atleast_1d(np.asarray(den, float))), delay)
-
     @classmethod
     def from_ss(
         cls, A: ArrayLike, B: ArrayLike, C: ArrayLike, D: ArrayLike = 0.0, delay: float = 0.0
@@ -83,21 +86,14 @@ class Plant:
         a = np.atleast_2d(np.asarray(A, float))
         n = a.shape[0]
         if a.shape != (n, n):
-            raise ValueError(f"A must be square, got shape {a.shape}")
+            raise DeadtimeError(f"A must be square, got shape {a.shape}")
         b = np.asarray(B, float).reshape(n, 1) if n else np.zeros((0, 1))
         c = np.asarray(C, float).reshape(1, n) if n else np.zeros((1, 0))
         d = np.asarray(D, float).reshape(1, 1)
         if not all(np.all(np.isfinite(m)) for m in (a, b, c, d)):
-            raise ValueError("state-space matrices must be finite")
+            raise DeadtimeError("state-space matrices must be finite")
         num, den = signal.ss2tf(a, b, c, d)
         return cls(tuple(num[0]), tuple(den), delay)
-
-    @classmethod
-    def parse(cls, text: str) -> Plant:
-        """Plant from an expression such as ``"exp(-5s)/(s+1)^3"`` (see ``parse_plant``)."""
-        from deadtime.plant.parser import parse_plant
-
-        return parse_plant(text)
 
     def with_delay(self, delay: float) -> Plant:
         """The same G(s) with another delay."""
@@ -178,18 +174,39 @@ class Plant:
         return out
 
     def __str__(self) -> str:
-        from deadtime.plant.parser import format_plant
-
         return format_plant(self)
 
 
-def plant_from_any(value: Plant | str | Sequence[Sequence[float]]) -> Plant:
-    """Accept a Plant, an expression string or a (num, den[, delay]) tuple."""
-    if isinstance(value, Plant):
-        return value
-    if isinstance(value, str):
-        return Plant.parse(value)
-    parts = tuple(value)
-    if len(parts) in (2, 3):
-        return Plant.from_tf(*parts)  # type: ignore[arg-type]
-    raise TypeError(f"cannot make a Plant from {value!r}")
+def _number(value: float) -> str:
+    text = repr(value)
+    return text[:-2] if text.endswith(".0") else text
+
+
+def _format_poly(coefs: tuple[float, ...]) -> str:
+    degree = len(coefs) - 1
+    text = ""
+    for i, c in enumerate(coefs):
+        if c == 0.0:
+            continue
+        power = degree - i
+        mono = "" if power == 0 else ("s" if power == 1 else f"s^{power}")
+        mag = abs(c)
+        body = mono if (mono and mag == 1.0) else f"{_number(mag)}*{mono}" if mono else _number(mag)
+        if not text:
+            text = f"-{body}" if c < 0 else body
+        else:
+            text += f" - {body}" if c < 0 else f" + {body}"
+    return text or "0"
+
+
+def format_plant(plant: Plant) -> str:
+    """Render a plant as an expression that :func:`parse_plant` reads back exactly."""
+    num = _format_poly(plant.num)
+    if len(plant.num) > 1 or num.startswith("-"):
+        num = f"({num})"
+    den = _format_poly(plant.den)
+    text = num if den == "1" else f"{num}/({den})"
+    if plant.delay:
+        delay = f"exp(-{_number(plant.delay)}*s)"
+        text = delay + text[1:] if text.startswith("1/") else f"{delay}*{text}"
+    return text

@@ -26,6 +26,7 @@ import numpy as np
 from numpy.polynomial import polynomial as P
 from numpy.typing import NDArray
 
+from deadtime.errors import DeadtimeError
 from deadtime.plant.model import Plant
 
 MAX_LENGTH = 1000
@@ -33,7 +34,7 @@ MAX_DEGREE = 40
 MAX_EXPONENT = 40
 
 
-class PlantSyntaxError(ValueError):
+class PlantSyntaxError(DeadtimeError):
     """An expression outside the plant grammar; ``position`` is 0-based."""
 
     def __init__(self, text: str, position: int, problem: str) -> None:
@@ -266,47 +267,12 @@ def parse_plant(text: str) -> Plant:
         if value.delay > -1e-12:
             value = _Value(value.num, value.den, 0.0)
         else:
-            raise ValueError(
+            raise DeadtimeError(
                 f"plant {text!r} has a negative delay ({value.delay:g} s): exp(+θs) would "
                 "predict the future"
             )
     num = _trim(value.num)[::-1]
     den = _trim(value.den)[::-1]
     if np.all(num == 0.0):
-        raise ValueError(f"plant {text!r} is identically zero")
+        raise DeadtimeError(f"plant {text!r} is identically zero")
     return Plant(tuple(num), tuple(den), value.delay)
-
-
-def _number(value: float) -> str:
-    text = repr(value)
-    return text[:-2] if text.endswith(".0") else text
-
-
-def _format_poly(coefs: tuple[float, ...]) -> str:
-    degree = len(coefs) - 1
-    text = ""
-    for i, c in enumerate(coefs):
-        if c == 0.0:
-            continue
-        power = degree - i
-        mono = "" if power == 0 else ("s" if power == 1 else f"s^{power}")
-        mag = abs(c)
-        body = mono if (mono and mag == 1.0) else f"{_number(mag)}*{mono}" if mono else _number(mag)
-        if not text:
-            text = f"-{body}" if c < 0 else body
-        else:
-            text += f" - {body}" if c < 0 else f" + {body}"
-    return text or "0"
-
-
-def format_plant(plant: Plant) -> str:
-    """Render a plant as an expression that :func:`parse_plant` reads back exactly."""
-    num = _format_poly(plant.num)
-    if len(plant.num) > 1 or num.startswith("-"):
-        num = f"({num})"
-    den = _format_poly(plant.den)
-    text = num if den == "1" else f"{num}/({den})"
-    if plant.delay:
-        delay = f"exp(-{_number(plant.delay)}*s)"
-        text = delay + text[1:] if text.startswith("1/") else f"{delay}*{text}"
-    return text

@@ -1,25 +1,23 @@
-"""Figures in the paper's shape (Figs. 7–18) and beyond, re-simulated from stored gains."""
+"""Figures in the paper's shape (Figs. 7–18) and beyond, re-simulated from stored gains.
+
+Drawn on explicit ``Figure`` objects, never through pyplot: importing or calling
+this module leaves the user's matplotlib backend alone.
+"""
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
-from typing import Any
 
-import matplotlib
-
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.ticker import LogFormatter
 
-from deadtime.plant.catalog import get_plant
-from deadtime.report.files import write_bytes_atomic
+from deadtime.campaign.record import RunRecord
+from deadtime.files import write_bytes_atomic
 from deadtime.simulate import simulate
-from deadtime.structures import make_structure
-from deadtime.study.paper import StudyResult
+from deadtime.study.result import StudyResult
 from deadtime.study.stats import band
 
 LABELS = {"pipd": "PI-PD", "sp-pipd": "SP + PI-PD", "msp-pipd": "MSP + PI-PD",
@@ -34,8 +32,6 @@ THIN = 5  # plot every 5th sample: 2001 points over 100 s at dt = 0.01 is plenty
 
 def save(fig: Figure, folder: Path, stem: str) -> list[Path]:
     """Write PNG and SVG atomically; return both paths."""
-    import io
-
     # Fixed margins: a layout engine re-measures every tick label on each save.
     fig.subplots_adjust(left=0.09, right=0.98, bottom=0.14, top=0.88, wspace=0.3, hspace=0.12)
 
@@ -46,7 +42,6 @@ def save(fig: Figure, folder: Path, stem: str) -> list[Path]:
         path = folder / f"{stem}.{ext}"
         write_bytes_atomic(path, buffer.getvalue())
         paths.append(path)
-    plt.close(fig)
     return paths
 
 
@@ -62,16 +57,18 @@ def _label(key: str) -> str:
 
 
 def convergence(result: StudyResult, objective: str, plant: str) -> Figure:
-    structures = result.config.structures
-    fig, axes = plt.subplots(1, len(structures), figsize=SIZE, sharey=False, squeeze=False)
+    structures = result.structures
+    fig = Figure(figsize=SIZE)
+    axes = fig.subplots(1, len(structures), sharey=False, squeeze=False)
     for ax, structure in zip(axes[0], structures, strict=True):
-        for optimizer in result.config.optimizers:
-            runs = result.cell_runs((objective, plant, structure, optimizer))
-            if not runs:
+        for optimizer in result.optimizers:
+            curves = [r.convergence for r in result.cell_runs((objective, plant, structure,
+                                                               optimizer))
+                      if r.convergence is not None]
+            if not curves:
                 continue
-            curves = [r["history_best"] for r in runs]
-            b = band(curves)
-            x = np.asarray(runs[0]["history_nfev"])
+            b = band([c.best for c in curves])
+            x = np.asarray(curves[0].nfev)
             color = COLORS.get(optimizer)
             ax.plot(x, b["median"], color=color, lw=1.5, label=_label(optimizer))
             ax.fill_between(x, b["q1"], b["q3"], color=color, alpha=0.2, lw=0)
@@ -82,17 +79,18 @@ def convergence(result: StudyResult, objective: str, plant: str) -> Figure:
     axes[0][0].set_ylabel(f"best F so far ({objective})")
     axes[0][-1].legend(fontsize=8)
     fig.suptitle(f"{plant}: convergence, median and interquartile band over "
-                 f"{result.config.seeds} seeds")
+                 f"{result.campaign.seeds} seeds")
     return fig
 
 
-def _responses(result: StudyResult, runs: list[tuple[str, dict[str, Any]]]) -> Figure:
-    fig, (ax_y, ax_u) = plt.subplots(2, 1, sharex=True, figsize=SIZE)
-    scenario = result.config.scenario()
+def _responses(result: StudyResult, runs: list[tuple[str, RunRecord]]) -> Figure:
+    fig = Figure(figsize=SIZE)
+    ax_y, ax_u = fig.subplots(2, 1, sharex=True)
+    scenario = result.scenario
     drawn_r = False
     for label, run in runs:
-        structure = make_structure(run["structure"], derivative=result.config.derivative)
-        resp = simulate(get_plant(run["plant"]), structure, run["gains"], scenario)
+        resp = simulate(result.campaign.plant(run.labels.plant),
+                        result.campaign.structure(run.labels.structure), run.gains, scenario)
         t = resp.t[::THIN]
         if not drawn_r:
             ax_y.plot(t, resp.r[::THIN], "k--", lw=1, label="reference")
@@ -117,7 +115,7 @@ def structure_comparison(result: StudyResult, objective: str, plant: str,
     if len(present) < 2:
         return None
     fig = _responses(result, present)
-    fig.suptitle(f"{plant}: PI-PD vs MSP + PI-PD, best of {result.config.seeds} "
+    fig.suptitle(f"{plant}: PI-PD vs MSP + PI-PD, best of {result.campaign.seeds} "
                  f"{_label(optimizer)} runs ({objective})")
     return fig
 
@@ -134,10 +132,11 @@ def optimizer_comparison(result: StudyResult, objective: str, plant: str) -> Fig
 
 
 def boxplot(result: StudyResult, objective: str, plant: str) -> Figure:
-    structures = result.config.structures
-    fig, axes = plt.subplots(1, len(structures), figsize=SIZE, squeeze=False)
+    structures = result.structures
+    fig = Figure(figsize=SIZE)
+    axes = fig.subplots(1, len(structures), squeeze=False)
     for ax, structure in zip(axes[0], structures, strict=True):
-        names = [o for o in result.config.optimizers
+        names = [o for o in result.optimizers
                  if result.costs((objective, plant, structure, o))]
         data = [result.costs((objective, plant, structure, o)) for o in names]
         ax.boxplot(data, tick_labels=[_label(o) for o in names])
@@ -146,37 +145,35 @@ def boxplot(result: StudyResult, objective: str, plant: str) -> Figure:
         ax.tick_params(axis="x", rotation=45, labelsize=8)
         ax.grid(True, axis="y", alpha=0.3)
     axes[0][0].set_ylabel(f"final F ({objective})")
-    fig.suptitle(f"{plant}: final cost over {result.config.seeds} seeds per optimizer")
+    fig.suptitle(f"{plant}: final cost over {result.campaign.seeds} seeds per optimizer")
     return fig
 
 
 def robustness(result: StudyResult, objective: str, plant: str) -> Figure:
-    fig, ax = plt.subplots(figsize=SIZE)
-    for structure in result.config.structures:
-        for optimizer in ("hbo",):
-            rows = [r for r in result.robustness if r["objective"] == objective
-                    and r["plant"] == plant and r["structure"] == structure
-                    and r["optimizer"] == optimizer]
-            if not rows:
-                continue
-            const = [r for r in rows if r["delta"] is not None]
-            d = np.array([r["delta"] for r in const]) * 100.0
-            f = np.array([r["F"] for r in const])
-            bad = np.array([r["diverged"] for r in const])
-            color = COLORS.get(structure)
-            ax.plot(d, f, "o-", color=color, label=f"{_label(structure)} ({_label(optimizer)})")
-            if bad.any():
-                ax.plot(d[bad], f[bad], "x", color="k", ms=10, mew=2)
-            for r in rows:
-                if r["delta"] is None:  # the sine-varying delay, as a level line
-                    ax.axhline(r["F"], color=color, ls="--", lw=1)
-            # the stability boundary from the delay margin: θ + DM ⇔ δ = DM/θ
-            theta = get_plant(plant).delay
-            for m in result.margins:
-                dm = m.get("delay_margin")
-                if (m["objective"], m["plant"], m["structure"]) == (objective, plant, structure) \
-                        and isinstance(dm, float) and theta > 0 and dm / theta <= 0.3:
-                    ax.axvline(100.0 * dm / theta, color=color, ls=":", lw=1.5)
+    fig = Figure(figsize=SIZE)
+    ax = fig.subplots()
+    theta = result.campaign.plant(plant).delay
+    for structure in result.structures:
+        cell = (objective, plant, structure, "hbo")
+        points = [r.point for r in result.robustness if r.cell == cell]
+        if not points:
+            continue
+        const = [p for p in points if not p.varying]
+        d = np.array([p.delta for p in const]) * 100.0
+        f = np.array([p.F for p in const])
+        bad = np.array([p.diverged for p in const])
+        color = COLORS.get(structure)
+        ax.plot(d, f, "o-", color=color, label=f"{_label(structure)} (HBO)")
+        if bad.any():
+            ax.plot(d[bad], f[bad], "x", color="k", ms=10, mew=2)
+        for p in points:
+            if p.varying:  # the sine-varying delay, as a level line
+                ax.axhline(p.F, color=color, ls="--", lw=1)
+        # the stability boundary from the delay margin: θ + DM ⇔ δ = DM/θ
+        for m in result.margins:
+            dm = m.margins.delay_margin
+            if m.cell == cell and np.isfinite(dm) and theta > 0 and dm / theta <= 0.3:
+                ax.axvline(100.0 * dm / theta, color=color, ls=":", lw=1.5)
     _log_y(ax)
     ax.set_xlabel("plant delay error δ [%] (model delay nominal)")
     ax.set_ylabel(f"F ({objective})")
@@ -190,8 +187,8 @@ def robustness(result: StudyResult, objective: str, plant: str) -> Figure:
 def all_figures(result: StudyResult, folder: Path) -> dict[str, list[Path]]:
     """Every figure of the report; keys are figure stems."""
     out: dict[str, list[Path]] = {}
-    for objective in result.config.objectives:
-        for plant in result.config.plants:
+    for objective in result.objectives:
+        for plant in result.plants:
             tag = f"{objective}_{plant}"
             figures: list[tuple[str, Figure | None]] = [
                 (f"convergence_{tag}", convergence(result, objective, plant)),

@@ -40,7 +40,9 @@ def _fmt(value: Any) -> str:
 
 
 def table(rows: Sequence[Mapping[str, Any]], columns: Sequence[str] | None = None,
-          text_columns: Sequence[str] = ()) -> str:
+          text_columns: Sequence[str] = (), exact_columns: Sequence[str] = ()) -> str:
+    """An HTML table; numbers to 4 significant digits, except in ``exact_columns``
+    (e.g. the paper's numbers), which print every digit they have (``f"{v:g}"``)."""
     if not rows:
         return "<p>(no rows)</p>"
     cols = list(columns) if columns else list(dict.fromkeys(k for r in rows for k in r))
@@ -52,7 +54,10 @@ def table(rows: Sequence[Mapping[str, Any]], columns: Sequence[str] | None = Non
             cls = ' class="text"' if c in text_columns else ""
             if c == "verdict":
                 cls = f' class="{VERDICT_CLASS.get(str(r.get(c)), "")}"'
-            cells.append(f"<td{cls}>{_fmt(r.get(c))}</td>")
+            value = r.get(c)
+            text = f"{value:g}" if c in exact_columns and isinstance(value, float) \
+                else _fmt(value)
+            cells.append(f"<td{cls}>{text}</td>")
         body.append("<tr>" + "".join(cells) + "</tr>")
     return f"<table><tr>{head}</tr>{''.join(body)}</table>"
 

@@ -2,20 +2,16 @@
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 
-import matplotlib
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt
-
-from deadtime.report.figures import save
-from deadtime.report.files import write_csv, write_json
+from deadtime.campaign.keys import scenario_content
+from deadtime.files import write_csv, write_json
+from deadtime.report.figures import SIZE, save
 from deadtime.simulate import simulate
 from deadtime.simulate.scenario import Scenario
-from deadtime.study.run import TuneResult
+from deadtime.tuning.tune import TuneResult
 
 
 def write_tune_outputs(result: TuneResult, scenario: Scenario, out: Path,
@@ -32,12 +28,10 @@ def write_tune_outputs(result: TuneResult, scenario: Scenario, out: Path,
         "derivative": result.structure.derivative,
         "optimizer": opt.optimizer,
         "seed": seed,
-        "scenario": dataclasses.asdict(scenario) | {"plant_delay": (
-            {"kind": scenario.plant_delay.kind, **dataclasses.asdict(scenario.plant_delay)}
-            if scenario.plant_delay else None)},
+        "scenario": scenario_content(scenario),
         "gains": result.gains,
         "F": result.fun,
-        "metrics": result.metrics,
+        "metrics": result.metrics.to_dict(),
         "nfev": opt.nfev,
         "nit": opt.nit,
         "success": opt.success,
@@ -50,10 +44,13 @@ def write_tune_outputs(result: TuneResult, scenario: Scenario, out: Path,
         for i, n, b in zip(history.nit, history.nfev, history.best, strict=True)
     ])
     response = simulate(result.plant, result.structure, result.gains, scenario)
-    fig = response.plot(labels=[f"{result.structure.title}, F = {result.fun:.5g}"])
+    fig = Figure(figsize=SIZE)
+    response.plot(fig.subplots(2, 1, sharex=True),
+                  labels=[f"{result.structure.title}, F = {result.fun:.5g}"])
     fig.suptitle(f"{result.structure.describe()} on {result.plant}")
     paths = save(fig, out, "response")
-    fig, ax = plt.subplots(figsize=(9.0, 5.0))
+    fig = Figure(figsize=SIZE)
+    ax = fig.subplots()
     ax.plot(history.nfev, history.best, "o-", ms=3)
     ax.set_yscale("log")
     ax.set_xlabel("evaluations")

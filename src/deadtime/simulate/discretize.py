@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import expm
 
+from deadtime.errors import DeadtimeError
 from deadtime.plant.model import Plant
 
 FloatArray = NDArray[np.float64]
@@ -76,7 +77,7 @@ def discretize(plant: Plant, dt: float, delay: float | None = None) -> DelayedZO
             algebraic loop in feedback) or has no states.
     """
     if not plant.strictly_proper or plant.order == 0:
-        raise ValueError(
+        raise DeadtimeError(
             f"closed-loop simulation needs a strictly proper plant or model "
             f"(deg num < deg den); {plant} has direct feed-through"
         )

@@ -1,13 +1,17 @@
 """The compiled batch kernel: one sampled-data closed loop per candidate, costs accumulated inline.
 
-Semantics (STRUCTURES.md §5), per sample t_k = k·dt, k = 0..K:
+Semantics (``docs/structures.md``, "Simulation semantics"), per sample t_k = k·dt, k = 0..K:
 
 1. Read y_k = C x_k (plus measurement noise), the model outputs ym_k, ymd_k.
 2. Compute the law (see ``deadtime.structures.base``); the controller output is
    held over [t_k, t_{k+1}) (ZOH).
 3. Ideal derivative: dy/dt = CA x + CB·v(t_k − θ), exact from the state, with
-   v read from the held-input history; when the current input enters (zero
-   delay, relative degree one) the law is solved algebraically for u1.
+   v read from the held-input history. Where the current controller output
+   enters the derivative the law is solved algebraically for u1: through the
+   plant when its delay is zero (and CB ≠ 0, relative degree one); inside a
+   predictor also through the delay-free model, dym/dt = Cm(Am xm + Bm u1),
+   whenever CmBm ≠ 0, except with a zero model delay, where the delayed model
+   takes the same u1 and the two cancel in dyf/dt = dy/dt + dym/dt − dymd/dt.
    Filtered derivative: D(s) = s/(1 + s/N) by backward Euler, which tends to
    the backward difference as N → ∞ and is stable for every N·dt.
 4. Integrator: forward Euler, I_{k+1} = I_k + dt·e_k; with actuator limits it
@@ -37,8 +41,8 @@ No fast-math flags, not even FMA contraction: every operation rounds as written,
 so the vector code and the one-lane code agree to the last bit and a candidate's
 result is the same alone or in any batch (with contraction the compiler fuses
 different products in vector and scalar code). It also keeps the delayed model
-of an integer model delay equal to the model's own past, so an unstable model's
-modes cancel in y − ym + ymd exactly.
+of an integer model delay equal to the model's own past, so with a perfect model
+an unstable plant's modes cancel in y − ymd exactly.
 """
 
 from __future__ import annotations
@@ -68,11 +72,13 @@ VECTOR_LANES = 8
 SCALAR_TAIL = 2
 
 # The state update unrolls into the lane loop only within LLVM's unroll budget:
-# above this order the kernel is compiled with a larger one (order 8: 227 → 26 ns
-# per candidate-step), not below it, where the larger one makes slower code
-# (order 3: 11 → 17-23 ns). The option is global to LLVM: set for the compile,
-# then put back to the -O3 value (another thread compiling meanwhile would only
-# get differently unrolled code, never different results).
+# orders UNROLL_ORDER + 1 to TUPLE_MAX_ORDER (6–9) are compiled with a larger one
+# (order 8: 227 → 26 ns per candidate-step); not orders up to UNROLL_ORDER, where
+# the larger one makes slower code (order 3: 11 → 17-23 ns), nor orders above
+# TUPLE_MAX_ORDER, whose Φ is an array and whose loops stay rolled. The option is
+# global to LLVM: set for the compile, then put back to the -O3 value (another
+# thread compiling meanwhile would only get differently unrolled code, never
+# different results).
 UNROLL_ORDER = 5
 UNROLL_THRESHOLD, O3_UNROLL_THRESHOLD = 2000, 300
 # Up to this order Φ reaches the kernel as a tuple (see ``matrix_coefficients``).
@@ -140,9 +146,10 @@ def _simulate(  # type: ignore[no-untyped-def]
     ndt = filter_n * dt
     sign = 1.0 if r_amp >= 0.0 else -1.0
     r_abs = abs(r_amp)
-    # Where the current u1 enters dyf/dt (zero plant or model delay with relative
-    # degree one): the algebraic solve is one factor, with ("now") or without the
-    # plant's current input. A singular law gives NaN, which the loop flags.
+    # Where the current u1 enters dyf/dt (see the module docstring, item 3: the
+    # delay-free model unless the model delay is zero, and the plant at zero delay):
+    # the algebraic solve is one factor, with ("now") or without the plant's current
+    # input. A singular law gives NaN, which the loop flags.
     beta = m_cb if (predictor and not m_now) else 0.0
     # model-delay read weights (constant): the delayed model's input seen at t_k
     cm1 = m_cb if m_frac else 0.0

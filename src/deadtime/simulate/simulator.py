@@ -9,9 +9,10 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from deadtime.errors import DeadtimeError
 from deadtime.plant.model import Plant
 from deadtime.simulate.discretize import DelayedZOH, discretize, discretize_varying
-from deadtime.simulate.kernel import matrix_coefficients, run_batch
+from deadtime.simulate.kernel import VECTOR_LANES, matrix_coefficients, run_batch
 from deadtime.simulate.scenario import Scenario
 from deadtime.structures.base import CW, KD, Structure
 
@@ -23,8 +24,8 @@ MAX_BYTES = 4 * 1024**3
 
 def _check_memory(what: str, nbytes: float, fix: str) -> None:
     if nbytes > MAX_BYTES:
-        raise ValueError(f"{what} would need {nbytes / 1024**3:.1f} GiB (limit "
-                         f"{MAX_BYTES / 1024**3:.0f} GiB); {fix}")
+        raise DeadtimeError(f"{what} would need {nbytes / 1024**3:.1f} GiB (limit "
+                            f"{MAX_BYTES / 1024**3:.0f} GiB); {fix}")
 
 
 # Zero-size trace arrays: the kernel's "do not trace" (never written).
@@ -105,7 +106,8 @@ class Simulator:
         longest = max(true_plant.delay, profile.max_delay if profile else 0.0,
                       (self.structure.model or self.plant).delay)
         _check_memory(f"a delay of {longest:g} s at dt = {dt:g} s",
-                      2 * 8 * 16 * (longest / dt + 2), "raise dt or shorten the delay")
+                      2 * 8 * VECTOR_LANES * (longest / dt + 2),  # plant and model rings
+                      "raise dt or shorten the delay")
         plant_zoh = discretize(true_plant, dt)
         # The predictor's model defaults to the nominal plant (its constant delay).
         model = self.structure.model or self.plant
@@ -138,7 +140,7 @@ class Simulator:
             (self.structure.filter_n, sc.dt, sc.steps, sc.reference,
              sc.index_of(sc.reference_time), sc.disturbance, sc.index_of(sc.disturbance_time),
              sc.u_min, sc.u_max,
-             sc.divergence_bound * max(1.0, abs(sc.reference), abs(sc.disturbance)),
+             sc.signal_bound,
              self._noise, self._window[1]),
         )
         object.__setattr__(self, "_statics", statics)
@@ -181,9 +183,9 @@ class Simulator:
         """Simulate all gains (n, d) of the structure in one compiled call."""
         law = np.ascontiguousarray(self.structure.law(gains))
         if self.structure.derivative == "ideal" and (law[:, CW] != 0.0).any():
-            raise ValueError("a derivative set-point weight needs derivative='filtered'")
+            raise DeadtimeError("a derivative set-point weight needs derivative='filtered'")
         if not np.isfinite(law).all():  # (method forms: half the call overhead)
-            raise ValueError("gains must be finite")
+            raise DeadtimeError("gains must be finite")
         sc = self.scenario
         n = law.shape[0]
         steps = sc.steps

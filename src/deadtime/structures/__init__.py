@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+from deadtime.errors import DeadtimeError
 from deadtime.structures.base import LAW_COLUMNS, Derivative, Structure
 from deadtime.structures.library import (
     PID,
@@ -36,12 +37,12 @@ def make_structure(name: str, **options: Any) -> Structure:
     try:
         factory = _FACTORIES[name]
     except KeyError:
-        raise ValueError(
+        raise DeadtimeError(
             f"unknown structure {name!r}; choose one of {', '.join(STRUCTURE_NAMES)}"
         ) from None
     predictor = name.startswith(("sp-", "msp-"))
     if not predictor and options.get("model_plant") is not None:
-        raise ValueError(f"structure {name!r} has no predictor, so it takes no model")
+        raise DeadtimeError(f"structure {name!r} has no predictor, so it takes no model")
     if not predictor:
         options.pop("model_plant", None)
     return factory(**{k: v for k, v in options.items() if v is not None})

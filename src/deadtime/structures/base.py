@@ -1,7 +1,7 @@
 """What every control structure shares: named gains, bounds, fixed gains, one law.
 
 Every structure here is an instance of one general sampled control law (see
-STRUCTURES.md §3–4), which the simulation kernel evaluates::
+``docs/structures.md``), which the simulation kernel evaluates::
 
     yf = y + P·(ym − ymd)                 P = 1 inside a predictor, else 0
     u1 = kpr·r − kpy·yf + ki·∫(r − yf) − kc1·ym + kd·D[cw·r − yf]
@@ -22,6 +22,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from deadtime.errors import DeadtimeError
 from deadtime.plant.model import Plant
 
 FloatArray = NDArray[np.float64]
@@ -58,27 +59,30 @@ class Structure:
         fixed = dict(self.fixed)
         for name, value in fixed.items():
             if name not in names:
-                raise ValueError(f"{self.key}: cannot fix unknown gain {name!r}; gains are {names}")
+                raise DeadtimeError(f"{self.key}: cannot fix unknown gain {name!r}; gains are "
+                                    f"{names}")
             if not math.isfinite(float(value)):
-                raise ValueError(f"{self.key}: fixed gain {name} must be finite, got {value!r}")
+                raise DeadtimeError(f"{self.key}: fixed gain {name} must be finite, got {value!r}")
             fixed[name] = float(value)
         if len(fixed) == len(names):
-            raise ValueError(f"{self.key}: every gain is fixed; nothing is left to tune")
+            raise DeadtimeError(f"{self.key}: every gain is fixed; nothing is left to tune")
         object.__setattr__(self, "fixed", fixed)
         if self.derivative not in ("ideal", "filtered"):
-            raise ValueError(
+            raise DeadtimeError(
                 f"{self.key}: derivative must be 'ideal' or 'filtered', got {self.derivative!r}"
             )
         if not (math.isfinite(self.filter_n) and self.filter_n > 0.0):
-            raise ValueError(f"{self.key}: filter_n must be finite and > 0, got {self.filter_n!r}")
+            raise DeadtimeError(f"{self.key}: filter_n must be finite and > 0, got "
+                                f"{self.filter_n!r}")
         override: dict[str, tuple[float, float]] = {}
         for name, pair in dict(self.bounds_override).items():
             if name not in names:
-                raise ValueError(f"{self.key}: bounds for unknown gain {name!r}; gains are {names}")
+                raise DeadtimeError(f"{self.key}: bounds for unknown gain {name!r}; gains are "
+                                    f"{names}")
             low, high = (float(v) for v in pair)
             if not (math.isfinite(low) and math.isfinite(high) and low < high):
-                raise ValueError(f"{self.key}: bounds for {name} must be finite with low < high, "
-                                 f"got ({low}, {high})")
+                raise DeadtimeError(f"{self.key}: bounds for {name} must be finite with "
+                                    f"low < high, got ({low}, {high})")
             override[name] = (low, high)
         object.__setattr__(self, "bounds_override", override)
 
@@ -116,7 +120,7 @@ class Structure:
         """Free gains (n, d_free) → all gains (n, d) with the fixed ones filled in."""
         x = np.asarray(free, dtype=float)
         if x.ndim != 2 or x.shape[1] != len(self.free_names):
-            raise ValueError(
+            raise DeadtimeError(
                 f"{self.key}: expected free gains of shape (n, {len(self.free_names)}) "
                 f"for {self.free_names}, got {x.shape}"
             )
@@ -139,21 +143,27 @@ class Structure:
         """All gains as a (1, d) array from a name → value mapping; fixed gains may be omitted."""
         unknown = sorted(set(gains) - set(self.gain_names))
         if unknown:
-            raise ValueError(f"{self.key}: unknown gains {unknown}; gains are {self.gain_names}")
+            raise DeadtimeError(f"{self.key}: unknown gains {unknown}; gains are {self.gain_names}")
         values = {**self.fixed, **{k: float(v) for k, v in gains.items()}}
         missing = [n for n in self.gain_names if n not in values]
         if missing:
-            raise ValueError(f"{self.key}: missing gains {missing}; gains are {self.gain_names}")
+            raise DeadtimeError(f"{self.key}: missing gains {missing}; gains are {self.gain_names}")
         row = np.array([[values[n] for n in self.gain_names]])
         if not np.all(np.isfinite(row)):
-            raise ValueError(f"{self.key}: gains must be finite, got {dict(values)}")
+            raise DeadtimeError(f"{self.key}: gains must be finite, got {dict(values)}")
         return row
+
+    def free_from_mapping(self, gains: Mapping[str, float]) -> FloatArray:
+        """The free gains as a (1, d_free) array, what a cost takes, from a name → value
+        mapping (values given for fixed gains are not used: the fixed values are)."""
+        full = self.gains_from_mapping(gains)
+        return full[:, self._expansion[0]]
 
     def law(self, gains: ArrayLike) -> FloatArray:
         """All gains (n, d) → law coefficients (n, 7) in LAW_COLUMNS order."""
         g = np.asarray(gains, dtype=float)
         if g.ndim != 2 or g.shape[1] != len(self.gain_names):
-            raise ValueError(
+            raise DeadtimeError(
                 f"{self.key}: expected gains of shape (n, {len(self.gain_names)}) for "
                 f"{self.gain_names}, got {g.shape}"
             )

@@ -6,7 +6,7 @@ References:
     Smith predictor: O. J. M. Smith (1957); the seed paper eqs. (5)–(6).
     Modified Smith predictor: Majhi & Atherton, "Modified Smith predictor and
     controller for processes with time delay", IEE Proc. CTA 146(5), 1999;
-    wiring reconstructed in STRUCTURES.md §3 (the paper's Fig. 3 is missing).
+    wiring reconstructed in ``docs/structures.md`` (the paper's Fig. 3 is missing).
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ import math
 from dataclasses import dataclass
 from typing import Literal
 
+from deadtime.errors import DeadtimeError
 from deadtime.plant.model import Plant
 from deadtime.structures.base import (
     CW,
@@ -99,9 +100,9 @@ class PID(Structure):
         super().__post_init__()
         for name in ("b", "c"):
             if not math.isfinite(getattr(self, name)):
-                raise ValueError(f"pid: set-point weight {name} must be finite")
+                raise DeadtimeError(f"pid: set-point weight {name} must be finite")
         if self.c != 0.0 and self.derivative == "ideal":
-            raise ValueError("pid: set-point weight c != 0 needs derivative='filtered'")
+            raise DeadtimeError("pid: set-point weight c != 0 needs derivative='filtered'")
 
     @property
     def gain_names(self) -> tuple[str, ...]:
@@ -162,7 +163,7 @@ class SmithPredictor(_Predictor):
 
     def __post_init__(self) -> None:
         if self.controller not in ("pi", "pid", "pipd"):
-            raise ValueError(
+            raise DeadtimeError(
                 f"sp: controller must be 'pi', 'pid' or 'pipd', got {self.controller!r}"
             )
         super().__post_init__()
@@ -194,7 +195,7 @@ class ModifiedSmithPredictor(_Predictor):
     """Modified Smith predictor (Majhi & Atherton) with a PI-PD main controller.
 
     u1 = Kp1·e + Ki∫e − (Kp2·yf + Kd·dyf/dt) − Kc1·ym,  u = u1 − Kc2·(y − ymd),
-    yf = ym + (y − ymd), e = r − yf (STRUCTURES.md §3, a reconstruction).
+    yf = ym + (y − ymd), e = r − yf (``docs/structures.md``, a reconstruction).
     Kc1 = Kc2 = 0 is the classical Smith predictor with PI-PD.
     """
 

@@ -1,20 +1,17 @@
-"""Studies: single tuning runs, the paper's study, statistics over seeds."""
+"""Studies: a campaign plus its report, the paper's study, robustness sweeps, statistics."""
 
-from deadtime.study.config import StudyConfig, config_from_mapping, load_config
-from deadtime.study.paper import PAPER_COST, PAPER_GAINS, StudyResult, plan_runs, run_study
-from deadtime.study.run import RunSpec, TuneResult, run_one, tune
+from deadtime.study.paper import PAPER_COST, PAPER_GAINS, paper_study, paper_study_mapping
+from deadtime.study.result import StudyResult
+from deadtime.study.robustness import SweepPoint, sweep
+from deadtime.study.run import run_study
 
 __all__ = [
     "PAPER_COST",
     "PAPER_GAINS",
-    "RunSpec",
-    "StudyConfig",
     "StudyResult",
-    "TuneResult",
-    "config_from_mapping",
-    "load_config",
-    "plan_runs",
-    "run_one",
+    "SweepPoint",
+    "paper_study",
+    "paper_study_mapping",
     "run_study",
-    "tune",
+    "sweep",
 ]

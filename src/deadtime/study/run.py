@@ -1,153 +1,149 @@
-"""One tuning run: a plant, a structure, an optimizer, a seed → tuned gains and their costs."""
+"""Run a study: its campaign through the one pipeline, then the rows its report needs.
+
+A study is a campaign plus its report: the runs go through
+``deadtime.campaign.execute`` (any executor, optionally a store, so a study can
+resume and run on a cluster); then, in this process, the classical baselines,
+the paper's gains re-simulated, and the robustness and margins of every cell's
+best controller.
+"""
 
 from __future__ import annotations
 
+import platform
 import time
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
-from typing import Any
+from collections.abc import Mapping
+from concurrent.futures import Executor
 
 import numpy as np
 
-from deadtime.cost.metrics import Metrics
-from deadtime.cost.objective import BatchCost, Objective
-from deadtime.cost.robust import Aggregate, RobustCost, delay_set_cost
-from deadtime.delay.profiles import DelayProfile
-from deadtime.optimize import IterationInfo, Optimizer, OptimizeResult, make_optimizer, minimize
-from deadtime.plant.catalog import get_plant
+from deadtime.campaign.executor import run_campaign
+from deadtime.campaign.spec import Campaign
+from deadtime.campaign.store import Store
+from deadtime.cost.objective import BatchCost
+from deadtime.delay import SineDelay
 from deadtime.plant.model import Plant
-from deadtime.simulate.scenario import Scenario
-from deadtime.structures import Structure, make_structure
+from deadtime.structures import PID, Structure, make_structure
+from deadtime.study.paper import PAPER_GAINS, paper_plant_name
+from deadtime.study.result import (
+    Evaluation,
+    MarginsRow,
+    ReferenceController,
+    RobustnessRow,
+    StudyResult,
+)
+from deadtime.study.robustness import sweep
+from deadtime.tuning import amigo_pi, amigo_pid, half_rule_fopdt, half_rule_sopdt, simc_pi, simc_pid
 
 
-@dataclass(frozen=True)
-class TuneResult:
-    """A tuned controller.
+def evaluate(result: StudyResult, plant: Plant, structure: Structure,
+             gains: Mapping[str, float]) -> Evaluation:
+    """One controller in the study's scenario: its metrics and F under each objective."""
+    scenario = result.scenario
+    cost = BatchCost(plant, structure, scenario)
+    metrics = cost.metrics(structure.free_from_mapping(gains))
+    F = {name: float(result.objective(name).combine(metrics, scenario)[0])
+         for name in result.objectives}
+    return Evaluation(F, metrics.at(0))
 
-    Attributes:
-        gains: every gain of the structure (fixed ones included), by name.
-        fun: its cost.
-        metrics: all metrics of the tuned controller (one row).
-        optimization: the optimizer's result (history, nfev, message …).
+
+def classical_baselines(result: StudyResult) -> list[ReferenceController]:
+    """SIMC and AMIGO PI/PID (half-rule fits) in the same scenario, stand-alone loops."""
+    rows: list[ReferenceController] = []
+    for entry in result.campaign.plants:
+        try:
+            fo, so = half_rule_fopdt(entry.value), half_rule_sopdt(entry.value)
+        except ValueError as exc:
+            rows.append(ReferenceController(entry.label, "half rule", error=str(exc)))
+            continue
+        for rule, gains in (("SIMC PI", simc_pi(fo)), ("SIMC PID", simc_pid(so)),
+                            ("AMIGO PI", amigo_pi(fo)), ("AMIGO PID", amigo_pid(fo))):
+            structure = PID(fixed={"Kd": 0.0}) if gains["Kd"] == 0.0 else PID()
+            rows.append(ReferenceController(entry.label, rule, "pid (filtered, N = 100)", gains,
+                                    evaluate(result, entry.value, structure, gains)))
+    return rows
+
+
+def resimulate_paper_gains(result: StudyResult) -> list[ReferenceController]:
+    """The paper's Tables 2/4/6 gains in the stand-alone loop and in a Smith predictor."""
+    rows = []
+    for entry in result.campaign.plants:
+        name = paper_plant_name(entry.value)
+        for optimizer in ("fpa", "hbo"):
+            gains = PAPER_GAINS.get((name or "", optimizer))
+            if gains is None:
+                continue
+            for key in ("pipd", "sp-pipd"):
+                structure = make_structure(key, derivative=result.campaign.derivative)
+                rows.append(ReferenceController(entry.label, optimizer, key, gains,
+                                          evaluate(result, entry.value, structure, gains)))
+    return rows
+
+
+def robustness_table(result: StudyResult) -> list[RobustnessRow]:
+    """F and stability of each cell's best controller when the plant delay is θ(1 + δ),
+    and under a sine-varying delay θ(1 + a·sin(2πt/P)); the model keeps θ."""
+    settings = result.campaign.report
+    rows = []
+    for cell in result.cells():
+        best = result.best_run(cell)
+        assert best is not None
+        objective, plant_label, structure_label, _ = cell
+        plant = result.campaign.plant(plant_label)
+        sine = SineDelay(mean=plant.delay, amplitude=settings.sine_amplitude * plant.delay,
+                         period=settings.sine_period)
+        points = sweep(plant, result.campaign.structure(structure_label), best.gains,
+                       scenario=result.scenario, objective=result.objective(objective),
+                       deltas=settings.delay_deltas, profiles=(sine,))
+        rows += [RobustnessRow(cell, p) for p in points]
+    return rows
+
+
+def margins_table(result: StudyResult) -> list[MarginsRow]:
+    """Exact-delay margins of each HBO cell's best controller (loop broken at the plant input)."""
+    from deadtime.analysis import margins
+
+    rows = []
+    for cell in result.cells():
+        best = result.best_run(cell)
+        if best is None or cell[3] != "hbo":
+            continue
+        m = margins(result.campaign.plant(cell[1]), result.campaign.structure(cell[2]),
+                    best.gains, points=20_001)
+        rows.append(MarginsRow(cell, m))
+    return rows
+
+
+def run_study(campaign: Campaign, executor: int | Executor | None = None, *,
+              store: Store | None = None, progress: bool | None = None) -> StudyResult:
+    """Run every run of the study (reading back those ``store`` has), then its derived rows.
+
+    Args:
+        campaign: the study's spec (e.g. ``paper_study()``); it must have one scenario.
+        executor: None (this process), worker processes (int; 0 = one per core), or
+            any Executor (e.g. a Dask client's ``get_executor()``).
+        store: a result store, which makes the study resumable; each finished run
+            is stored at once.
+        progress: show a progress bar (default: when stderr is a terminal).
     """
-
-    plant: Plant
-    structure: Structure
-    gains: dict[str, float]
-    fun: float
-    metrics: dict[str, float | bool | None]
-    optimization: OptimizeResult
-
-    def gain_vector(self) -> np.ndarray:
-        return np.array([self.gains[n] for n in self.structure.gain_names])
-
-
-def tune(
-    plant: Plant,
-    structure: Structure,
-    optimizer: Optimizer,
-    *,
-    scenario: Scenario | None = None,
-    objective: Objective | None = None,
-    max_iter: int | None = None,
-    budget: int | None = None,
-    seed: int | np.random.SeedSequence | None = None,
-    callback: Callable[[IterationInfo], Any] | None = None,
-    robust_deltas: tuple[float, ...] | None = None,
-    robust_profiles: tuple[DelayProfile, ...] = (),
-    aggregate: Aggregate = "max",
-) -> TuneResult:
-    """Tune the free gains of ``structure`` on ``plant`` by minimizing the objective.
-
-    Defaults: the paper's scenario and F = IAE + ∫|u|; give ``max_iter`` or
-    ``budget`` (evaluations). With ``robust_deltas`` (relative plant-delay
-    errors) and/or ``robust_profiles``, the cost is the worst case ("max") or
-    mean over those scenarios, the model keeping the nominal delay; the
-    reported metrics are then those of the nominal scenario.
-    """
-    scenario = scenario or Scenario()
-    objective = objective or Objective()
-    nominal = BatchCost(plant, structure, scenario, objective)
-    cost: BatchCost | RobustCost = nominal
-    if robust_deltas is not None or robust_profiles:
-        cost = delay_set_cost(plant, structure, scenario, objective,
-                              deltas=robust_deltas or (), profiles=robust_profiles,
-                              aggregate=aggregate)
-    result = minimize(cost, optimizer, bounds=structure.bounds, max_iter=max_iter,
-                      budget=budget, seed=seed, callback=callback)
-    full = structure.expand(result.x[None, :])[0]
-    metrics: Metrics = nominal.metrics(result.x[None, :])
-    return TuneResult(
-        plant=plant,
-        structure=structure,
-        gains=dict(zip(structure.gain_names, map(float, full), strict=True)),
-        fun=float(result.fun),
-        metrics=metrics.row(0),
-        optimization=result,
-    )
-
-
-@dataclass(frozen=True)
-class RunSpec:
-    """Everything one run of a study needs; picklable, so it can go to a worker.
-
-    The run's generator is ``SeedSequence(root_seed, spawn_key=(index,))``, so a
-    result depends on the spec alone, never on scheduling.
-    """
-
-    index: int
-    plant: str
-    structure: str
-    optimizer: str
-    seed_index: int
-    root_seed: int
-    pop_size: int
-    iterations: int
-    scenario: Scenario
-    objective: Objective
-    objective_name: str = "paper"
-    preset: str | None = None
-    derivative: str = "ideal"
-    fixed: Mapping[str, float] = field(default_factory=dict)
-    optimizer_options: Mapping[str, Any] = field(default_factory=dict)
-
-    @property
-    def cell(self) -> tuple[str, str, str, str]:
-        return (self.objective_name, self.plant, self.structure, self.optimizer)
-
-    def seed(self) -> np.random.SeedSequence:
-        return np.random.SeedSequence(self.root_seed, spawn_key=(self.index,))
-
-    def build(self) -> tuple[Plant, Structure, Optimizer]:
-        options: dict[str, Any] = {"pop_size": self.pop_size, **self.optimizer_options}
-        if self.preset:
-            options["preset"] = self.preset
-        structure = make_structure(self.structure, derivative=self.derivative,
-                                   fixed=dict(self.fixed))
-        return get_plant(self.plant), structure, make_optimizer(self.optimizer, **options)
-
-
-def run_one(spec: RunSpec) -> dict[str, Any]:
-    """Execute one run and return a JSON-ready record."""
     start = time.perf_counter()
-    plant, structure, optimizer = spec.build()
-    result = tune(plant, structure, optimizer, scenario=spec.scenario, objective=spec.objective,
-                  max_iter=spec.iterations, seed=spec.seed())
-    return {
-        "index": spec.index,
-        "objective": spec.objective_name,
-        "plant": spec.plant,
-        "structure": spec.structure,
-        "optimizer": spec.optimizer,
-        "preset": spec.preset,
-        "seed_index": spec.seed_index,
-        "gains": result.gains,
-        "fun": result.fun,
-        "metrics": result.metrics,
-        "nfev": result.optimization.nfev,
-        "nit": result.optimization.nit,
-        "message": result.optimization.message,
-        "history_best": [float(v) for v in result.optimization.history.best],
-        "history_nfev": [int(v) for v in result.optimization.history.nfev],
-        "seconds": time.perf_counter() - start,
+    result = StudyResult(campaign, [])  # checks the spec is a study before anything runs
+    execution = run_campaign(campaign, executor, store=store, progress=progress)
+    result.records = list(execution.records)
+    result.baselines = classical_baselines(result)
+    result.paper_gains = resimulate_paper_gains(result)
+    result.robustness = robustness_table(result)
+    result.margins = margins_table(result)
+    import numba
+    import scipy
+
+    result.info = {
+        "seconds": time.perf_counter() - start, "runs": len(execution.records),
+        "computed": execution.computed, "from_store": execution.skipped,
+        "failed": len(result.failed),
+        "executor": type(executor).__name__ if isinstance(executor, Executor) else (
+            "serial" if executor in (None, 1) else f"process:{executor}"),
+        "python": platform.python_version(), "machine": platform.machine(),
+        "processor": platform.processor() or platform.machine(), "numpy": np.__version__,
+        "scipy": scipy.__version__, "numba": numba.__version__,
     }
+    return result

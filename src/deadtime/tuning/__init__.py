@@ -1,4 +1,5 @@
-"""Classical tuning rules (SIMC, AMIGO) on low-order fits: baselines and seeds for optimizers."""
+"""Getting gains: optimizer-based tuning (``tune``) and classical rules (SIMC, AMIGO) on
+low-order fits, used as baselines and as seeds for optimizers."""
 
 from deadtime.tuning.rules import (
     FOPDTFit,
@@ -10,14 +11,17 @@ from deadtime.tuning.rules import (
     simc_pi,
     simc_pid,
 )
+from deadtime.tuning.tune import TuneResult, tune
 
 __all__ = [
     "FOPDTFit",
     "SOPDTFit",
+    "TuneResult",
     "amigo_pi",
     "amigo_pid",
     "half_rule_fopdt",
     "half_rule_sopdt",
     "simc_pi",
     "simc_pid",
+    "tune",
 ]

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from deadtime.errors import DeadtimeError
 from deadtime.plant.model import Plant
 
 
@@ -41,11 +42,11 @@ class SOPDTFit:
 def _lags(plant: Plant) -> tuple[float, list[float]]:
     """Gain and time constants (descending) of a plant with real stable poles and no zeros."""
     if len(plant.num) != 1:
-        raise ValueError(f"the half rule here needs a plant without zeros; {plant} has some")
+        raise DeadtimeError(f"the half rule here needs a plant without zeros; {plant} has some")
     poles = plant.poles
     # Repeated roots come back from np.roots split by ~eps^(1/m): tolerate that.
     if np.any(np.abs(np.imag(poles)) > 1e-4 * np.abs(poles)) or np.any(np.real(poles) >= 0.0):
-        raise ValueError(f"the half rule needs real, stable poles; {plant} has {poles}")
+        raise DeadtimeError(f"the half rule needs real, stable poles; {plant} has {poles}")
     taus = sorted((-1.0 / float(np.real(p)) for p in poles), reverse=True)
     return plant.dc_gain, taus
 
@@ -61,7 +62,7 @@ def half_rule_sopdt(plant: Plant) -> SOPDTFit:
     """τ1, τ2 + τ3/2, θ = θ0 + τ3/2 + Σ_{i≥4} τi."""
     gain, taus = _lags(plant)
     if len(taus) < 2:
-        raise ValueError("an SOPDT fit needs at least two lags")
+        raise DeadtimeError("an SOPDT fit needs at least two lags")
     tau3 = taus[2] if len(taus) > 2 else 0.0
     return SOPDTFit(gain, taus[0], taus[1] + tau3 / 2, plant.delay + tau3 / 2 + sum(taus[3:]))
 

@@ -1,4 +1,5 @@
-"""Writing outputs atomically: a temporary file renamed into place, never half a file."""
+"""Writing outputs atomically (a temporary file renamed into place, never half a file),
+and the JSON and CSV edges, where typed values become text."""
 
 from __future__ import annotations
 
@@ -7,21 +8,27 @@ import io
 import json
 import math
 import os
-import tempfile
-from collections.abc import Iterable, Mapping, Sequence
+import secrets
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 
 def write_bytes_atomic(path: Path, data: bytes) -> None:
+    """Write ``path`` all at once: a new file beside it, renamed over it when complete.
+
+    The file is created with mode 0o666 less the umask, like any file a program
+    writes (``mkstemp`` would make it 0o600, unreadable to a web server or a team).
+    """
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    tmp = path.parent / f".{path.name}.{secrets.token_hex(6)}.tmp"
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
     try:
         with os.fdopen(fd, "wb") as handle:
             handle.write(data)
         os.replace(tmp, path)
     except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+        tmp.unlink(missing_ok=True)
         raise
 
 
@@ -49,25 +56,23 @@ def write_csv(path: Path, rows: Sequence[Mapping[str, Any]],
     write_text_atomic(path, buffer.getvalue())
 
 
-def _jsonable(value: Any) -> Any:
+def jsonable(value: Any) -> Any:
+    """Plain JSON values: NaN → None, ±inf → "inf"/"-inf", numpy scalars → Python ones."""
     if isinstance(value, float) and not math.isfinite(value):
         return None if math.isnan(value) else ("inf" if value > 0 else "-inf")
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, Mapping):
+        return {str(k): jsonable(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
-        return [_jsonable(v) for v in value]
+        return [jsonable(v) for v in value]
     if hasattr(value, "item") and callable(value.item):  # numpy scalars
-        return _jsonable(value.item())
+        return jsonable(value.item())
     return value
 
 
+def json_text(data: Any, indent: int | None = None) -> str:
+    """Strict JSON (no NaN or Infinity tokens) of ``jsonable(data)``."""
+    return json.dumps(jsonable(data), indent=indent, allow_nan=False, ensure_ascii=False)
+
+
 def write_json(path: Path, data: Any) -> None:
-    write_text_atomic(path, json.dumps(_jsonable(data), indent=1, allow_nan=False) + "\n")
-
-
-def flatten(prefix: str, mapping: Mapping[str, Any]) -> dict[str, Any]:
-    return {f"{prefix}{k}": v for k, v in mapping.items()}
-
-
-def rows_of(items: Iterable[Mapping[str, Any]], drop: Sequence[str] = ()) -> list[dict[str, Any]]:
-    return [{k: v for k, v in item.items() if k not in drop} for item in items]
+    write_text_atomic(path, json_text(data, indent=1) + "\n")

@@ -1,0 +1,223 @@
+"""The one executor layer: runs fanned out to this process, local processes or Dask.
+
+Parallelism is passed in, never owned: ``execute`` takes ``None`` (this
+process), an ``int`` (a local pool of that many processes, 0 = one per core,
+made and closed here) or any ``concurrent.futures.Executor`` (e.g. a Dask
+client's ``get_executor()``), used as it is and left open. ``open_executor``
+turns the CLI's ``serial | process[:N] | dask:local | dask:tcp://HOST:PORT``
+into one. Local pools start their workers with ``forkserver`` (``spawn`` where
+there is none), never ``fork``: numba, threads and Dask do not mix with fork.
+
+Results depend on the run alone (its generator comes from its content), so
+every executor gives bit-identical records.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import sys
+import time
+import traceback
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
+from contextlib import contextmanager
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING, Any, TypeVar
+
+from tqdm import tqdm
+
+from deadtime.campaign.record import Convergence, RunRecord
+from deadtime.campaign.runs import Run
+from deadtime.campaign.spec import Campaign
+from deadtime.errors import DeadtimeError, WorkerDied
+from deadtime.simulate.kernel import VECTOR_LANES
+from deadtime.simulate.simulator import kernel_key, warm_kernels
+from deadtime.tuning.tune import tune
+
+if TYPE_CHECKING:
+    from deadtime.campaign.store import Store
+
+T = TypeVar("T")
+R = TypeVar("R")
+
+
+def resolve_workers(workers: int) -> int:
+    """0 → one per core."""
+    return (os.cpu_count() or 1) if workers == 0 else workers
+
+
+def local_pool(workers: int) -> ProcessPoolExecutor:
+    method = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
+    return ProcessPoolExecutor(max_workers=resolve_workers(workers),
+                               mp_context=multiprocessing.get_context(method))
+
+
+def run_or_fail(run: Run) -> RunRecord:
+    """The worker: a run's record, or the error it raised (one bad run never stops the rest)."""
+    from deadtime import __version__
+
+    start = time.perf_counter()
+    record = RunRecord(run.run_id, run.labels, "failed", run.root_seed, run.spawn_key,
+                       __version__)
+    try:
+        result = tune(run.plant, run.structure, run.optimizer, scenario=run.scenario,
+                      objective=run.objective, max_iter=run.iterations, seed=run.seed())
+    except Exception as exc:  # recorded, by design
+        return replace(record, error=f"{type(exc).__name__}: {exc}",
+                       traceback=traceback.format_exc(limit=5),
+                       seconds=time.perf_counter() - start)
+    opt = result.optimization
+    h = opt.history
+    return replace(
+        record, status="done", gains=result.gains, fun=result.fun, metrics=result.metrics,
+        convergence=Convergence(tuple(int(v) for v in h.nit), tuple(int(v) for v in h.nfev),
+                                tuple(float(v) for v in h.best)),
+        nfev=opt.nfev, nit=opt.nit, message=opt.message, seconds=time.perf_counter() - start)
+
+
+@dataclass(frozen=True)
+class Execution:
+    """What ``execute`` did: a record per run (in run order) and counts."""
+
+    records: tuple[RunRecord, ...]
+    computed: int
+    failed: int
+    skipped: int
+
+
+def _warm_jobs(runs: Sequence[Run]) -> list[Any]:
+    """One warm-up job per kernel specialization the runs need (1 lane and a block)."""
+    jobs: dict[tuple[object, ...], Any] = {}
+    for run in runs:
+        for n in (1, VECTOR_LANES):
+            jobs.setdefault((*kernel_key(run.plant, run.structure), n),
+                            (run.plant, run.structure, n))
+    return list(jobs.values())
+
+
+def _as_completed(pool: Executor, fn: Callable[[T], R], items: Sequence[T]) -> Iterator[R]:
+    futures: list[Future[R]] = [pool.submit(fn, item) for item in items]
+    try:
+        for future in as_completed(futures):
+            yield future.result()
+    except BrokenProcessPool:
+        raise WorkerDied("a worker process died; the runs stored so far are kept — run the "
+                         "same command again to resume") from None
+    finally:
+        for future in futures:
+            future.cancel()
+
+
+def execute(runs: Sequence[Run], executor: int | Executor | None = None, *,
+            store: Store | None = None, progress: bool | None = None,
+            description: str = "runs") -> Execution:
+    """Run every run (those ``store`` has are read back instead) and return their records.
+
+    With a store each record is stored as soon as it arrives, in its own
+    transaction, so a killed execution loses only the runs in flight. A pool
+    first compiles each kernel specialization on one worker (about 4 s each,
+    then cached on disk), so workers do not all compile the same ones.
+    """
+    stored: dict[str, RunRecord] = {}
+    if store is not None:
+        stored = store.records(runs)
+    pending = [r for r in runs if r.run_id not in stored]
+    show = sys.stderr.isatty() if progress is None else progress
+    bar: Any = tqdm(total=len(runs), initial=len(runs) - len(pending), unit="run",
+                    desc=description, disable=not show, dynamic_ncols=True)
+    fresh: dict[str, RunRecord] = {}
+    pool: Executor | None = None
+    owned = False
+    if isinstance(executor, Executor):
+        pool = executor
+    elif executor is not None:
+        if not isinstance(executor, int) or isinstance(executor, bool) or executor < 0:
+            raise DeadtimeError(f"executor must be None, an Executor or a number of worker "
+                                f"processes >= 0, got {executor!r}")
+        if resolve_workers(executor) > 1 and len(pending) > 1:
+            pool, owned = local_pool(executor), True
+    try:
+        if pool is None:
+            outcomes: Iterator[RunRecord] = (run_or_fail(r) for r in pending)
+        else:
+            for _ in _as_completed(pool, warm_kernels, _warm_jobs(pending)):
+                pass
+            outcomes = _as_completed(pool, run_or_fail, pending)
+        for record in outcomes:
+            if store is None or store.add(record):
+                fresh[record.run_id] = record
+            else:  # another process stored it first: keep theirs
+                stored[record.run_id] = store.records_by_id([record.run_id])[record.run_id]
+            bar.update(1)
+    finally:
+        bar.close()
+        if owned and pool is not None:  # close only the pools made here
+            pool.shutdown(cancel_futures=True)
+    by_id = stored | fresh
+    records = tuple(by_id[r.run_id].relabelled(r.labels) for r in runs)
+    return Execution(records=records, computed=len(fresh),
+                     failed=sum(not r.done for r in fresh.values()),
+                     skipped=len(runs) - len(fresh))
+
+
+def run_campaign(campaign: Campaign, executor: int | Executor | None = None, *,
+                 store: Store | None = None, progress: bool | None = None) -> Execution:
+    """Plan a campaign's runs in the store (if any), then ``execute`` them."""
+    runs = campaign.runs()
+    if store is not None:
+        store.plan(campaign, runs)
+    return execute(runs, executor, store=store, progress=progress, description=campaign.name)
+
+
+@contextmanager
+def open_executor(text: str) -> Iterator[Executor | None]:
+    """``serial`` | ``process[:N]`` | ``dask:local`` | ``dask:tcp://HOST:PORT``.
+
+    Pools made here are closed here; ``serial`` yields None (this process).
+    """
+    kind, _, arg = text.partition(":")
+    if kind == "serial" and not arg:
+        yield None
+    elif kind == "process":
+        try:
+            workers = resolve_workers(int(arg)) if arg else resolve_workers(0)
+        except ValueError:
+            raise DeadtimeError(f"--executor process:N needs a whole number, got {arg!r}") \
+                from None
+        if workers < 1:
+            raise DeadtimeError("--executor process:N needs N >= 1")
+        with local_pool(workers) as pool:
+            yield pool
+    elif kind == "dask":
+        with _dask(arg) as pool:
+            yield pool
+    else:
+        raise DeadtimeError(f"unknown executor {text!r}; use serial, process:N, dask:local or "
+                            "dask:tcp://HOST:PORT")
+
+
+@contextmanager
+def _dask(arg: str) -> Iterator[Executor]:
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise DeadtimeError("the Dask executor needs the extra: pip install "
+                            "'deadtime[dask]'") from None
+    if arg == "local":
+        with LocalCluster(n_workers=resolve_workers(0), threads_per_worker=1, processes=True,
+                          dashboard_address=None) as cluster, Client(cluster) as client:
+            yield client.get_executor()
+    elif arg.startswith("tcp://"):
+        try:
+            client = Client(arg, timeout="5s")
+        except OSError as exc:
+            raise DeadtimeError(f"cannot reach the Dask scheduler at {arg}: {exc}") from None
+        try:
+            yield client.get_executor()
+        finally:
+            client.close()
+    else:
+        raise DeadtimeError(f"--executor dask:{arg}: expected dask:local or "
+                            "dask:tcp://HOST:PORT")

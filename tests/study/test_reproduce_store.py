@@ -1,0 +1,95 @@
+"""`deadtime reproduce --store`: a killed study resumes to the same report; any executor."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from deadtime.campaign import campaign_from_mapping
+from deadtime.cli import main
+from deadtime.study import paper_study_mapping
+
+
+def _spec(tmp_path: Path, **changes: Any) -> Path:
+    mapping = paper_study_mapping(seeds=3)
+    mapping["campaign"] |= {"name": "small", "pop_size": 8, "iterations": 12,
+                            "plants": ["G1", "G2"], "structures": ["pipd", "msp-pipd"],
+                            "optimizers": [{"name": "hbo"}, {"name": "pso"}]} | changes
+    path = tmp_path / "small.toml"
+    path.write_text(campaign_from_mapping(mapping).to_toml())
+    return path
+
+
+def _results(out: Path) -> dict[str, Any]:
+    """results.json without what depends on the machine and the moment (timings)."""
+    data = json.loads((out / "results.json").read_text())
+    data.pop("info")
+    for run in data["runs"]:
+        run.pop("seconds")
+    return data
+
+
+def _stored(path: Path) -> int:
+    try:
+        with sqlite3.connect(path) as conn:
+            return int(conn.execute("SELECT COUNT(*) FROM results").fetchone()[0])
+    except sqlite3.OperationalError:
+        return 0
+
+
+def test_a_killed_study_resumes_to_the_same_results(tmp_path: Path) -> None:
+    spec = _spec(tmp_path)
+    total = 2 * 2 * 2 * 2 * 3
+    store = tmp_path / "study.sqlite"
+    out = tmp_path / "resumed"
+    cmd = [sys.executable, "-m", "deadtime.cli", "reproduce", "--config", str(spec), "--out",
+           str(out), "--store", str(store), "--executor", "process:2"]
+    proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 180
+        while time.monotonic() < deadline and _stored(store) < 4 and proc.poll() is None:
+            time.sleep(0.05)
+        os.killpg(proc.pid, signal.SIGKILL)  # the study and its workers, mid-way
+    finally:
+        proc.wait(timeout=30)
+    before = _stored(store)
+    assert 4 <= before < total, "the kill must come part-way"
+    assert not (out / "results.json").exists()
+    resumed = subprocess.run(cmd, check=False, capture_output=True, text=True)
+    assert resumed.returncode == 0, resumed.stderr
+    assert _stored(store) == total
+    info = json.loads((out / "results.json").read_text())["info"]
+    assert info["from_store"] == before and info["computed"] == total - before
+    whole = tmp_path / "whole"
+    assert main(["reproduce", "--config", str(spec), "--out", str(whole), "--executor",
+                 "process:2"]) == 0
+    assert _results(out) == _results(whole)
+    for table in ("table_cost", "table_gains", "verdicts", "robustness", "margins"):
+        path = Path("tables") / f"{table}.csv"
+        assert (out / path).read_text() == (whole / path).read_text(), table
+
+
+def test_serial_process_and_dask_give_the_same_study(tmp_path: Path) -> None:
+    pytest.importorskip("distributed")
+    spec = _spec(tmp_path, seeds=2, iterations=3, objectives={"tracking": {"w1": 10.0,
+                                                                           "w2": 1.0}})
+    outcomes = {}
+    for executor in ("serial", "process:2", "dask:local"):
+        out = tmp_path / executor.replace(":", "_")
+        assert main(["reproduce", "--config", str(spec), "--out", str(out), "--executor",
+                     executor]) == 0
+        runs = _results(out)["runs"]
+        outcomes[executor] = [(r["run_id"], r["fun"], r["gains"]) for r in runs]
+    assert len(outcomes["serial"]) == 16
+    assert outcomes["process:2"] == outcomes["serial"]
+    assert outcomes["dask:local"] == outcomes["serial"]
