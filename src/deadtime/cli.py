@@ -296,25 +296,75 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         bar.refresh()
 
     deltas, profiles = _parse_robust(args.robust) if args.robust else (None, ())
+    robustness = _delay_robustness(args, plant)
+    if robustness is not None and args.robust:
+        raise UsageError("give --delay-range or --robust, not both")
     try:
         result = tune(plant, structure, optimizer, scenario=scenario,
-                      objective=Objective.paper(w1, w2), max_iter=iterations,
+                      objective=Objective.paper(w1, w2, robustness), max_iter=iterations,
                       budget=args.budget, seed=args.seed, callback=progress,
                       robust_deltas=deltas, robust_profiles=profiles,
                       aggregate=args.aggregate)
     finally:
         bar.close()
-    paths = write_tune_outputs(result, scenario, out, seed=args.seed)
+    from deadtime.analysis import loop_robustness
+
+    robust = loop_robustness(plant, structure, result.gains)
+    paths = write_tune_outputs(result, scenario, out, seed=args.seed, robustness=robust,
+                               delay_range=robustness)
     gains = ", ".join(f"{k} = {v:.5g}" for k, v in result.gains.items())
-    print(f"{structure.describe()} on {plant}, {optimizer.name}: F = {result.fun:.6g}")
+    print(f"{structure.describe()} on {plant}, {optimizer.name}: F = {result.fun:.6g}"
+          + (f" (worst case over {robustness.describe()})" if robustness else ""))
     print(f"  gains: {gains}")
+    print(f"  robustness: {robust.summary()}")
     print(f"  {result.optimization.message}")
     print(f"  written: {', '.join(str(p) for p in paths)}")
+    for text in robust.warnings(_asked_delays(plant, scenario, robustness, deltas, profiles)):
+        print(f"deadtime: warning: {text}", file=sys.stderr)
     return 0
 
 
+def _delay_robustness(args: argparse.Namespace, plant: Any) -> Any:
+    """--delay-range LO:HI [--delay-profile ...] [--delay-grid N] → a DelayRobustness."""
+    from deadtime.cost.delay_range import DelayRobustness
+
+    if args.delay_range is None:
+        if args.delay_profile:
+            raise UsageError("--delay-profile needs --delay-range (or use --robust)")
+        return None
+    try:
+        robustness = DelayRobustness.parse(args.delay_range, grid=args.delay_grid,
+                                           profiles=tuple(args.delay_profile or ()),
+                                           aggregate=args.aggregate)
+        low, _ = robustness.bounds(plant.delay)
+    except DeadtimeError as exc:
+        raise UsageError(f"--delay-range: {exc}") from None
+    if low <= 0.0:
+        raise UsageError(f"--delay-range {args.delay_range} reaches a delay <= 0 for the "
+                         f"plant's θ = {plant.delay:g} s")
+    return robustness
+
+
+def _asked_delays(plant: Any, scenario: Any, robustness: Any, deltas: Any,
+                  profiles: Any) -> tuple[float, float] | None:
+    """The true delays the user asked the controller to cope with, if any (seconds)."""
+    import numpy as np
+
+    theta = plant.delay
+    spans: list[float] = []
+    if robustness is not None:
+        spans += list(robustness.bounds(theta))
+        profiles = robustness.delay_profiles(theta)
+    spans += [theta * (1.0 + d) for d in (deltas or ())]
+    t = np.arange(0.0, scenario.t_final + scenario.dt / 2, scenario.dt)
+    for p in (*profiles, *(() if scenario.plant_delay is None else (scenario.plant_delay,))):
+        values = p.values(t)
+        spans += [float(values.min()), float(values.max())]
+    return (min(spans), max(spans)) if spans else None
+
+
 def _cmd_margins(args: argparse.Namespace) -> int:
-    from deadtime.analysis import margins
+    from deadtime.analysis import loop_robustness
     from deadtime.files import json_text
     from deadtime.plant import get_plant
 
@@ -322,10 +372,10 @@ def _cmd_margins(args: argparse.Namespace) -> int:
     structure = _structure_from(args, plant)
     gains = _parse_assignments(args.gains, "--gains")
     structure.gains_from_mapping(gains)  # names what is missing or unknown
-    result = margins(plant, structure, gains)
+    result = loop_robustness(plant, structure, gains)
     print(json_text({"plant": str(plant), "structure": structure.key,
                      "derivative": structure.derivative, "gains": gains,
-                     **result.to_dict()}, indent=2))
+                     **result.to_dict(), "summary": result.summary()}, indent=2))
     return 0
 
 
@@ -505,8 +555,17 @@ def build_parser() -> argparse.ArgumentParser:
     tun.add_argument("--robust", default=None, metavar="delays=-20%,...,20%[;profile=...]",
                      help="tune over true plant delays θ(1+δ) (and delay profiles), the model "
                           "keeping θ")
+    tun.add_argument("--delay-range", default=None, metavar="LO:HI",
+                     help="tune for true plant delays in this range, e.g. -20%%:+20%% (of θ) "
+                          "or 4:6 (s): only controllers provably stable over all of it "
+                          "count, and F is the worst case over a grid of it")
+    tun.add_argument("--delay-grid", type=int, default=5, metavar="N",
+                     help="delays of --delay-range simulated for F (5, ends included)")
+    tun.add_argument("--delay-profile", action="append", default=None, metavar="KIND:K=V,...",
+                     help="a time-varying delay also in F with --delay-range (repeatable); "
+                          "delays may be %% of θ, e.g. sine:mean=100%%,amplitude=10%%,period=30")
     tun.add_argument("--aggregate", choices=("max", "mean"), default="max",
-                     help="worst case or mean over the --robust set (max)")
+                     help="worst case or mean over the delay range or --robust set (max)")
     _add_scenario_options(tun)
     tun.add_argument("--out", required=True, metavar="DIR")
     tun.add_argument("--force", action="store_true", help="write into a non-empty --out")

@@ -110,7 +110,8 @@ def test_margins_are_floats_inside_and_inf_only_at_the_json_edge(capsys) -> None
     gains = {"Kp": 1.0, "Ki": 0.5}
     m = margins(fopdt(1.0, 1.0, 0.0), make_structure("pid", fixed={"Kd": 0.0}), gains)
     values = m.to_dict()
-    assert all(isinstance(v, float) for v in values.values())
+    assert all(isinstance(v, float) for k, v in values.items() if k != "gain_crossings")
+    assert values["gain_crossings"] == 1
     assert values["gain_margin"] == math.inf and math.isnan(values["phase_crossover"])
     assert main(["margins", "--plant", "1/(s+1)", "--structure", "pid", "--gains",
                  "Kp=1,Ki=0.5,Kd=0"]) == 0

@@ -61,6 +61,9 @@ class Margins:
         delay_margin: seconds of extra plant delay the loop tolerates, min PM_i/ω_i.
         ms: maximum sensitivity max |1/(1 + L)|.
         gain_crossover, phase_crossover, ms_frequency: rad/s (NaN when absent).
+        gain_crossings: how many gain crossovers (|L| = 1) the loop has. With
+            several, a negative phase margin at one of them does not mean the loop
+            is unstable: ``deadtime.analysis.stability_interval`` says whether it is.
     """
 
     gain_margin: float
@@ -70,6 +73,7 @@ class Margins:
     gain_crossover: float
     phase_crossover: float
     ms_frequency: float
+    gain_crossings: int = 0
 
     def to_dict(self) -> dict[str, float]:
         """Floats, inf and NaN included (``deadtime.files.jsonable`` makes them JSON)."""
@@ -142,4 +146,5 @@ def margins(plant: Plant, structure: Structure, gains: Mapping[str, float], *,
         gain_crossover=wgs[ig] if pms else math.nan,
         phase_crossover=wps[ip] if gms else math.nan,
         ms_frequency=wms,
+        gain_crossings=len(pms),
     )

@@ -91,7 +91,15 @@ def scenario_content(scenario: Scenario) -> JSONValue:
 
 
 def objective_content(objective: Objective) -> JSONValue:
-    return plain({"weights": dict(sorted(objective.weights.items()))})
+    """The weights, and the delay robustness only when there is one (so that the
+    content of a plain objective is what it was before robustness existed)."""
+    out: dict[str, object] = {"weights": dict(sorted(objective.weights.items()))}
+    if objective.robustness is not None:
+        r = objective.robustness
+        out["robustness"] = {"low": r.low, "high": r.high, "relative": r.relative,
+                             "grid": r.grid, "profiles": list(r.profiles),
+                             "aggregate": r.aggregate}
+    return plain(out)
 
 
 def run_content(plant: Plant, structure: Structure, optimizer: Optimizer, iterations: int,

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, Generic, TypeVar
 
+from deadtime.cost.delay_range import DelayRobustness
 from deadtime.cost.objective import Objective
 from deadtime.delay import parse_profile
 from deadtime.errors import DeadtimeError
@@ -30,7 +31,7 @@ TOP_KEYS = ("name", "root_seed", "seeds", "pop_size", "iterations", "derivative"
             "structures", "optimizers", "scenarios", "objectives", "report")
 STRUCTURE_KEYS = ("name", "label", "fixed", "bounds", "derivative", "filter_n")
 SCENARIO_KEYS = ("name", *(f.name for f in fields(Scenario)))
-OBJECTIVE_KEYS = ("w1", "w2")
+OBJECTIVE_KEYS = ("w1", "w2", "delay_range", "delay_grid", "delay_profiles", "aggregate")
 REPORT_KEYS = ("delay_deltas", "sine_amplitude", "sine_period")
 LIMITS = {"root_seed": (0, 2**63 - 1), "seeds": (1, 10_000), "pop_size": (2, 10_000),
           "iterations": (1, 100_000)}
@@ -239,17 +240,41 @@ def _scenario(entry: object, where: str) -> Entry[Scenario]:
                          _built(where, Scenario, **values))
 
 
+def _robustness(entry: dict[str, Any], where: str) -> DelayRobustness | None:
+    """delay_range = ["-20%", "+20%"] (or seconds), delay_grid, delay_profiles, aggregate."""
+    if "delay_range" not in entry:
+        extra = sorted(set(entry) & {"delay_grid", "delay_profiles", "aggregate"})
+        _require(not extra, where, f"{extra} need a delay_range")
+        return None
+    span = entry["delay_range"]
+    _require(isinstance(span, list) and len(span) == 2
+             and all(isinstance(v, str) or _is_number(v) for v in span), f"{where}.delay_range",
+             f"must be [low, high], in seconds or as '%' strings, got {span!r}")
+    profiles = entry.get("delay_profiles", [])
+    _require(isinstance(profiles, list) and all(isinstance(p, str) for p in profiles),
+             f"{where}.delay_profiles", "must be a list of profile strings")
+    grid = entry.get("delay_grid", 5)
+    robustness: DelayRobustness = _built(f"{where}.delay_range", DelayRobustness.parse,
+                                         f"{span[0]}:{span[1]}", grid=grid,
+                                         profiles=tuple(profiles),
+                                         aggregate=entry.get("aggregate", "max"))
+    return robustness
+
+
 def _objective(label: str, entry: object, where: str) -> Entry[Objective]:
     _require(isinstance(entry, dict), where, "an objective is a table with w1 and w2")
     assert isinstance(entry, dict)
     _unknown(entry, OBJECTIVE_KEYS, where)
-    weights = {k: entry.get(k, 1.0) for k in OBJECTIVE_KEYS}
+    weights = {k: entry.get(k, 1.0) for k in ("w1", "w2")}
     for key, w in weights.items():
         _require(_is_number(w) and math.isfinite(w), f"{where}.{key}",
                  f"must be a finite number, got {w!r}")
-    objective = _built(where, Objective.paper, float(weights["w1"]), float(weights["w2"]))
-    return Entry(_label(label, where), {k: float(v) for k, v in weights.items()},
-                          objective)
+    robustness = _robustness(entry, where)
+    objective = _built(where, Objective.paper, float(weights["w1"]), float(weights["w2"]),
+                       robustness)
+    given = {k: float(v) for k, v in weights.items()} | {
+        k: entry[k] for k in OBJECTIVE_KEYS[2:] if k in entry}
+    return Entry(_label(label, where), given, objective)
 
 
 def _report(entry: object, where: str) -> ReportSettings:

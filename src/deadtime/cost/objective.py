@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from deadtime.cost.delay_range import DelayRobustness
 from deadtime.cost.metrics import METRIC_NAMES, Metrics, evaluate_metrics
 from deadtime.errors import DeadtimeError
 from deadtime.plant.model import Plant
@@ -29,9 +30,15 @@ class Objective:
 
     Attributes:
         weights: metric name → weight (names from ``METRIC_NAMES``).
+        robustness: when set, tuning minimizes the worst case (or mean) of F over
+            true delays in a range and delay profiles, and only controllers whose
+            exact stability interval covers the range are simulated
+            (``deadtime.cost.robust.GuaranteedRobustCost``). ``BatchCost`` itself
+            always scores the one scenario it is given.
     """
 
     weights: Mapping[str, float] = field(default_factory=lambda: {"iae": 1.0, "iau": 1.0})
+    robustness: DelayRobustness | None = None
 
     def __post_init__(self) -> None:
         clean: dict[str, float] = {}
@@ -49,9 +56,10 @@ class Objective:
         object.__setattr__(self, "weights", clean)
 
     @classmethod
-    def paper(cls, w1: float = 1.0, w2: float = 1.0) -> Objective:
+    def paper(cls, w1: float = 1.0, w2: float = 1.0,
+              robustness: DelayRobustness | None = None) -> Objective:
         """The seed paper's F = w1·∫|e| dt + w2·∫|u| dt."""
-        return cls({"iae": w1, "iau": w2})
+        return cls({"iae": w1, "iau": w2}, robustness)
 
     def penalty_base(self, scenario: Scenario) -> float:
         """An upper bound of F for any candidate that stays within the divergence bound.

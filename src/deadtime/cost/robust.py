@@ -1,14 +1,20 @@
-"""Robust costs: one controller scored over a set of scenarios (delay mismatch, varying delay)."""
+"""Robust costs: one controller scored over a set of scenarios (delay mismatch, varying delay),
+and over a delay range with an exact stability guarantee."""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
-from typing import Literal
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from deadtime.analysis.delay_stability import (
+    check_retarded,
+    stability_interval,
+    stable_fractions,
+)
+from deadtime.cost.delay_range import Aggregate
 from deadtime.cost.objective import BatchCost, Objective
 from deadtime.delay.profiles import ConstantDelay, DelayProfile
 from deadtime.errors import DeadtimeError
@@ -17,7 +23,6 @@ from deadtime.simulate.scenario import Scenario
 from deadtime.structures.base import Structure
 
 FloatArray = NDArray[np.float64]
-Aggregate = Literal["max", "mean"]
 
 
 @dataclass(frozen=True)
@@ -89,3 +94,117 @@ def delay_set_cost(
     scenarios += [replace(scenario, plant_delay=p) for p in profiles]
     members = tuple(BatchCost(plant, structure, s, objective) for s in scenarios)
     return RobustCost(members, aggregate)
+
+
+@dataclass
+class CoverageLog:
+    """What a guaranteed robust cost has seen: its best coverage of the range so far."""
+
+    best_fraction: float = -1.0
+    best_free: FloatArray | None = None
+    evaluated: int = 0
+    rejected: int = 0
+
+
+@dataclass(frozen=True)
+class GuaranteedRobustCost:
+    """Worst case (or mean) of F over a delay range and profiles, for controllers that
+    are provably stable over the whole range.
+
+    Each candidate's exact stability interval (``deadtime.analysis.delay_stability``)
+    is computed first; one that is not stable at every delay of [low, high] is not
+    simulated and costs ``base·(2 − s)``, s the stable share of the range, so it
+    ranks below every bounded candidate, and better the more of the range it
+    covers. The others cost the aggregate of F over the range's grid of constant
+    delays and over the profiles (the model keeps the nominal delay).
+
+    Attributes:
+        plant: the nominal plant (its delay is θ0).
+        structure: the loop.
+        scenario: the scenario every member shares (its delay profile is replaced).
+        objective: F's weights and the ``DelayRobustness``.
+        log: the best coverage seen, for the error when nothing covers the range.
+    """
+
+    plant: Plant
+    structure: Structure
+    scenario: Scenario
+    objective: Objective
+    log: CoverageLog = field(default_factory=CoverageLog, compare=False)
+    _members: RobustCost = field(init=False, repr=False, compare=False)
+    _range: tuple[float, float] = field(init=False, repr=False, compare=False)
+    _base: float = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        robustness = self.objective.robustness
+        if robustness is None:
+            raise DeadtimeError("a guaranteed robust cost needs an objective with a delay range")
+        low, high = robustness.bounds(self.plant.delay)
+        if low <= 0.0:
+            raise DeadtimeError(f"delay range {robustness.describe()} reaches a delay <= 0 "
+                                f"for θ0 = {self.plant.delay:g} s")
+        nominal = replace(self.objective, robustness=None)
+        scenarios = [replace(self.scenario, plant_delay=ConstantDelay(d))
+                     for d in robustness.delays(self.plant.delay)]
+        scenarios += [replace(self.scenario, plant_delay=p)
+                      for p in robustness.delay_profiles(self.plant.delay)]
+        members = tuple(BatchCost(self.plant, self.structure, sc, nominal) for sc in scenarios)
+        object.__setattr__(self, "_members", RobustCost(members, robustness.aggregate))
+        object.__setattr__(self, "_range", (low, high))
+        object.__setattr__(self, "_base", nominal.penalty_base(self.scenario))
+        lower, upper = np.array(self.structure.bounds).T  # a neutral loop fails here, once
+        check_retarded(self.plant, self.structure,
+                       self.structure.expand(((lower + upper) / 2.0)[None, :]))
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return self.structure.free_names
+
+    @property
+    def bounds(self) -> list[tuple[float, float]]:
+        return self.structure.bounds
+
+    @property
+    def delay_range(self) -> tuple[float, float]:
+        """[low, high] in seconds."""
+        return self._range
+
+    def coverage(self, free: ArrayLike) -> FloatArray:
+        """The stable share of the delay range for each candidate (1.0: covered)."""
+        x = np.atleast_2d(np.asarray(free, dtype=float))
+        return stable_fractions(self.plant, self.structure, self.structure.expand(x),
+                                *self._range)
+
+    def __call__(self, free: ArrayLike) -> FloatArray:
+        x = np.atleast_2d(np.asarray(free, dtype=float))
+        share = self.coverage(x)
+        out = self._base * (2.0 - share)
+        covered = share == 1.0
+        if covered.any():
+            out[covered] = self._members(x[covered])
+        log = self.log
+        log.evaluated += len(x)
+        log.rejected += int((~covered).sum())
+        i = int(np.argmax(share))
+        if share[i] > log.best_fraction:
+            log.best_fraction, log.best_free = float(share[i]), x[i].copy()
+        return out
+
+    def uncovered_message(self) -> str:
+        """Why no controller was found: the widest stable interval the search met."""
+        low, high = self._range
+        text = (f"no {self.structure.key} controller found is stable over the whole delay "
+                f"range [{low:.4g}, {high:.4g}] s")
+        if self.log.best_free is not None:
+            gains = dict(zip(self.structure.gain_names,
+                             self.structure.expand(self.log.best_free[None, :])[0], strict=True))
+            interval = stability_interval(self.plant, self.structure, gains)
+            if interval.nominal_stable:
+                theta = self.plant.delay
+                text += (f"; the widest stable interval met was [{interval.lo:.4g}, "
+                         f"{interval.hi:.4g}] s ({100 * (interval.lo / theta - 1):+.0f}% to "
+                         f"{100 * (interval.hi / theta - 1):+.0f}% of θ0 = {theta:g} s)")
+            else:
+                text += (f"; the best candidate met was stable on "
+                         f"{100 * self.log.best_fraction:.0f}% of it")
+        return text + ": narrow the range, or give the search more budget or wider bounds"

@@ -207,9 +207,35 @@ _KINDS: dict[str, type[DelayProfile]] = {
 }
 
 
-def parse_profile(text: str) -> DelayProfile:
+# Parameters that are delays (seconds), which may be given in % of a nominal delay.
+_DELAY_PARAMETERS = {"mean", "amplitude", "values", "start", "step", "low", "high", "value"}
+
+
+def _number(kind: str, key: str, text: str, nominal: float | None) -> float:
+    """A parameter value; "N%" is N/100 of the nominal delay, for delay parameters."""
+    text = text.strip()
+    if text.endswith("%"):
+        if key not in _DELAY_PARAMETERS:
+            raise DeadtimeError(f"{kind}: {key} cannot be given in % (only delays can)")
+        if nominal is None:
+            raise DeadtimeError(f"{kind}: {key}={text} is relative to a nominal delay, and "
+                                "none is known here; give seconds")
+        scale, text = nominal / 100.0, text[:-1]
+    else:
+        scale = 1.0
+    try:
+        return float(text) * scale
+    except ValueError:
+        raise DeadtimeError(f"{kind}: {key}={text!r} is not a number") from None
+
+
+def parse_profile(text: str, nominal: float | None = None) -> DelayProfile:
     """``"sine:mean=5,amplitude=0.5,period=30"``, ``"steps:times=0;30,values=5;6"``,
-    ``"walk:start=5,step=0.1,low=4,high=6,seed=1"``, ``"constant:value=5"``."""
+    ``"walk:start=5,step=0.1,low=4,high=6,seed=1"``, ``"constant:value=5"``.
+
+    With ``nominal`` (a plant's delay), delay parameters may be given in percent of
+    it: ``"sine:mean=100%,amplitude=10%,period=30"`` is θ(1 + 0.1·sin(2πt/30)).
+    """
     kind, _, rest = text.strip().partition(":")
     if kind not in _KINDS:
         raise DeadtimeError(f"unknown delay profile {kind!r}; choose one of {', '.join(_KINDS)}")
@@ -220,21 +246,15 @@ def parse_profile(text: str) -> DelayProfile:
             raise DeadtimeError(f"{kind}: expected KEY=VALUE, got {part!r}")
         key = key.strip()
         if key in ("times", "values"):
-            try:
-                fields_["values_" if key == "values" else key] = tuple(
-                    float(v) for v in value.split(";"))
-            except ValueError:
-                raise DeadtimeError(f"{kind}: {key} must be numbers separated by ';'") from None
+            fields_["values_" if key == "values" else key] = tuple(
+                _number(kind, key, v, nominal) for v in value.split(";"))
         elif key == "seed":
             try:
                 fields_[key] = int(value)
             except ValueError:
                 raise DeadtimeError(f"{kind}: seed must be an int, got {value!r}") from None
         else:
-            try:
-                fields_[key] = float(value)
-            except ValueError:
-                raise DeadtimeError(f"{kind}: {key}={value!r} is not a number") from None
+            fields_[key] = _number(kind, key, value, nominal)
     cls = _KINDS[kind]
     allowed = {f.name for f in fields(cls)}
     unknown = sorted(set(fields_) - allowed)

@@ -6,7 +6,9 @@ from pathlib import Path
 
 from matplotlib.figure import Figure
 
+from deadtime.analysis.robustness import LoopRobustness
 from deadtime.campaign.keys import scenario_content
+from deadtime.cost.delay_range import DelayRobustness
 from deadtime.files import write_csv, write_json
 from deadtime.report.figures import SIZE, save
 from deadtime.simulate import simulate
@@ -15,20 +17,30 @@ from deadtime.tuning.tune import TuneResult
 
 
 def write_tune_outputs(result: TuneResult, scenario: Scenario, out: Path,
-                       seed: int | None = None) -> list[Path]:
+                       seed: int | None = None, *, robustness: LoopRobustness | None = None,
+                       delay_range: DelayRobustness | None = None) -> list[Path]:
     """result.json, history.csv, response.{png,svg}, convergence.{png,svg} under ``out``."""
     out.mkdir(parents=True, exist_ok=True)
     opt = result.optimization
     history = opt.history
+    structure = result.structure
     write_json(out / "result.json", {
         "plant": str(result.plant),
-        "structure": result.structure.key,
-        "fixed": dict(result.structure.fixed),
-        "bounds": dict(zip(result.structure.free_names, result.structure.bounds, strict=True)),
-        "derivative": result.structure.derivative,
+        "structure": structure.key,
+        "fixed": dict(structure.fixed),
+        "bounds": dict(zip(structure.free_names, structure.bounds, strict=True)),
+        "derivative": structure.derivative,
+        "filter_n": structure.filter_n,
+        "model": str(structure.model) if structure.model is not None else None,
         "optimizer": opt.optimizer,
         "seed": seed,
         "scenario": scenario_content(scenario),
+        "delay_range": None if delay_range is None else {
+            "range": delay_range.describe(),
+            "seconds": list(delay_range.bounds(result.plant.delay)),
+            "grid": list(delay_range.delays(result.plant.delay)),
+            "profiles": list(delay_range.profiles), "aggregate": delay_range.aggregate},
+        "robustness": robustness.to_dict() if robustness is not None else None,
         "gains": result.gains,
         "F": result.fun,
         "metrics": result.metrics.to_dict(),

@@ -3,15 +3,17 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
+from deadtime.cost.delay_range import Aggregate
 from deadtime.cost.metrics import ControllerMetrics, Metrics
 from deadtime.cost.objective import BatchCost, Objective
-from deadtime.cost.robust import Aggregate, RobustCost, delay_set_cost
+from deadtime.cost.robust import GuaranteedRobustCost, RobustCost, delay_set_cost
 from deadtime.delay.profiles import DelayProfile
+from deadtime.errors import DeadtimeError
 from deadtime.optimize import IterationInfo, Optimizer, OptimizeResult, minimize
 from deadtime.plant.model import Plant
 from deadtime.simulate.scenario import Scenario
@@ -58,21 +60,36 @@ def tune(
     """Tune the free gains of ``structure`` on ``plant`` by minimizing the objective.
 
     Defaults: the paper's scenario and F = IAE + ∫|u|; give ``max_iter`` or
-    ``budget`` (evaluations). With ``robust_deltas`` (relative plant-delay
-    errors) and/or ``robust_profiles``, the cost is the worst case ("max") or
-    mean over those scenarios, the model keeping the nominal delay; the
-    reported metrics are then those of the nominal scenario.
+    ``budget`` (evaluations).
+
+    Robustness to the true delay, two ways (the model keeps the nominal delay;
+    the reported F is the tuned cost, the metrics those of the nominal scenario):
+
+    * an objective with ``robustness`` (a ``DelayRobustness``: a delay range, a
+      grid in it, profiles): only controllers whose exact stability interval
+      covers the range are simulated, and F is the worst case (or mean) over the
+      grid and the profiles; if no candidate covers the range, ``DeadtimeError``
+      names the widest stable interval the search met;
+    * ``robust_deltas`` (relative delay errors) and/or ``robust_profiles``: the
+      worst case or mean of F over those scenarios, without a guarantee between
+      the grid points.
     """
     scenario = scenario or Scenario()
     objective = objective or Objective()
-    nominal = BatchCost(plant, structure, scenario, objective)
-    cost: BatchCost | RobustCost = nominal
-    if robust_deltas is not None or robust_profiles:
+    nominal = BatchCost(plant, structure, scenario, replace(objective, robustness=None))
+    cost: BatchCost | RobustCost | GuaranteedRobustCost = nominal
+    if objective.robustness is not None:
+        if robust_deltas is not None or robust_profiles:
+            raise DeadtimeError("give a delay range or robust deltas/profiles, not both")
+        cost = GuaranteedRobustCost(plant, structure, scenario, objective)
+    elif robust_deltas is not None or robust_profiles:
         cost = delay_set_cost(plant, structure, scenario, objective,
                               deltas=robust_deltas or (), profiles=robust_profiles,
                               aggregate=aggregate)
     result = minimize(cost, optimizer, bounds=structure.bounds, max_iter=max_iter,
                       budget=budget, seed=seed, callback=callback)
+    if isinstance(cost, GuaranteedRobustCost) and cost.coverage(result.x)[0] < 1.0:
+        raise DeadtimeError(cost.uncovered_message())
     full = structure.expand(result.x[None, :])[0]
     metrics: Metrics = nominal.metrics(result.x[None, :])
     return TuneResult(
