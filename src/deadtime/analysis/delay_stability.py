@@ -523,19 +523,63 @@ def check_retarded(plant: Plant, structure: Structure, gains: FloatArray, *,
     CharacteristicTerms(plant, structure, np.atleast_2d(gains), model).check_retarded()
 
 
-def stable_fractions(plant: Plant, structure: Structure, gains: FloatArray, low: float,
-                     high: float, *, model: Plant | None = None) -> FloatArray:
-    """For each candidate (gains (n, d), all gains), the share of the true delays in
-    [low, high] at which its loop is stable: 1.0 when it covers the range. A neutral
-    candidate, or one with a root on the imaginary axis at ``low``, counts as 0."""
+@dataclass(frozen=True)
+class Coverage:
+    """How a batch of candidates covers a delay range.
+
+    Attributes:
+        share: (n,) the stable share of [low, high] (1.0: covered).
+        gap: (n,) for a candidate stable nowhere in the range, the distance [s] from
+            the range to the nearest stable delay in [0, 3·high]; inf if none; 0
+            when part of the range is stable.
+        roots: (n,) right-half-plane roots at ``low`` (−1: not counted, neutral or
+            a root on the axis).
+    """
+
+    share: FloatArray
+    gap: FloatArray
+    roots: NDArray[np.int64]
+
+
+def delay_coverage(plant: Plant, structure: Structure, gains: FloatArray, low: float,
+                   high: float, *, model: Plant | None = None) -> Coverage:
+    """The stable share of [low, high] for each candidate (gains (n, d), all gains), and
+    for those stable nowhere in it how far the nearest stable delay is. A neutral
+    candidate, or one with a root on the imaginary axis at ``low``, covers nothing."""
     terms = CharacteristicTerms(plant, structure, np.atleast_2d(gains), model)
     frequencies = _crossing_frequencies(terms)
-    out = np.zeros(terms.size)
-    for i in range(terms.size):
+    n = terms.size
+    share, gap = np.zeros(n), np.full(n, math.inf)
+    roots = np.full(n, -1, dtype=np.int64)
+    horizon = 3.0 * max(high, plant.delay)
+    for i in range(n):
         if not terms.retarded[i]:
             continue
         count, on_axis = _count(*_terms_of(terms, i, low), tail=terms.tail(i))
-        if not on_axis:
-            delays = DelayMap(low, count, tuple(_delays_of(frequencies[i], high)), high)
-            out[i] = delays.stable_fraction(low, high)
-    return out
+        if on_axis:
+            continue
+        roots[i] = count
+        delays = DelayMap(low, count, tuple(_delays_of(frequencies[i], horizon)), horizon)
+        share[i] = delays.stable_fraction(low, high)
+        if share[i] == 0.0:
+            gap[i] = _gap_to_stable(delays, low, high)
+        else:
+            gap[i] = 0.0
+    return Coverage(share, gap, roots)
+
+
+def _gap_to_stable(delays: DelayMap, low: float, high: float) -> float:
+    """Distance from [low, high] to the nearest stable stretch of [0, horizon]."""
+    edges = [0.0, *(c.delay for c in delays.crossings), delays.horizon]
+    best = math.inf
+    for a, b in itertools.pairwise(edges):
+        if b > a and delays.unstable_roots_at(0.5 * (a + b)) == 0:
+            best = min(best, low - b if b <= low else (a - high if a >= high else 0.0))
+    return best
+
+
+def stable_fractions(plant: Plant, structure: Structure, gains: FloatArray, low: float,
+                     high: float, *, model: Plant | None = None) -> FloatArray:
+    """For each candidate (gains (n, d), all gains), the share of the true delays in
+    [low, high] at which its loop is stable: 1.0 when it covers the range."""
+    return delay_coverage(plant, structure, gains, low, high, model=model).share

@@ -82,7 +82,12 @@ class DelayRobustness:
 
     @classmethod
     def parse(cls, text: str, **options: object) -> DelayRobustness:
-        """``"-20%:+20%"`` (relative) or ``"4:6"`` (seconds); both ends alike."""
+        """``"-20%:+20%"`` (relative) or ``"4:6"`` (seconds), both ends alike; ``"20%"``
+        or ``"±20%"`` is the symmetric ``"-20%:+20%"``."""
+        symmetric = text.strip().lstrip("±")
+        if ":" not in text and symmetric.endswith("%"):
+            width, _ = _bound(symmetric, "delay range")
+            return cls(-abs(width), abs(width), True, **options)  # type: ignore[arg-type]
         low_text, sep, high_text = text.partition(":")
         if not sep or not low_text.strip() or not high_text.strip():
             raise DeadtimeError(f"delay range: expected LOW:HIGH such as -20%:+20% or 4:6, "

@@ -10,7 +10,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from deadtime.analysis.delay_stability import (
+    Coverage,
     check_retarded,
+    delay_coverage,
     stability_interval,
     stable_fractions,
 )
@@ -111,12 +113,16 @@ class GuaranteedRobustCost:
     """Worst case (or mean) of F over a delay range and profiles, for controllers that
     are provably stable over the whole range.
 
-    Each candidate's exact stability interval (``deadtime.analysis.delay_stability``)
-    is computed first; one that is not stable at every delay of [low, high] is not
-    simulated and costs ``base·(2 − s)``, s the stable share of the range, so it
-    ranks below every bounded candidate, and better the more of the range it
-    covers. The others cost the aggregate of F over the range's grid of constant
-    delays and over the profiles (the model keeps the nominal delay).
+    Each candidate's exact stability over the delays (``deadtime.analysis.
+    delay_stability``) is computed first; one that is not stable at every delay of
+    [low, high] is not simulated and costs a penalty above every bounded
+    candidate's F (``base``, the objective's bound): ``base·(2 − s)``, s the stable
+    share of the range, when part of it is stable; when none is,
+    ``base·(2 + g)``, g ∈ [0, 1) growing with the distance from the range to the
+    nearest stable delay (and above 1/2 when no delay is stable), so that a search
+    among unstable candidates still has a slope to climb. The others cost the
+    aggregate of F over the range's grid of constant delays and over the profiles
+    (the model keeps the nominal delay).
 
     Attributes:
         plant: the nominal plant (its delay is θ0).
@@ -175,10 +181,23 @@ class GuaranteedRobustCost:
         return stable_fractions(self.plant, self.structure, self.structure.expand(x),
                                 *self._range)
 
+    def penalty(self, coverage: Coverage) -> FloatArray:
+        """What a candidate that does not cover the range costs (see the class)."""
+        scale = max(self._range[1], self.plant.delay)
+        nowhere = np.where(np.isfinite(coverage.gap),
+                           0.5 * np.minimum(coverage.gap / scale, 1.0),
+                           0.5 + 0.5 * np.maximum(coverage.roots, 0)
+                           / (np.maximum(coverage.roots, 0) + 2.0))
+        out: FloatArray = self._base * np.where(coverage.share > 0.0, 2.0 - coverage.share,
+                                                2.0 + np.minimum(nowhere, 0.999))
+        return out
+
     def __call__(self, free: ArrayLike) -> FloatArray:
         x = np.atleast_2d(np.asarray(free, dtype=float))
-        share = self.coverage(x)
-        out = self._base * (2.0 - share)
+        coverage = delay_coverage(self.plant, self.structure, self.structure.expand(x),
+                                  *self._range)
+        share = coverage.share
+        out = self.penalty(coverage)
         covered = share == 1.0
         if covered.any():
             out[covered] = self._members(x[covered])

@@ -1,0 +1,70 @@
+"""The ``deadtime`` command line: thin subcommands over the Python API.
+
+Every user mistake ends with exit status 2 and one line on stderr, never a
+traceback; an internal error (a bug) keeps its traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from deadtime import __version__
+from deadtime.cli import loop, studies
+from deadtime.cli.options import Parser, UsageError
+from deadtime.errors import DeadtimeError, WorkerDied
+
+__all__ = ["UsageError", "build_parser", "main"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = Parser(prog="deadtime", description=__doc__)
+    parser.add_argument("--version", action="version", version=f"deadtime {__version__}")
+    sub = parser.add_subparsers(dest="command", parser_class=Parser, metavar="COMMAND")
+    loop.register(sub)
+    studies.register(sub)
+    return parser
+
+
+# Options whose value may start with "-" (a delay range such as -20%:+20%), which
+# argparse would otherwise take for an option of its own.
+_SIGNED_VALUES = ("--delay-range", "--ranges")
+
+
+def join_signed_values(argv: Sequence[str]) -> list[str]:
+    out: list[str] = []
+    items = list(argv)
+    i = 0
+    while i < len(items):
+        if items[i] in _SIGNED_VALUES and i + 1 < len(items) and items[i + 1].startswith("-"):
+            out.append(f"{items[i]}={items[i + 1]}")
+            i += 2
+            continue
+        out.append(items[i])
+        i += 1
+    return out
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    try:
+        parser = build_parser()
+        args = parser.parse_args(join_signed_values(sys.argv[1:] if argv is None else argv))
+        if args.command is None:
+            parser.print_help()
+            return 2
+        code: int = args.handler(args)
+        return code
+    except (UsageError, DeadtimeError) as exc:
+        print(f"deadtime: error: {exc}", file=sys.stderr)
+        return 2
+    except WorkerDied as exc:
+        print(f"deadtime: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("deadtime: interrupted", file=sys.stderr)
+        return 130
+    except OSError as exc:
+        print(f"deadtime: error: {exc.strerror or exc}: {exc.filename or ''}".rstrip(": "),
+              file=sys.stderr)
+        return 2

@@ -1,0 +1,177 @@
+"""The exact delay-stability interval against time-domain simulation and independent counts."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from deadtime import G1, G2, DeadtimeError, Plant, Scenario, get_plant, make_structure, simulate
+from deadtime.analysis import loop_response, margins, stability_interval, stable_fractions
+from deadtime.analysis.delay_stability import CharacteristicTerms
+
+TUNED_MSP = {"Kp1": 5.8106, "Ki": 2.0, "Kd": 4.7736, "Kp2": 0.0, "Kc1": 1.3278,
+             "Kc2": 0.19726}  # deadtime tune --plant G2 --structure msp-pipd --weights 10,1
+
+
+def controllers():
+    return [
+        ("PI-PD on G2", G2, make_structure("pipd"),
+         {"Kp1": 0.5, "Ki": 0.1, "Kd": 0.5, "Kp2": 0.1}),
+        ("paper HBO gains, SP + PI-PD on G2", G2, make_structure("sp-pipd"),
+         {"Kp1": 6.8, "Ki": 0.54, "Kd": 19.4, "Kp2": 1.2}),
+        ("tuned MSP + PI-PD on G2, Kc2 > 0", G2, make_structure("msp-pipd"), TUNED_MSP),
+        ("MSP + PI-P on an unstable plant", get_plant("exp(-0.5s)/(s-1)"),
+         make_structure("msp-pipd", bounds_override={"Kc2": (0.0, 4.0)}),
+         {"Kp1": 2.0, "Ki": 0.5, "Kd": 0.0, "Kp2": 0.0, "Kc1": 0.5, "Kc2": 1.3}),
+        ("MSP + PI-PD on an integrating plant", get_plant("exp(-2s)/(s(s+1))"),
+         make_structure("msp-pipd"),
+         {"Kp1": 0.5, "Ki": 0.05, "Kd": 0.3, "Kp2": 0.0, "Kc1": 0.2, "Kc2": 0.3}),
+    ]
+
+
+def growth(plant, structure, gains, delay: float, t_final: float = 400.0) -> float:
+    """max|e| over the last third / over the middle third of a long set-point run with
+    the true delay ``delay``; the model keeps the nominal delay (inf: diverged)."""
+    if structure.uses_predictor and structure.model is None:
+        structure = replace(structure, model_plant=plant)
+    response = simulate(plant.with_delay(delay), structure, gains,
+                        Scenario(t_final=t_final, disturbance=0.0))
+    if response.diverged[0]:
+        return math.inf
+    e = np.abs(response.e[0])
+    n = e.size
+    return float(e[2 * n // 3:].max() / e[n // 3: 2 * n // 3].max())
+
+
+@pytest.mark.parametrize("name, plant, structure, gains", controllers(),
+                         ids=[c[0] for c in controllers()])
+def test_the_interval_ends_are_where_simulations_change_from_decaying_to_growing(
+        name, plant, structure, gains) -> None:
+    iv = stability_interval(plant, structure, gains)
+    assert iv.nominal_stable and 0.0 <= iv.lo < plant.delay < iv.hi < math.inf, name
+    assert growth(plant, structure, gains, iv.hi * 0.98) < 1.0, f"{name}: inside, below hi"
+    assert growth(plant, structure, gains, iv.hi * 1.02) > 1.0, f"{name}: outside, above hi"
+    if iv.lo > 0.0:
+        assert growth(plant, structure, gains, iv.lo * 1.02) < 1.0, f"{name}: inside, above lo"
+        assert growth(plant, structure, gains, iv.lo * 0.98) > 1.0, f"{name}: outside, below lo"
+    else:  # stable down to no delay at all
+        assert growth(plant, structure, gains, 0.02 * plant.delay) < 1.0, name
+    # hi − θ is the delay margin, least PM_i/ω_i over every gain crossover
+    dm = margins(plant, structure, gains).delay_margin
+    assert iv.hi - plant.delay == pytest.approx(dm, rel=1e-6), name
+
+
+def test_intervals_that_do_not_reach_zero_exist_among_the_cases() -> None:
+    lows = [stability_interval(p, s, g).lo for _, p, s, g in controllers()]
+    assert sum(lo > 0.0 for lo in lows) >= 2  # so the lower-end checks above ran
+
+
+def test_several_crossovers_need_every_crossing_not_the_first() -> None:
+    # The tuned MSP has seven gain crossovers. The delay margin read at the first
+    # (lowest) one alone claims stability up to θ + 4.70 s; the binding crossover is
+    # the fourth, and the loop is already unstable half-way there.
+    iv = stability_interval(G2, make_structure("msp-pipd"), TUNED_MSP)
+    assert len(iv.crossing_frequencies) == 7
+    w1 = iv.crossing_frequencies[0]
+    value = complex(loop_response(G2, make_structure("msp-pipd"), TUNED_MSP, [w1])[0])
+    first_only = ((math.atan2(value.imag, value.real) + math.pi) % (2 * math.pi)) / w1
+    assert first_only > 3.0 and iv.hi - G2.delay < 0.4
+    between = G2.delay + 0.5 * (iv.hi - G2.delay + first_only)
+    assert growth(G2, make_structure("msp-pipd"), TUNED_MSP, between) > 1.0
+    # the lower end comes from a stabilizing crossing below θ0, which a margin cannot give
+    assert iv.lo > 4.5 and next(c for c in iv.crossings if c.delay == iv.lo).direction == -1
+
+
+def test_root_counts_agree_with_polynomial_roots_without_delays() -> None:
+    # With no plant and no model delay F is a polynomial: count its roots directly.
+    # An unstable plant and gains of either sign give counts of 1, 2, 3 …
+    rng = np.random.default_rng(3)
+    plant = get_plant("1/((s-1)(s+2)(s+3))")
+    seen = set()
+    for key in ("pipd", "sp-pipd", "msp-pipd"):
+        structure = make_structure(key, model_plant=plant) if key != "pipd" \
+            else make_structure(key)
+        for _ in range(40):
+            full = structure.expand(rng.uniform(-3.0, 3.0, (1, len(structure.free_names))))
+            terms = CharacteristicTerms(plant, structure, full)
+            poly = np.polynomial.polynomial.polyadd(np.polynomial.polynomial.polyadd(
+                terms.a0[0], terms.a1[0]), terms.b0[0])
+            roots = np.roots(np.trim_zeros(poly, "b")[::-1])
+            if np.min(np.abs(roots.real)) < 1e-6:
+                continue  # a root on the axis: no count to compare
+            expected = int(np.sum(roots.real > 0))
+            seen.add(expected)
+            iv = stability_interval(plant, structure,
+                                    dict(zip(structure.gain_names, full[0], strict=True)))
+            assert iv.unstable_roots == expected, (key, full)
+    assert len(seen) >= 3  # several different counts were compared
+
+
+def test_stable_fractions_agree_with_the_interval() -> None:
+    structure = make_structure("msp-pipd")
+    full = structure.gains_from_mapping(TUNED_MSP)
+    iv = stability_interval(G2, structure, TUNED_MSP)
+    for low, high in ((4.7, 5.3), (4.0, 6.0), (4.9, 4.9), (5.5, 7.0), (3.0, 5.0)):
+        ours = stable_fractions(G2, structure, full, low, high)[0]
+        assert ours == pytest.approx(iv.stable_fraction(low, high), abs=1e-12), (low, high)
+    assert stable_fractions(G2, structure, full, 4.7, 5.3)[0] == 1.0
+    assert iv.covers(4.7, 5.3) and not iv.covers(4.0, 5.3)
+    share = stable_fractions(G2, structure, full, 4.0, 6.0)[0]
+    assert 0.0 < share < 1.0
+
+
+def test_a_neutral_loop_is_refused_with_the_way_out() -> None:
+    # ideal derivative, Kd > 0, relative degree one: the equation is neutral
+    with pytest.raises(DeadtimeError, match="neutral.*filtered"):
+        stability_interval(get_plant("exp(-s)/(s+1)"), make_structure("pipd"),
+                           {"Kp1": 1.0, "Ki": 0.5, "Kd": 0.5, "Kp2": 0.0})
+    filtered = make_structure("pipd", derivative="filtered")
+    iv = stability_interval(get_plant("exp(-s)/(s+1)"), filtered,
+                            {"Kp1": 1.0, "Ki": 0.5, "Kd": 0.5, "Kp2": 0.0})
+    assert iv.nominal_stable
+
+
+def test_the_predictor_model_loop_is_checked() -> None:
+    # The paper's HBO gains make the Smith predictor's own controller unstable: with
+    # the plant output held at zero (a zero plant), its model loop diverges.
+    gains = {"Kp1": 6.8, "Ki": 0.54, "Kd": 19.4, "Kp2": 1.2}
+    mild = {"Kp1": 1.0, "Ki": 0.2, "Kd": 1.0, "Kp2": 0.3}
+    structure = make_structure("sp-pipd", model_plant=G2)
+    zero = Plant((0.0,), G2.den, G2.delay)  # y ≡ 0: only the controller and its model run
+    for g, stable in ((gains, False), (mild, True)):
+        assert stability_interval(G2, structure, g).model_loop_stable is stable
+        run = simulate(zero, structure, g, Scenario(t_final=200.0, disturbance=0.0))
+        assert bool(run.diverged[0]) is not stable
+    assert stability_interval(G2, make_structure("pipd"), mild).model_loop_stable is None
+
+
+@pytest.mark.slow
+def test_random_loops_agree_with_long_simulations() -> None:
+    # 60 random loops on the paper's plants, true delays 0.5–1.5 θ0; loops whose delay
+    # is within 0.02 s of a change of stability are skipped (the sampled loop adds about
+    # dt/2 of delay).
+    from deadtime import G3
+
+    rng = np.random.default_rng(11)
+    checked = 0
+    for trial in range(60):
+        plant = (G1, G2, G3)[trial % 3]
+        key = ("pipd", "sp-pipd", "msp-pipd")[(trial // 3) % 3]
+        structure = make_structure(key)
+        low, high = np.array(structure.bounds).T
+        gains = dict(zip(structure.free_names, low + (high - low) * rng.random(len(low)) ** 2,
+                         strict=True))
+        true = plant.with_delay(plant.delay * rng.uniform(0.5, 1.5))
+        model = replace(structure, model_plant=plant) if structure.uses_predictor \
+            else structure
+        iv = stability_interval(true, model, gains)
+        near = [iv.delay_map.unstable_roots_at(true.delay + d) == 0 for d in (-0.02, 0.02)]
+        if near != [iv.nominal_stable] * 2:
+            continue  # stability changes within 0.02 s
+        stable = growth(true, model, gains, true.delay, t_final=400.0) < 1.0
+        assert stable == iv.nominal_stable, (key, plant, true.delay, gains)
+        checked += 1
+    assert checked >= 50
