@@ -125,7 +125,7 @@ def test_stable_fractions_agree_with_the_interval() -> None:
 
 def test_a_neutral_loop_is_refused_with_the_way_out() -> None:
     # ideal derivative, Kd > 0, relative degree one: the equation is neutral
-    with pytest.raises(DeadtimeError, match="neutral.*filtered"):
+    with pytest.raises(DeadtimeError, match=r"neutral.*filtered"):
         stability_interval(get_plant("exp(-s)/(s+1)"), make_structure("pipd"),
                            {"Kp1": 1.0, "Ki": 0.5, "Kd": 0.5, "Kp2": 0.0})
     filtered = make_structure("pipd", derivative="filtered")
