@@ -34,10 +34,10 @@ References:
 
 from __future__ import annotations
 
-import itertools
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -55,7 +55,6 @@ Tail = tuple[float, ComplexArray]  # (ω_K, roots of the principal polynomial)
 _TAIL_RATIO = 0.5
 # Phase steps on the argument-principle grid are refined until below this.
 _MAX_PHASE_STEP = math.pi / 4
-_BISECTIONS = 36  # brackets are grid cells: 2^-36 of one is far below 1e-9 rad/s
 # The crossing scan starts this far below the highest frequency that matters.
 _DECADES_BELOW = 7
 
@@ -83,28 +82,45 @@ class DelayMap:
 
     reference_delay: float
     reference_count: int
-    crossings: tuple[Crossing, ...]
+    delays: FloatArray  # every crossing delay up to the horizon, increasing
+    directions: NDArray[np.int64]  # +1 / −1 for each
     horizon: float
+
+    @cached_property
+    def segments(self) -> tuple[FloatArray, NDArray[np.int64]]:
+        """Segment starts (0, then every crossing delay) and the root count on each,
+        from one sweep up and one down from the reference delay."""
+        delays = np.concatenate(([0.0], self.delays))
+        counts = np.cumsum(np.concatenate(([0], 2 * self.directions)))  # up to a constant
+        here = int(np.searchsorted(delays, self.reference_delay, side="right")) - 1
+        return delays, counts - counts[here] + self.reference_count
 
     def unstable_roots_at(self, delay: float) -> int:
         """Right-half-plane roots at a delay in [0, horizon] that is not a crossing."""
-        count = self.reference_count
-        for c in self.crossings:
-            if self.reference_delay < c.delay < delay:
-                count += 2 * c.direction
-            elif delay < c.delay < self.reference_delay:
-                count -= 2 * c.direction
-        return count
+        starts, counts = self.segments
+        return int(counts[int(np.searchsorted(starts, delay, side="right")) - 1])
 
     def stable_fraction(self, low: float, high: float) -> float:
         """The share of the delays in [low, high] (within the horizon) that are stable."""
         if high <= low:
-            inside = any(c.delay == low for c in self.crossings)
+            inside = bool(np.any(self.delays == low))
             return 1.0 if self.unstable_roots_at(low) == 0 and not inside else 0.0
-        edges = [low] + [c.delay for c in self.crossings if low < c.delay < high] + [high]
-        stable = sum(b - a for a, b in itertools.pairwise(edges)
-                     if self.unstable_roots_at(0.5 * (a + b)) == 0)
-        return float(stable / (high - low))
+        starts, counts = self.segments
+        ends = np.append(starts[1:], max(self.horizon, high))
+        overlap = np.clip(np.minimum(ends, high) - np.maximum(starts, low), 0.0, None)
+        return float(overlap[counts == 0].sum() / (high - low))
+
+    def gap_to_stable(self, low: float, high: float) -> float:
+        """Distance from [low, high] to the nearest stable delay in [0, horizon] (inf:
+        none; 0: part of the range is stable)."""
+        starts, counts = self.segments
+        ends = np.append(starts[1:], self.horizon)
+        stable = (counts == 0) & (ends > starts)
+        if not stable.any():
+            return math.inf
+        a, b = starts[stable], ends[stable]
+        gaps = np.where(b <= low, low - b, np.where(a >= high, a - high, 0.0))
+        return float(gaps.min())
 
 
 @dataclass(frozen=True)
@@ -140,7 +156,10 @@ class StabilityInterval:
 
     @property
     def delay_map(self) -> DelayMap:
-        return DelayMap(self.nominal_delay, self.unstable_roots, self.crossings, self.horizon)
+        return DelayMap(self.nominal_delay, self.unstable_roots,
+                        np.array([c.delay for c in self.crossings]),
+                        np.array([c.direction for c in self.crossings], dtype=np.int64),
+                        self.horizon)
 
     def stable_fraction(self, low: float, high: float) -> float:
         """The share of the delays in [low, high] at which the loop is stable (1: all)."""
@@ -401,21 +420,37 @@ def _crossing_frequencies(terms: CharacteristicTerms) -> list[list[tuple[float, 
     rows, cols = np.nonzero(sign[:, :-1] * sign[:, 1:] < 0)
     if rows.size == 0:
         return found
-    left, right = w[cols].copy(), w[cols + 1].copy()
     rising = sign[rows, cols] < 0
     sub = _Subset(terms, rows)
-    for _ in range(_BISECTIONS):  # vectorized over every bracket of every candidate
-        mid = 0.5 * (left + right)
-        am, bm = sub.parts_at(mid)
-        below = (np.abs(am) < np.abs(bm)) == rising
-        left = np.where(below, mid, left)
-        right = np.where(below, right, mid)
-    root = 0.5 * (left + right)
+    root = _illinois(sub.log_ratio, w[cols].copy(), w[cols + 1].copy(),
+                     g[rows, cols].copy(), g[rows, cols + 1].copy())
     am, bm = sub.parts_at(root)
     phase = np.angle(-am / bm)
     for r, wr, ph, up in zip(rows, root, phase, rising, strict=True):
         found[int(r)].append((float(wr), float(ph), 1 if up else -1))
     return found
+
+
+def _illinois(f: Any, left: FloatArray, right: FloatArray, f_left: FloatArray,
+              f_right: FloatArray) -> FloatArray:
+    """Roots of f in brackets [left, right] (f changes sign), all at once: regula falsi
+    with the Illinois modification (an end kept twice in a row has its value halved),
+    which converges superlinearly: 7 steps reach machine precision on grid cells."""
+    x = left
+    kept_left_last = np.zeros(left.shape, dtype=bool)
+    kept_right_last = np.zeros(left.shape, dtype=bool)
+    for _ in range(30):
+        x = (left * f_right - right * f_left) / (f_right - f_left)
+        fx = f(x)
+        if np.all(np.abs(fx) <= 1e-12):
+            break
+        moves_left = np.sign(fx) == np.sign(f_left)  # x replaces the left end
+        f_right = np.where(moves_left & kept_right_last, 0.5 * f_right, f_right)
+        f_left = np.where(~moves_left & kept_left_last, 0.5 * f_left, f_left)
+        left, f_left = np.where(moves_left, x, left), np.where(moves_left, fx, f_left)
+        right, f_right = np.where(moves_left, right, x), np.where(moves_left, f_right, fx)
+        kept_right_last, kept_left_last = moves_left, ~moves_left
+    return np.asarray(x)
 
 
 class _Subset:
@@ -424,6 +459,11 @@ class _Subset:
     def __init__(self, terms: CharacteristicTerms, rows: NDArray[np.intp]) -> None:
         self.a0, self.a1, self.b0 = terms.a0[rows], terms.a1[rows], terms.b0[rows]
         self.model_delay = terms.model_delay
+
+    def log_ratio(self, w: FloatArray) -> FloatArray:
+        """log|A| − log|B| at one frequency per row."""
+        a, b = self.parts_at(w)
+        return np.asarray(np.log(np.abs(a)) - np.log(np.abs(b)))
 
     def parts_at(self, w: FloatArray) -> tuple[ComplexArray, ComplexArray]:
         s = 1j * w
@@ -435,14 +475,26 @@ class _Subset:
         return at(self.a0) + at(self.a1) * np.exp(-s * self.model_delay), at(self.b0)
 
 
+def _crossing_arrays(frequencies: list[tuple[float, float, int]],
+                     horizon: float) -> tuple[FloatArray, FloatArray, NDArray[np.int64]]:
+    """Every crossing delay θ = (2πk − φ)/ω ≤ horizon, increasing: (delays, ω, directions)."""
+    if not frequencies:
+        return np.zeros(0), np.zeros(0), np.zeros(0, dtype=np.int64)
+    w, phase, direction = (np.array(v) for v in zip(*frequencies, strict=True))
+    first = np.where(phase <= 0.0, 0, 1)
+    last = np.floor((horizon * w + phase) / (2.0 * math.pi)).astype(np.int64)
+    count = np.maximum(last - first + 1, 0)
+    which = np.repeat(np.arange(w.size), count)
+    k = first[which] + np.arange(which.size) - np.repeat(np.cumsum(count) - count, count)
+    delays = (2.0 * math.pi * k - phase[which]) / w[which]
+    order = np.argsort(delays, kind="stable")
+    return delays[order], w[which][order], direction[which][order].astype(np.int64)
+
+
 def _delays_of(frequencies: list[tuple[float, float, int]], horizon: float) -> list[Crossing]:
-    out = []
-    for w, phase, direction in frequencies:
-        k = 0 if phase <= 0.0 else 1
-        while (delay := (2.0 * math.pi * k - phase) / w) <= horizon:
-            out.append(Crossing(delay, w, direction))
-            k += 1
-    return sorted(out, key=lambda c: c.delay)
+    delays, w, directions = _crossing_arrays(frequencies, horizon)
+    return [Crossing(float(d), float(f), int(k))
+            for d, f, k in zip(delays, w, directions, strict=True)]
 
 
 # ---------------------------------------------------------------------- the API
@@ -559,23 +611,11 @@ def delay_coverage(plant: Plant, structure: Structure, gains: FloatArray, low: f
         if on_axis:
             continue
         roots[i] = count
-        delays = DelayMap(low, count, tuple(_delays_of(frequencies[i], horizon)), horizon)
+        at, _, directions = _crossing_arrays(frequencies[i], horizon)
+        delays = DelayMap(low, count, at, directions, horizon)
         share[i] = delays.stable_fraction(low, high)
-        if share[i] == 0.0:
-            gap[i] = _gap_to_stable(delays, low, high)
-        else:
-            gap[i] = 0.0
+        gap[i] = delays.gap_to_stable(low, high) if share[i] == 0.0 else 0.0
     return Coverage(share, gap, roots)
-
-
-def _gap_to_stable(delays: DelayMap, low: float, high: float) -> float:
-    """Distance from [low, high] to the nearest stable stretch of [0, horizon]."""
-    edges = [0.0, *(c.delay for c in delays.crossings), delays.horizon]
-    best = math.inf
-    for a, b in itertools.pairwise(edges):
-        if b > a and delays.unstable_roots_at(0.5 * (a + b)) == 0:
-            best = min(best, low - b if b <= low else (a - high if a >= high else 0.0))
-    return best
 
 
 def stable_fractions(plant: Plant, structure: Structure, gains: FloatArray, low: float,

@@ -32,7 +32,8 @@ TOP_KEYS = ("name", "root_seed", "seeds", "pop_size", "iterations", "derivative"
 STRUCTURE_KEYS = ("name", "label", "fixed", "bounds", "derivative", "filter_n")
 SCENARIO_KEYS = ("name", *(f.name for f in fields(Scenario)))
 OBJECTIVE_KEYS = ("w1", "w2", "delay_range", "delay_grid", "delay_profiles", "aggregate")
-REPORT_KEYS = ("delay_deltas", "sine_amplitude", "sine_period")
+REPORT_KEYS = ("delay_deltas", "sine_amplitude", "sine_period", "tradeoff_widths",
+               "tradeoff_optimizer", "tradeoff_objective", "tradeoff_seeds")
 LIMITS = {"root_seed": (0, 2**63 - 1), "seeds": (1, 10_000), "pop_size": (2, 10_000),
           "iterations": (1, 100_000)}
 DEFAULTS: dict[str, int | str] = {"name": "campaign", "root_seed": 0, "seeds": 1,
@@ -98,11 +99,20 @@ class ReportSettings:
         delay_deltas: relative plant-delay errors δ of the robustness table, θ(1 + δ).
         sine_amplitude: relative amplitude a of the sine-varying delay θ(1 + a·sin(2πt/P)).
         sine_period: its period P in seconds.
+        tradeoff_widths: half-widths w of the guaranteed ranges θ0·[1 − w, 1 + w] of
+            the robustness trade-off (empty: no trade-off).
+        tradeoff_optimizer, tradeoff_objective: the labels, in this spec, of the
+            optimizer and the objective (its weights) the trade-off tunes with.
+        tradeoff_seeds: seeds per point of the trade-off.
     """
 
     delay_deltas: tuple[float, ...] = (-0.2, -0.1, 0.0, 0.1, 0.2)
     sine_amplitude: float = 0.1
     sine_period: float = 30.0
+    tradeoff_widths: tuple[float, ...] = ()
+    tradeoff_optimizer: str = "hbo"
+    tradeoff_objective: str = "tracking"
+    tradeoff_seeds: int = 3
 
 
 @dataclass(frozen=True)
@@ -160,7 +170,11 @@ class Campaign:
             "objectives": {e.label: e.given for e in self.objectives},
             "report": {"delay_deltas": list(self.report.delay_deltas),
                        "sine_amplitude": self.report.sine_amplitude,
-                       "sine_period": self.report.sine_period},
+                       "sine_period": self.report.sine_period,
+                       "tradeoff_widths": list(self.report.tradeoff_widths),
+                       "tradeoff_optimizer": self.report.tradeoff_optimizer,
+                       "tradeoff_objective": self.report.tradeoff_objective,
+                       "tradeoff_seeds": self.report.tradeoff_seeds},
         }}
 
     def to_toml(self) -> str:
@@ -292,7 +306,20 @@ def _report(entry: object, where: str) -> ReportSettings:
     period = entry.get("sine_period", base.sine_period)
     _require(_is_number(period) and math.isfinite(period) and period > 0,
              f"{where}.sine_period", f"must be finite and > 0, got {period!r}")
-    return ReportSettings(tuple(float(d) for d in deltas), float(amplitude), float(period))
+    widths = entry.get("tradeoff_widths", list(base.tradeoff_widths))
+    _require(isinstance(widths, list) and all(
+        _is_number(w) and 0.0 <= w < 1.0 for w in widths), f"{where}.tradeoff_widths",
+        f"must be a list of half-widths in [0, 1), got {widths!r}")
+    names = {k: entry.get(k, getattr(base, k)) for k in ("tradeoff_optimizer",
+                                                         "tradeoff_objective")}
+    for key, value in names.items():
+        _require(isinstance(value, str), f"{where}.{key}", f"must be a label, got {value!r}")
+    n_seeds = entry.get("tradeoff_seeds", base.tradeoff_seeds)
+    _require(_is_int(n_seeds) and 1 <= n_seeds <= LIMITS["seeds"][1], f"{where}.tradeoff_seeds",
+             f"must be an int in [1, {LIMITS['seeds'][1]}], got {n_seeds!r}")
+    return ReportSettings(tuple(float(d) for d in deltas), float(amplitude), float(period),
+                          tuple(float(w) for w in widths), names["tradeoff_optimizer"],
+                          names["tradeoff_objective"], int(n_seeds))
 
 
 def _unique(entries: Sequence[Entry[Any]], contents: Sequence[str], where: str) -> None:
@@ -370,6 +397,11 @@ def campaign_from_mapping(data: Mapping[str, Any], where: str = "spec") -> Campa
     campaign = Campaign(name=name, derivative=derivative, plants=plants, structures=structures,
                         optimizers=optimizers, scenarios=scenarios, objectives=objectives,
                         report=report, **ints)
+    if report.tradeoff_widths:
+        for key, labels in (("tradeoff_optimizer", [e.label for e in optimizers]),
+                            ("tradeoff_objective", [e.label for e in objectives])):
+            _require(getattr(report, key) in labels, f"{at}.report.{key}",
+                     f"{getattr(report, key)!r} is not a label of this spec ({labels})")
     _require(campaign.size <= MAX_RUNS, where,
              f"{campaign.size} runs exceed the limit of {MAX_RUNS}")
     return campaign

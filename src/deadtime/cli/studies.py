@@ -235,9 +235,10 @@ def tradeoff(args: argparse.Namespace) -> int:
     paths = write_tradeoff(points, out, "tradeoff",
                            f"{plant}: nominal F against the guaranteed delay range "
                            f"({campaign.optimizers[0].value.name}, {campaign.seeds} seeds)")
-    print(f"{'structure':<10} {'range':>6} {'best F':>10} {'median F':>10} {'price':>7}  seeds")
+    print(f"{'structure':<10} {'range':>6} {'best F':>10} {'median F':>10} {'price':>7}  seeds"
+          "  (price: best F against the narrowest range)")
     for row in summarize_tradeoff(points):
-        price = row["price_vs_0"]
+        price = row["price"]
         print(f"{row['structure']:<10} ±{100 * float(row['width']):>4g}% "
               f"{float(row['best_nominal_F']):>10.5g} {float(row['median_nominal_F']):>10.5g} "
               f"{100 * float(price):>+6.1f}%  {row['seeds_found']}/{campaign.seeds}")

@@ -15,7 +15,7 @@ from deadtime.study.result import StudyResult
 from deadtime.study.verdicts import Verdict, judge
 
 TABLES = ("table_gains", "table_cost", "cell_statistics", "rank_sum", "paper_gains_resimulated",
-          "baselines", "robustness", "margins", "verdicts", "runs")
+          "baselines", "robustness", "margins", "tradeoff", "verdicts", "runs")
 
 
 @dataclass(frozen=True)
@@ -43,6 +43,7 @@ def write_report(result: StudyResult, out: Path) -> ReportFiles:
         "baselines": _tables.baselines_table(result),
         "robustness": _tables.robustness_table(result),
         "margins": _tables.margins_table(result),
+        "tradeoff": _tables.tradeoff_table(result),
         "verdicts": _tables.verdicts_table(verdicts),
         "runs": _tables.runs_table(result),
     }
@@ -82,7 +83,11 @@ def _html_report(result: StudyResult, rows: dict[str, list[TableRow]],
            "but <a href='tables/runs.csv'>runs.csv</a>.</p>" if failed else "")
         + "<div class='note'><p>Objectives: "
         + "; ".join(f"<b>{_html.escape(e.label)}</b>: F = {e.given['w1']:g}·IAE + "
-                    f"{e.given['w2']:g}·∫|u|" for e in c.objectives)
+                    f"{e.given['w2']:g}·∫|u|" + (
+                        f", the worst case over true delays {e.value.robustness.describe()} "
+                        "of θ0 (and the listed delay profiles), only for controllers stable "
+                        "at every delay of that range" if e.value.robustness else "")
+                    for e in c.objectives)
         + ". The paper states F = w1·IAE + w2·∫|u| without its weights; with w1 = w2 = 1 over "
         "100 s, switching the controller off (u ≡ 0) scores lower than any controller that "
         "tracks the reference, so the 'paper' rows show what its cost rewards, and the "
@@ -111,8 +116,18 @@ def _html_report(result: StudyResult, rows: dict[str, list[TableRow]],
                      table(rows["baselines"])))
     sections.append(("Robustness to delay mismatch and to a sine-varying delay",
                      table(rows["robustness"])))
-    sections.append(("Stability margins of the HBO controllers (exact delay, loop broken at "
-                     "the plant input)", table(rows["margins"])))
+    sections.append(("Exact delay-stability intervals and margins of every cell's best "
+                     "controller",
+                     "<p>delay_lo, delay_hi: the true plant delays between which the loop is "
+                     "stable (the model keeping θ0), from every crossing of the characteristic "
+                     "roots, not a margin read at one crossover; lo_pct/hi_pct relative to θ0. "
+                     "With several gain crossovers a negative phase margin does not mean "
+                     "instability.</p>" + table(rows["margins"])))
+    sections.append(("The price of robustness: nominal F against a guaranteed delay range",
+                     "<p>Each structure tuned for ranges θ0·[1 − w, 1 + w] over which it must "
+                     "be stable at every delay; best and median F at the nominal delay over "
+                     "the seeds, and the price of the best against the narrowest range.</p>"
+                     + table(rows["tradeoff"])))
     figs = []
     for stem, paths in figure_paths.items():
         png = next(p for p in paths if p.suffix == ".png")

@@ -169,16 +169,20 @@ def robustness(result: StudyResult, objective: str, plant: str) -> Figure:
         for p in points:
             if p.varying:  # the sine-varying delay, as a level line
                 ax.axhline(p.F, color=color, ls="--", lw=1)
-        # the stability boundary from the delay margin: θ + DM ⇔ δ = DM/θ
+        # the exact stability interval's ends, where they fall inside the plotted range
         for m in result.margins:
-            dm = m.margins.delay_margin
-            if m.cell == cell and np.isfinite(dm) and theta > 0 and dm / theta <= 0.3:
-                ax.axvline(100.0 * dm / theta, color=color, ls=":", lw=1.5)
+            iv = m.robustness.interval
+            if m.cell != cell or iv is None or not iv.nominal_stable or theta <= 0:
+                continue
+            for end in (iv.lo, iv.hi):
+                if abs(end / theta - 1.0) <= 0.3:
+                    ax.axvline(100.0 * (end / theta - 1.0), color=color, ls=":", lw=1.5)
     _log_y(ax)
     ax.set_xlabel("plant delay error δ [%] (model delay nominal)")
     ax.set_ylabel(f"F ({objective})")
-    ax.set_title(f"{plant}: best tuned controllers under delay mismatch (× diverged; dashed: "
-                 "sine-varying delay; dotted: θ + delay margin)", fontsize=10)
+    ax.set_title(f"{plant}: best HBO controllers under delay mismatch (× diverged; dashed: "
+                 "sine-varying delay; dotted: ends of the exact stability interval)",
+                 fontsize=10)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     return fig
@@ -202,4 +206,17 @@ def all_figures(result: StudyResult, folder: Path) -> dict[str, list[Path]]:
             for stem, fig in figures:
                 if fig is not None:
                     out[stem] = save(fig, folder, stem)
+    for plant in result.plants:
+        points = [p for p in result.tradeoff if p.plant == plant]
+        if points:
+            from deadtime.report.tradeoff import tradeoff_figure
+
+            settings = result.campaign.report
+            stem = f"tradeoff_{plant}"
+            out[stem] = save(tradeoff_figure(points, f"{plant}: F at the nominal delay against "
+                                             f"the guaranteed delay range "
+                                             f"({settings.tradeoff_optimizer}, "
+                                             f"{settings.tradeoff_seeds} seeds, "
+                                             f"{settings.tradeoff_objective} weights)"),
+                             folder, stem)
     return out

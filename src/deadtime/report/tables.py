@@ -70,14 +70,15 @@ def cost_table(result: StudyResult) -> list[TableRow]:
         objective, plant, structure, optimizer = s.cell
         paper = PAPER_COST.get((_paper_plant(result, plant), optimizer, structure))
         rows.append({"objective": objective, "plant": plant, "optimizer": optimizer,
-                     "structure": structure, "F_best": s.summary["best"],
-                     "F_median": s.summary["median"], "seeds": s.summary["n"],
-                     "paper_F": paper})
+                     "structure": structure, "F_best": s.summary.get("best"),
+                     "F_median": s.summary.get("median"), "seeds": s.summary["n"],
+                     "seeds_failed": s.failed_runs, "paper_F": paper})
     return rows
 
 
 def statistics_table(result: StudyResult) -> list[TableRow]:
-    return [_cell(s.cell) | dict(s.summary) | {"diverged_runs": s.diverged_runs}
+    return [_cell(s.cell) | dict(s.summary) | {"diverged_runs": s.diverged_runs,
+                                               "failed_runs": s.failed_runs}
             for s in result.statistics()]
 
 
@@ -131,7 +132,25 @@ def robustness_table(result: StudyResult) -> list[TableRow]:
 
 
 def margins_table(result: StudyResult) -> list[TableRow]:
-    return [_cell(r.cell) | r.margins.to_dict() for r in result.margins]
+    """Margins and the exact delay-stability interval of every cell's best controller."""
+    rows = []
+    for r in result.margins:
+        d = r.robustness.to_dict()
+        interval = d.pop("delay_interval")
+        lo, hi = interval if isinstance(interval, list) else (None, None)
+        rel_lo, rel_hi = r.robustness.relative_interval()
+        rows.append(_cell(r.cell) | {"delay_lo": lo, "delay_hi": hi,
+                                     "lo_pct": 100 * rel_lo, "hi_pct": 100 * rel_hi}
+                    | {k: d[k] for k in ("nominal_stable", "model_loop_stable", "delay_margin",
+                                         "gain_margin", "phase_margin", "gain_crossings", "ms",
+                                         "gain_crossover", "phase_crossover")})
+    return rows
+
+
+def tradeoff_table(result: StudyResult) -> list[TableRow]:
+    from deadtime.study.tradeoff import summarize_tradeoff
+
+    return [dict(r) for r in summarize_tradeoff(result.tradeoff)]
 
 
 def verdicts_table(verdicts: list[Verdict]) -> list[TableRow]:

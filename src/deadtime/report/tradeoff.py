@@ -46,7 +46,8 @@ def tradeoff_figure(points: Sequence[TradeoffPoint], title: str) -> Figure:
 def write_tradeoff(points: Sequence[TradeoffPoint], out: Path, stem: str,
                    title: str) -> list[Path]:
     """``{stem}.csv`` (every run), ``{stem}_summary.csv`` and the figure (PNG, SVG)."""
-    rows = [{"structure": p.structure, "width": p.width, "seed_index": p.seed_index,
+    rows = [{"plant": p.plant, "structure": p.structure, "width": p.width,
+             "seed_index": p.seed_index,
              "nominal_F": p.nominal_F, "robust_F": p.robust_F, "interval_lo": p.interval[0],
              "interval_hi": p.interval[1], "error": p.error} for p in points]
     write_csv(out / f"{stem}.csv", rows)

@@ -45,8 +45,13 @@ def paper_study_mapping(seeds: int = 5) -> dict[str, Any]:
     minimum is u ≡ 0 (F ≈ 95.6 on G1–G3: the disturbance alone moves y a
     little), so the optimizers switch the controller off. "tracking" weights the
     error 10×, the smallest round weight at which following the reference pays.
-    FPA runs the paper's Table 1 (p = 0.25, step 1: its preset); the paper gives
-    nothing for HBO, whose canonical form is the authors' code.
+    "robust" is "tracking" for controllers that must be stable at every true delay
+    in θ0·[0.8, 1.2] (exactly), scored by their worst F over five delays of that
+    range and the sine-varying delay of the robustness check: what the paper's
+    title ("varying time delay") asks for. FPA runs the paper's Table 1 (p = 0.25,
+    step 1: its preset); the paper gives nothing for HBO, whose canonical form is
+    the authors' code. The report's trade-off tunes each structure with HBO for
+    guaranteed ranges of ±0–30 % on 3 seeds.
     """
     return {"campaign": {
         "name": "paper-study", "root_seed": 2026, "seeds": seeds, "pop_size": 25,
@@ -56,13 +61,18 @@ def paper_study_mapping(seeds: int = 5) -> dict[str, Any]:
                        {"name": "de"}, {"name": "random"}],
         "scenarios": [{"name": "nominal", "t_final": 100.0, "dt": 0.01, "reference": 1.0,
                        "disturbance": 0.1, "disturbance_time": 50.0}],
-        "objectives": {"paper": {"w1": 1.0, "w2": 1.0}, "tracking": {"w1": 10.0, "w2": 1.0}},
+        "objectives": {
+            "paper": {"w1": 1.0, "w2": 1.0}, "tracking": {"w1": 10.0, "w2": 1.0},
+            "robust": {"w1": 10.0, "w2": 1.0, "delay_range": ["-20%", "+20%"],
+                       "delay_profiles": ["sine:mean=100%,amplitude=10%,period=30"]}},
         "report": {"delay_deltas": [-0.2, -0.1, 0.0, 0.1, 0.2], "sine_amplitude": 0.1,
-                   "sine_period": 30.0},
+                   "sine_period": 30.0, "tradeoff_widths": [0.0, 0.05, 0.1, 0.2, 0.3],
+                   "tradeoff_optimizer": "hbo", "tradeoff_objective": "tracking",
+                   "tradeoff_seeds": 3},
     }}
 
 
 def paper_study(seeds: int = 5) -> Campaign:
     """The seed paper's study: G1–G3 × {PI-PD, SP + PI-PD, MSP + PI-PD} × five optimizers
-    × two objectives, ``seeds`` runs per cell with the paper's budget (25 × 30)."""
+    × three objectives, ``seeds`` runs per cell with the paper's budget (25 × 30)."""
     return campaign_from_mapping(paper_study_mapping(seeds), where="paper study")

@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from deadtime.analysis.margins import Margins
+from deadtime.analysis.robustness import LoopRobustness
 from deadtime.campaign.record import RunRecord
 from deadtime.campaign.runs import Cell
 from deadtime.campaign.spec import Campaign
@@ -19,6 +19,7 @@ from deadtime.errors import DeadtimeError
 from deadtime.simulate.scenario import Scenario
 from deadtime.study.robustness import SweepPoint
 from deadtime.study.stats import rank_sum, summarize
+from deadtime.study.tradeoff import TradeoffPoint
 
 CELL_KEYS = ("objective", "plant", "structure", "optimizer")
 
@@ -58,17 +59,21 @@ class RobustnessRow:
 
 @dataclass(frozen=True)
 class MarginsRow:
-    """Exact-delay margins of a cell's best controller."""
+    """Margins and the exact delay-stability interval of a cell's best controller."""
 
     cell: Cell
-    margins: Margins
+    robustness: LoopRobustness
 
 
 @dataclass(frozen=True)
 class CellStatistics:
+    """Final F over a cell's finished runs; ``failed_runs`` found no controller at all
+    (e.g. none stable over a required delay range)."""
+
     cell: Cell
     summary: Mapping[str, float]  # study.stats.summarize: best, median, mean, std, …
     diverged_runs: int
+    failed_runs: int = 0
 
 
 @dataclass(frozen=True)
@@ -100,6 +105,7 @@ class StudyResult:
     paper_gains: list[ReferenceController] = field(default_factory=list)
     robustness: list[RobustnessRow] = field(default_factory=list)
     margins: list[MarginsRow] = field(default_factory=list)
+    tradeoff: list[TradeoffPoint] = field(default_factory=list)
     info: dict[str, str | int | float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -157,9 +163,14 @@ class StudyResult:
 
     # ------------------------------------------------------------------ statistics
     def statistics(self) -> list[CellStatistics]:
-        return [CellStatistics(cell, summarize(self.costs(cell)),
-                               sum(r.diverged for r in self.cell_runs(cell)))
-                for cell in self.cells()]
+        """Every cell of the spec that has runs, finished or not (failed runs counted)."""
+        rows = []
+        for cell in dict.fromkeys(r.labels.cell for r in self.records):
+            costs = self.costs(cell)
+            failed = sum(1 for r in self.failed if r.labels.cell == cell)
+            rows.append(CellStatistics(cell, summarize(costs) if costs else {"n": 0},
+                                       sum(r.diverged for r in self.cell_runs(cell)), failed))
+        return rows
 
     def rank_sums(self) -> list[RankSum]:
         rows = []
@@ -196,7 +207,9 @@ class StudyResult:
         derived: dict[str, list[Any]] = {
                    "statistics": self.statistics(), "rank_sums": self.rank_sums(),
                    "baselines": self.baselines, "paper_gains": self.paper_gains,
-                   "robustness": self.robustness, "margins": self.margins}
+                   "robustness": self.robustness, "tradeoff": self.tradeoff}
         return {"spec": self.campaign.to_mapping(), "info": self.info,
                 "runs": [r.to_dict() for r in self.records]} | {
-                    key: [asdict(row) for row in rows] for key, rows in derived.items()}
+                    key: [asdict(row) for row in rows] for key, rows in derived.items()} | {
+                    "margins": [{"cell": list(m.cell)} | m.robustness.to_dict()
+                                for m in self.margins]}

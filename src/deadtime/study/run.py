@@ -16,6 +16,7 @@ from concurrent.futures import Executor
 
 import numpy as np
 
+from deadtime.analysis import loop_robustness
 from deadtime.campaign.executor import run_campaign
 from deadtime.campaign.spec import Campaign
 from deadtime.campaign.store import Store
@@ -32,6 +33,7 @@ from deadtime.study.result import (
     StudyResult,
 )
 from deadtime.study.robustness import sweep
+from deadtime.study.tradeoff import study_tradeoff_campaign, tradeoff_points
 from deadtime.tuning import amigo_pi, amigo_pid, half_rule_fopdt, half_rule_sopdt, simc_pi, simc_pid
 
 
@@ -99,17 +101,15 @@ def robustness_table(result: StudyResult) -> list[RobustnessRow]:
 
 
 def margins_table(result: StudyResult) -> list[MarginsRow]:
-    """Exact-delay margins of each HBO cell's best controller (loop broken at the plant input)."""
-    from deadtime.analysis import margins
-
+    """Margins (loop broken at the plant input) and the exact delay-stability interval of
+    every cell's best controller."""
     rows = []
     for cell in result.cells():
         best = result.best_run(cell)
-        if best is None or cell[3] != "hbo":
-            continue
-        m = margins(result.campaign.plant(cell[1]), result.campaign.structure(cell[2]),
-                    best.gains, points=20_001)
-        rows.append(MarginsRow(cell, m))
+        assert best is not None
+        rows.append(MarginsRow(cell, loop_robustness(
+            result.campaign.plant(cell[1]), result.campaign.structure(cell[2]), best.gains,
+            points=20_001)))
     return rows
 
 
@@ -129,6 +129,10 @@ def run_study(campaign: Campaign, executor: int | Executor | None = None, *,
     result = StudyResult(campaign, [])  # checks the spec is a study before anything runs
     execution = run_campaign(campaign, executor, store=store, progress=progress)
     result.records = list(execution.records)
+    tradeoff = study_tradeoff_campaign(campaign)
+    if tradeoff is not None:
+        result.tradeoff = tradeoff_points(tradeoff, run_campaign(
+            tradeoff, executor, store=store, progress=progress).records)
     result.baselines = classical_baselines(result)
     result.paper_gains = resimulate_paper_gains(result)
     result.robustness = robustness_table(result)

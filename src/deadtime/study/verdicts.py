@@ -202,6 +202,10 @@ def _hbo_vs_fpa(result: StudyResult, objective: str) -> Verdict:
         for structure in result.structures:
             h = result.costs((objective, plant, structure, "hbo"))
             f = result.costs((objective, plant, structure, "fpa"))
+            if not h or not f:  # e.g. no seed found a controller for a delay range
+                ev.parts.append(f"{plant} {structure}: no finished runs to compare "
+                                f"(HBO {len(h)}, FPA {len(f)})")
+                continue
             _, p = rank_sum(h, f)
             mh, mf = float(np.median(h)), float(np.median(f))
             ev.flags.append(mh < mf and p < ALPHA)
@@ -236,16 +240,29 @@ def _msp_hbo_lowest(result: StudyResult, objective: str) -> Verdict:
 
 
 def _robustness(result: StudyResult, objective: str) -> Verdict:
-    deltas = result.campaign.report.delay_deltas
-    claim = (f"The tuned MSP+PI-PD stays stable, within {DEGRADED:g}× its nominal F, when the "
-             f"plant delay varies by {min(deltas):+.0%} to {max(deltas):+.0%} and under a "
-             f"sine-varying delay (±{result.campaign.report.sine_amplitude:.0%}, period "
-             f"{result.campaign.report.sine_period:g} s); the model delay stays nominal")
+    """The paper's title: judged, per objective, on the best HBO controller of each plant.
+
+    Under a nominal objective this asks whether nominal tuning gives robust
+    controllers; under an objective with a delay range, whether tuning for
+    robustness does. Stable means stable at every delay of the range (the exact
+    interval), not only at the simulated points.
+    """
+    report = result.campaign.report
+    deltas = report.delay_deltas
+    goal = result.objective(objective).robustness
+    tuned = (f"MSP+PI-PD tuned for true delays {goal.describe()} of nominal" if goal
+             else "nominally tuned MSP+PI-PD")
+    claim = (f"The {tuned} stays stable at every plant delay from "
+             f"{min(deltas):+.0%} to {max(deltas):+.0%} of nominal, within {DEGRADED:g}× its "
+             f"nominal F there and under a sine-varying delay (±{report.sine_amplitude:.0%}, "
+             f"period {report.sine_period:g} s); the model delay stays nominal")
     ev = _Evidence()
     for plant in result.plants:
+        theta = result.campaign.plant(plant).delay
+        span = (theta * (1.0 + min(deltas)), theta * (1.0 + max(deltas)))
         for structure in ("pipd", "msp-pipd"):
-            points = [r.point for r in result.robustness
-                      if r.cell == (objective, plant, structure, "hbo")]
+            cell = (objective, plant, structure, "hbo")
+            points = [r.point for r in result.robustness if r.cell == cell]
             if not points:
                 continue
             nominal = next((p.F for p in points if p.delta == 0.0), min(p.F for p in points))
@@ -256,12 +273,21 @@ def _robustness(result: StudyResult, objective: str) -> Verdict:
             diverged = [label(p) for p in points if p.diverged]
             degraded = [label(p) for p in points if not p.diverged and p.F > DEGRADED * nominal]
             worst = max(p.F for p in points)
+            interval = next((m.robustness.interval for m in result.margins if m.cell == cell),
+                            None)
+            covers = interval is not None and interval.nominal_stable \
+                and interval.lo <= span[0] and span[1] <= interval.hi
             if structure == "msp-pipd":
-                ev.flags.append(not diverged and not degraded)
-            ev.data[f"{plant}/{structure}"] = {"diverged_deltas": diverged,
-                                            "degraded_deltas": degraded, "nominal_F": nominal,
-                                            "worst_F": worst}
+                ev.flags.append(covers and not diverged and not degraded)
+            ev.data[f"{plant}/{structure}"] = {
+                "diverged_deltas": diverged, "degraded_deltas": degraded, "nominal_F": nominal,
+                "worst_F": worst, "covers_range": covers,
+                "interval": [interval.lo, interval.hi] if interval is not None else None}
             text = f"{plant} {structure} (HBO): nominal F = {nominal:.4g}, worst {worst:.4g}"
+            if interval is not None and interval.nominal_stable:
+                text += (f"; exactly stable for θ in [{interval.lo:.3g}, {interval.hi:.3g}] s "
+                         f"({100 * (interval.lo / theta - 1):+.0f} % / "
+                         f"{100 * (interval.hi / theta - 1):+.0f} %)")
             if diverged:
                 text += f"; diverges at {', '.join(diverged)}"
             if degraded:
