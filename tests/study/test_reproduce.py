@@ -22,6 +22,7 @@ def reduced_spec(seeds: int = 2, pop_size: int = 6, iterations: int = 4) -> str:
     """The paper study with a small budget, as the TOML a user would write."""
     mapping = paper_study_mapping(seeds)
     mapping["campaign"] |= {"name": "reduced", "pop_size": pop_size, "iterations": iterations}
+    mapping["campaign"]["report"] |= {"tradeoff_widths": [0.0, 0.2], "tradeoff_seeds": 1}
     return campaign_from_mapping(mapping).to_toml()
 
 
@@ -60,7 +61,9 @@ def test_tables_have_the_paper_shape_and_statistics(reduced: Path) -> None:
     assert {"objective", "plant", "optimizer", "structure", "F_best", "F_median",
             "paper_F"} <= set(cost[0])
     # 2 objectives × 3 plants × 3 structures × 5 optimizers
-    assert len(cost) == 90
+    # 3 objectives × 3 plants × 3 structures × 5 optimizers (cells whose every run
+    # failed to find a controller stable over the robust range are still listed)
+    assert len(cost) == 135
     paper = {(r["plant"], r["optimizer"], r["structure"]): r["paper_F"] for r in cost
              if r["objective"] == "paper"}
     assert float(paper[("G1", "hbo", "msp-pipd")]) == PAPER_COST[("G1", "hbo", "msp-pipd")]
@@ -69,6 +72,9 @@ def test_tables_have_the_paper_shape_and_statistics(reduced: Path) -> None:
     stats = read_csv(reduced / "tables" / "cell_statistics.csv")
     assert {"best", "median", "mean", "std", "worst", "iqr", "n"} <= set(stats[0])
     for row in stats:
+        if row["n"] == "0":  # every run of the cell failed: counted, no statistics
+            assert int(row["failed_runs"]) > 0 and row["objective"] == "robust"
+            continue
         assert float(row["best"]) <= float(row["median"]) <= float(row["worst"])
     ranks = read_csv(reduced / "tables" / "rank_sum.csv")
     pairs = {(r["optimizer_a"], r["optimizer_b"]) for r in ranks}
@@ -76,7 +82,7 @@ def test_tables_have_the_paper_shape_and_statistics(reduced: Path) -> None:
     verdicts = read_csv(reduced / "tables" / "verdicts.csv")
     assert {v["verdict"] for v in verdicts} <= {"holds", "partly holds", "does not hold",
                                                 "not tested"}
-    assert len(verdicts) == 12
+    assert len(verdicts) == 18
     resim = read_csv(reduced / "tables" / "paper_gains_resimulated.csv")
     assert {r["diverged"] for r in resim if r["structure"] == "pipd"} == {"True"}
     assert {r["diverged"] for r in resim if r["structure"] == "sp-pipd"} == {"False"}
@@ -87,8 +93,24 @@ def test_tables_have_the_paper_shape_and_statistics(reduced: Path) -> None:
 def test_figures_are_valid_images_and_the_report_references_everything(reduced: Path) -> None:
     html = (reduced / "report.html").read_text()
     pngs = sorted((reduced / "figures").glob("*.png"))
-    # per objective and plant: convergence, box plot, robustness, HBO vs FPA, 2 responses
-    assert len(pngs) == 2 * 3 * 6
+    names = {p.stem for p in pngs}
+    runs = json.loads((reduced / "results.json").read_text())["runs"]
+    done = {(r["objective"], r["plant"], r["structure"], r["optimizer"]) for r in runs
+            if r["status"] == "done"}
+    expected = set()
+    for objective in ("paper", "tracking", "robust"):
+        for plant in ("G1", "G2", "G3"):
+            tag = f"{objective}_{plant}"
+            expected |= {f"convergence_{tag}", f"boxplot_{tag}", f"robustness_{tag}"}
+            # the response comparisons need both cells they compare
+            for o in ("hbo", "fpa"):
+                if {(objective, plant, s, o) for s in ("pipd", "msp-pipd")} <= done:
+                    expected.add(f"response_{tag}_{o}")
+            if {(objective, plant, "msp-pipd", o) for o in ("hbo", "fpa")} <= done:
+                expected.add(f"msp_hbo_vs_fpa_{tag}")
+    expected |= {f"tradeoff_{plant}" for plant in ("G1", "G2", "G3")}
+    assert names == expected
+    assert len(names) >= 3 * 3 * 3 + 2 * 3 * 3 + 3
     for png in pngs:
         assert png_size(png) == (900, 500)
         assert png.with_suffix(".svg").read_text().lstrip().startswith("<?xml")
@@ -101,10 +123,15 @@ def test_figures_are_valid_images_and_the_report_references_everything(reduced: 
 
 def test_results_json_has_every_run_and_its_seed(reduced: Path) -> None:
     data = json.loads((reduced / "results.json").read_text())
-    assert len(data["runs"]) == 2 * 3 * 3 * 5 * 2
+    assert len(data["runs"]) == 3 * 3 * 3 * 5 * 2
     assert data["spec"]["campaign"]["root_seed"] == 2026
     assert len({r["run_id"] for r in data["runs"]}) == len(data["runs"])
-    assert all(len(r["history_best"]) == 5 for r in data["runs"])
+    assert all(len(r["history_best"]) == 5 for r in data["runs"] if r["status"] == "done")
+    failed = [r for r in data["runs"] if r["status"] == "failed"]
+    # only robust runs can fail here: no controller of the tiny budget was stable
+    # over the whole ±20 % range, which the error says
+    assert all(r["objective"] == "robust" and "stable over the whole delay range"
+               in r["error"] for r in failed)
     # Every run's generator is in the file: re-running one by hand gives its F.
     from deadtime import tune
 

@@ -24,6 +24,7 @@ def _spec(tmp_path: Path, **changes: Any) -> Path:
     mapping["campaign"] |= {"name": "small", "pop_size": 8, "iterations": 12,
                             "plants": ["G1", "G2"], "structures": ["pipd", "msp-pipd"],
                             "optimizers": [{"name": "hbo"}, {"name": "pso"}]} | changes
+    mapping["campaign"]["report"] |= {"tradeoff_widths": [0.0, 0.2], "tradeoff_seeds": 1}
     path = tmp_path / "small.toml"
     path.write_text(campaign_from_mapping(mapping).to_toml())
     return path
@@ -48,7 +49,9 @@ def _stored(path: Path) -> int:
 
 def test_a_killed_study_resumes_to_the_same_results(tmp_path: Path) -> None:
     spec = _spec(tmp_path)
-    total = 2 * 2 * 2 * 2 * 3
+    # the study's runs (2 plants × 2 structures × 2 optimizers × 3 objectives × 3 seeds)
+    # and its trade-off's (2 plants × 2 structures × 2 widths × 1 seed), all in the store
+    total = 2 * 2 * 2 * 3 * 3 + 2 * 2 * 2
     store = tmp_path / "study.sqlite"
     out = tmp_path / "resumed"
     cmd = [sys.executable, "-m", "deadtime.cli", "reproduce", "--config", str(spec), "--out",

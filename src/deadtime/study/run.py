@@ -129,10 +129,12 @@ def run_study(campaign: Campaign, executor: int | Executor | None = None, *,
     result = StudyResult(campaign, [])  # checks the spec is a study before anything runs
     execution = run_campaign(campaign, executor, store=store, progress=progress)
     result.records = list(execution.records)
+    computed, from_store = execution.computed, execution.skipped
     tradeoff = study_tradeoff_campaign(campaign)
     if tradeoff is not None:
-        result.tradeoff = tradeoff_points(tradeoff, run_campaign(
-            tradeoff, executor, store=store, progress=progress).records)
+        extra = run_campaign(tradeoff, executor, store=store, progress=progress)
+        result.tradeoff = tradeoff_points(tradeoff, extra.records)
+        computed, from_store = computed + extra.computed, from_store + extra.skipped
     result.baselines = classical_baselines(result)
     result.paper_gains = resimulate_paper_gains(result)
     result.robustness = robustness_table(result)
@@ -142,7 +144,7 @@ def run_study(campaign: Campaign, executor: int | Executor | None = None, *,
 
     result.info = {
         "seconds": time.perf_counter() - start, "runs": len(execution.records),
-        "computed": execution.computed, "from_store": execution.skipped,
+        "computed": computed, "from_store": from_store,
         "failed": len(result.failed),
         "executor": type(executor).__name__ if isinstance(executor, Executor) else (
             "serial" if executor in (None, 1) else f"process:{executor}"),
