@@ -175,3 +175,20 @@ def test_random_loops_agree_with_long_simulations() -> None:
         assert stable == iv.nominal_stable, (key, plant, true.delay, gains)
         checked += 1
     assert checked >= 50
+
+
+def test_coverage_is_the_same_to_the_last_bit_alone_or_in_a_batch() -> None:
+    # Tuning in lockstep evaluates candidates of several runs in one call: a
+    # candidate's coverage must not depend on its neighbours.
+    from deadtime.analysis.delay_stability import delay_coverage
+
+    structure = make_structure("msp-pipd", model_plant=G2)
+    rng = np.random.default_rng(2)
+    low, high = np.array(structure.bounds).T
+    full = structure.expand(low + (high - low) * rng.random((30, len(low))) ** 2)
+    batch = delay_coverage(G2, structure, full, 4.0, 6.0)
+    assert 0 < int(np.sum(batch.share == 1.0)) and np.any((batch.share > 0) & (batch.share < 1))
+    for i in range(len(full)):
+        alone = delay_coverage(G2, structure, full[i:i + 1], 4.0, 6.0)
+        assert alone.share[0] == batch.share[i] and alone.roots[0] == batch.roots[i], i
+        assert alone.gap[0] == batch.gap[i] or (np.isinf(alone.gap[0]) and np.isinf(batch.gap[i]))

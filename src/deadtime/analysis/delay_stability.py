@@ -55,7 +55,7 @@ Tail = tuple[float, ComplexArray]  # (ω_K, roots of the principal polynomial)
 _TAIL_RATIO = 0.5
 # Phase steps on the argument-principle grid are refined until below this.
 _MAX_PHASE_STEP = math.pi / 4
-# The crossing scan starts this far below the highest frequency that matters.
+# The argument-principle grid starts this far below ω_K.
 _DECADES_BELOW = 7
 
 
@@ -327,6 +327,24 @@ def _tail_start(principal: FloatArray, others: Sequence[FloatArray]) -> Tail:
     return float(fine[np.flatnonzero(ratio(fine) < _TAIL_RATIO)[0]]), roots
 
 
+def _scan_grid(w_max: float, model_delay: float) -> FloatArray:
+    """Frequencies for the crossing scan: a fixed log ladder (100 per decade from
+    1e-6 rad/s) and, with a model delay, multiples of π/(16 θm) (|A| ripples with
+    period 2π/θm), both up to ``w_max``.
+
+    The points below any ω do not depend on ``w_max``: a candidate scanned alone or
+    in a batch (whose ``w_max`` is the largest ω_K) meets the same grid below its
+    own ω_K, above which there is no crossing, so it gets the same crossings to the
+    last bit (tuning in lockstep relies on it).
+    """
+    ladder = 10.0 ** (np.arange(-600, 100 * math.log10(w_max) + 1) / 100.0)
+    points = [ladder[ladder <= w_max], [w_max]]
+    if model_delay > 0.0:
+        step = math.pi / (16.0 * model_delay)
+        points.append(step * np.arange(1, math.floor(w_max / step) + 1))
+    return np.unique(np.concatenate(points))
+
+
 def _phase_grid(w_max: float, rate: float) -> FloatArray:
     """0, a log grid at low frequency and a linear grid fine enough for phase
     that turns at ``rate`` rad per rad/s."""
@@ -411,7 +429,7 @@ def _crossing_frequencies(terms: CharacteristicTerms) -> list[list[tuple[float, 
     w_hi = max((terms.tail(i)[0] for i in range(n) if feedback[i]), default=0.0)
     if w_hi == 0.0:
         return [[] for _ in range(n)]
-    w = _phase_grid(w_hi, 2.0 * terms.model_delay)[1:]
+    w = _scan_grid(w_hi, terms.model_delay)
     a, b = terms.parts(w)
     with np.errstate(divide="ignore"):
         g = np.log(np.abs(a)) - np.log(np.abs(b))
@@ -435,21 +453,29 @@ def _illinois(f: Any, left: FloatArray, right: FloatArray, f_left: FloatArray,
               f_right: FloatArray) -> FloatArray:
     """Roots of f in brackets [left, right] (f changes sign), all at once: regula falsi
     with the Illinois modification (an end kept twice in a row has its value halved),
-    which converges superlinearly: 7 steps reach machine precision on grid cells."""
-    x = left
+    which converges superlinearly: 7 steps reach machine precision on grid cells.
+
+    Each bracket stops on its own (|f| ≤ 1e-12), so its root does not depend on the
+    other brackets of the call.
+    """
+    x = 0.5 * (left + right)
+    done = np.zeros(left.shape, dtype=bool)
     kept_left_last = np.zeros(left.shape, dtype=bool)
     kept_right_last = np.zeros(left.shape, dtype=bool)
     for _ in range(30):
-        x = (left * f_right - right * f_left) / (f_right - f_left)
+        step = (left * f_right - right * f_left) / (f_right - f_left)
+        x = np.where(done, x, step)
         fx = f(x)
-        if np.all(np.abs(fx) <= 1e-12):
+        done |= np.abs(fx) <= 1e-12
+        if done.all():
             break
-        moves_left = np.sign(fx) == np.sign(f_left)  # x replaces the left end
+        moves_left = (np.sign(fx) == np.sign(f_left)) & ~done  # x replaces the left end
+        moves_right = ~moves_left & ~done
         f_right = np.where(moves_left & kept_right_last, 0.5 * f_right, f_right)
-        f_left = np.where(~moves_left & kept_left_last, 0.5 * f_left, f_left)
+        f_left = np.where(moves_right & kept_left_last, 0.5 * f_left, f_left)
         left, f_left = np.where(moves_left, x, left), np.where(moves_left, fx, f_left)
-        right, f_right = np.where(moves_left, right, x), np.where(moves_left, f_right, fx)
-        kept_right_last, kept_left_last = moves_left, ~moves_left
+        right, f_right = np.where(moves_right, x, right), np.where(moves_right, fx, f_right)
+        kept_right_last, kept_left_last = moves_left, moves_right
     return np.asarray(x)
 
 
