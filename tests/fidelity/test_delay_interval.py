@@ -186,6 +186,8 @@ def test_coverage_is_the_same_to_the_last_bit_alone_or_in_a_batch() -> None:
     rng = np.random.default_rng(2)
     low, high = np.array(structure.bounds).T
     full = structure.expand(low + (high - low) * rng.random((30, len(low))) ** 2)
+    full[[3, 17]] = structure.gains_from_mapping(  # robust-tuned: covers 4–6 s
+        {"Kp1": 0.69596, "Ki": 2.0, "Kd": 1.7022, "Kp2": 0.0, "Kc1": 3.087, "Kc2": 0.0})
     batch = delay_coverage(G2, structure, full, 4.0, 6.0)
     assert 0 < int(np.sum(batch.share == 1.0)) and np.any((batch.share > 0) & (batch.share < 1))
     for i in range(len(full)):

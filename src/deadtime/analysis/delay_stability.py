@@ -338,10 +338,10 @@ def _scan_grid(w_max: float, model_delay: float) -> FloatArray:
     last bit (tuning in lockstep relies on it).
     """
     ladder = 10.0 ** (np.arange(-600, 100 * math.log10(w_max) + 1) / 100.0)
-    points = [ladder[ladder <= w_max], [w_max]]
+    points: list[FloatArray] = [ladder[ladder <= w_max], np.array([w_max])]
     if model_delay > 0.0:
         step = math.pi / (16.0 * model_delay)
-        points.append(step * np.arange(1, math.floor(w_max / step) + 1))
+        points.append(step * np.arange(1, math.floor(w_max / step) + 1, dtype=np.float64))
     return np.unique(np.concatenate(points))
 
 
