@@ -68,7 +68,7 @@ BAD: list[tuple[list[str], str]] = [
      "not both"),
     (["tune", "--plant", "G2", "--structure", "msp-pipd", "--optimizer", "pso", "--pop", "4",
       "--iterations", "1", "--fix", "Kd=0", "--delay-range", "-95%:+400%", "--out", "OUT"],
-     "the widest stable interval met was ["),
+     "the best one found is stable on ["),
     ([*MAR, "--gains", "Kp1=1"], "missing gains"),
     (["margins", "--plant", "s/(s+1)", "--structure", "pipd", "--gains", G], "OK"),
     (["reproduce", "--out", "OUT", "--seeds", "0"], "seeds"),

@@ -21,11 +21,12 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import brentq
 
+from deadtime.analysis.roots import illinois
 from deadtime.plant.model import Plant
 from deadtime.structures.base import KC1, KC2, KD, KI, KPY, Structure
 
@@ -80,9 +81,10 @@ class Margins:
         return asdict(self)
 
 
-def _crossings(x: NDArray[np.float64], f: NDArray[np.float64]) -> list[int]:
+def _brackets(f: NDArray[np.float64]) -> NDArray[np.intp]:
+    """Indices i where f changes sign between grid points i and i + 1."""
     sign = np.sign(f)
-    return [int(i) for i in np.flatnonzero(sign[:-1] * sign[1:] < 0)]
+    return np.flatnonzero(sign[:-1] * sign[1:] < 0)
 
 
 def margins(plant: Plant, structure: Structure, gains: Mapping[str, float], *,
@@ -90,61 +92,76 @@ def margins(plant: Plant, structure: Structure, gains: Mapping[str, float], *,
             points: int = 200_001) -> Margins:
     """Gain, phase and delay margins and Ms of the loop broken at the plant input.
 
-    Crossings are located on a log grid and refined with Brent's method.
+    Crossings are located on a log grid of ``points`` frequencies and refined all
+    at once (Illinois regula falsi in log ω); the sensitivity peak by golden-section
+    search around the grid's maximum.
     """
     logw = np.linspace(math.log10(omega_min), math.log10(omega_max), points)
-    w = 10.0**logw
 
-    def L(lw: float) -> complex:
-        return complex(loop_response(plant, structure, gains, [10.0**lw])[0])
+    def L(lw: NDArray[np.float64]) -> ComplexArray:
+        return loop_response(plant, structure, gains, 10.0**lw)
 
-    resp = loop_response(plant, structure, gains, w)
-    mag = np.abs(resp)
+    resp = L(logw)
+    with np.errstate(divide="ignore"):
+        log_mag = np.log(np.abs(resp))  # |L| = 0 gives −inf: no crossing there
     # gain crossovers: |L| = 1
-    pms, dms, wgs = [], [], []
-    for i in _crossings(logw, np.log(np.maximum(mag, 1e-300))):  # |L| = 0: no crossing
-        lw = brentq(lambda x: math.log(max(abs(L(x)), 1e-300)), logw[i], logw[i + 1],
-                    xtol=1e-14)
-        value = L(lw)
-        pm = math.degrees(math.atan2(value.imag, value.real)) + 180.0  # in (0, 360)
-        pm = (pm + 180.0) % 360.0 - 180.0  # in [-180, 180)
-        wg = 10.0**lw
-        pms.append(pm)
-        wgs.append(wg)
-        dms.append(math.radians(pm % 360.0) / wg)
+    i = _brackets(np.where(np.isfinite(log_mag), log_mag, -1e300))
+    lw = illinois(lambda x: np.log(np.abs(L(x))), logw[i], logw[i + 1], log_mag[i],
+                  log_mag[i + 1])
+    value = L(lw)
+    pm = np.degrees(np.arctan2(value.imag, value.real)) + 180.0  # in (0, 360]
+    pms = (pm + 180.0) % 360.0 - 180.0  # in [-180, 180)
+    wgs = 10.0**lw
+    dms = np.radians(pms % 360.0) / wgs
     # phase crossovers: Im L = 0 with Re L < 0
-    gms, wps = [], []
-    for i in _crossings(logw, resp.imag):
-        if resp.real[i] >= 0 and resp.real[i + 1] >= 0:
-            continue
-        lw = brentq(lambda x: L(x).imag, logw[i], logw[i + 1], xtol=1e-14)
-        value = L(lw)
-        if value.real < 0:
-            gms.append(1.0 / abs(value))
-            wps.append(10.0**lw)
-    sens = np.abs(1.0 / (1.0 + resp))
-    k = int(np.argmax(sens))
-    if 0 < k < len(w) - 1:  # refine the peak
-        from scipy.optimize import minimize_scalar
-
-        res = minimize_scalar(lambda x: -abs(1.0 / (1.0 + L(x))), bounds=(logw[k - 1],
-                              logw[k + 1]), method="bounded", options={"xatol": 1e-12})
-        ms, wms = float(-res.fun), 10.0 ** float(res.x)
-    else:
-        ms, wms = float(sens[k]), float(w[k])
+    i = _brackets(resp.imag)
+    i = i[(resp.real[i] < 0) | (resp.real[i + 1] < 0)]
+    lp = illinois(lambda x: L(x).imag, logw[i], logw[i + 1], resp.imag[i], resp.imag[i + 1])
+    value = L(lp)
+    left = value.real < 0
+    gms, wps = 1.0 / np.abs(value[left]), 10.0**lp[left]
+    ms, wms = _sensitivity_peak(L, logw, resp)
     # With several crossings (predictor loops have many), report the one closest to
     # instability, as python-control's stability_margins does: the phase margin
     # nearest 0° and the gain margin nearest 1. The delay margin is the least
     # PM_i/ω_i over all gain crossovers (PM_i taken in [0°, 360°)).
-    ig = int(np.argmin(np.abs(pms))) if pms else -1
-    ip = int(np.argmin(np.abs(np.log(gms)))) if gms else -1
+    ig = int(np.argmin(np.abs(pms))) if pms.size else -1
+    ip = int(np.argmin(np.abs(np.log(gms)))) if gms.size else -1
     return Margins(
-        gain_margin=gms[ip] if gms else math.inf,
-        phase_margin=pms[ig] if pms else math.inf,
-        delay_margin=min(dms) if dms else math.inf,
+        gain_margin=float(gms[ip]) if gms.size else math.inf,
+        phase_margin=float(pms[ig]) if pms.size else math.inf,
+        delay_margin=float(dms.min()) if dms.size else math.inf,
         ms=ms,
-        gain_crossover=wgs[ig] if pms else math.nan,
-        phase_crossover=wps[ip] if gms else math.nan,
+        gain_crossover=float(wgs[ig]) if pms.size else math.nan,
+        phase_crossover=float(wps[ip]) if gms.size else math.nan,
         ms_frequency=wms,
-        gain_crossings=len(pms),
+        gain_crossings=int(pms.size),
     )
+
+
+def _sensitivity_peak(L: Any, logw: NDArray[np.float64],
+                      resp: ComplexArray) -> tuple[float, float]:
+    """max |1/(1 + L)|: the grid's maximum, refined by golden-section search."""
+    sens = np.abs(1.0 / (1.0 + resp))
+    k = int(np.argmax(sens))
+    if not 0 < k < len(logw) - 1:
+        return float(sens[k]), float(10.0 ** logw[k])
+    a, b = float(logw[k - 1]), float(logw[k + 1])
+    ratio = (math.sqrt(5.0) - 1.0) / 2.0
+
+    def value(x: float) -> float:
+        return float(np.abs(1.0 / (1.0 + L(np.array([x]))[0])))
+
+    c, d = b - ratio * (b - a), a + ratio * (b - a)
+    fc, fd = value(c), value(d)
+    while b - a > 1e-12:
+        if fc > fd:
+            b, d, fd = d, c, fc
+            c = b - ratio * (b - a)
+            fc = value(c)
+        else:
+            a, c, fc = c, d, fd
+            d = a + ratio * (b - a)
+            fd = value(d)
+    x = 0.5 * (a + b)
+    return max(value(x), float(sens[k])), 10.0**x

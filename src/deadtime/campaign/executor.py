@@ -34,7 +34,7 @@ from deadtime.campaign.spec import Campaign
 from deadtime.errors import DeadtimeError, WorkerDied
 from deadtime.simulate.kernel import VECTOR_LANES
 from deadtime.simulate.simulator import kernel_key, warm_kernels
-from deadtime.tuning.tune import tune
+from deadtime.tuning.tune import tune_many
 
 if TYPE_CHECKING:
     from deadtime.campaign.store import Store
@@ -54,27 +54,60 @@ def local_pool(workers: int) -> ProcessPoolExecutor:
                                mp_context=multiprocessing.get_context(method))
 
 
+# Runs of one cell (the same content but the seed) tuned together in lockstep: a
+# sequential optimizer's candidates of this many runs fill one vector block.
+LOCKSTEP = VECTOR_LANES
+
+
 def run_or_fail(run: Run) -> RunRecord:
-    """The worker: a run's record, or the error it raised (one bad run never stops the rest)."""
+    """The worker for one run: its record, or the error it raised."""
+    return run_group([run])[0]
+
+
+def run_group(runs: Sequence[Run]) -> list[RunRecord]:
+    """The worker: runs that differ only in their seed, tuned in lockstep (each result
+    equals the run alone); a record per run, or the error it raised (one bad run never
+    stops the others). The group's wall time is shared out evenly."""
     from deadtime import __version__
 
     start = time.perf_counter()
-    record = RunRecord(run.run_id, run.labels, "failed", run.root_seed, run.spawn_key,
-                       __version__)
+    first = runs[0]
+    blank = [RunRecord(r.run_id, r.labels, "failed", r.root_seed, r.spawn_key, __version__)
+             for r in runs]
     try:
-        result = tune(run.plant, run.structure, run.optimizer, scenario=run.scenario,
-                      objective=run.objective, max_iter=run.iterations, seed=run.seed())
-    except Exception as exc:  # recorded, by design
-        return replace(record, error=f"{type(exc).__name__}: {exc}",
-                       traceback=traceback.format_exc(limit=5),
-                       seconds=time.perf_counter() - start)
-    opt = result.optimization
-    h = opt.history
-    return replace(
-        record, status="done", gains=result.gains, fun=result.fun, metrics=result.metrics,
-        convergence=Convergence(tuple(int(v) for v in h.nit), tuple(int(v) for v in h.nfev),
-                                tuple(float(v) for v in h.best)),
-        nfev=opt.nfev, nit=opt.nit, message=opt.message, seconds=time.perf_counter() - start)
+        results = tune_many(first.plant, first.structure, first.optimizer,
+                            [r.seed() for r in runs], scenario=first.scenario,
+                            objective=first.objective, max_iter=first.iterations)
+    except Exception as exc:  # recorded, by design: the same error for the whole group
+        seconds = (time.perf_counter() - start) / len(runs)
+        error, trace = f"{type(exc).__name__}: {exc}", traceback.format_exc(limit=5)
+        return [replace(b, error=error, traceback=trace, seconds=seconds) for b in blank]
+    seconds = (time.perf_counter() - start) / len(runs)
+    records = []
+    for record, result in zip(blank, results, strict=True):
+        if isinstance(result, Exception):
+            records.append(replace(record, error=f"{type(result).__name__}: {result}",
+                                   seconds=seconds))
+            continue
+        opt, h = result.optimization, result.optimization.history
+        records.append(replace(
+            record, status="done", gains=result.gains, fun=result.fun,
+            metrics=result.metrics,
+            convergence=Convergence(tuple(int(v) for v in h.nit),
+                                    tuple(int(v) for v in h.nfev),
+                                    tuple(float(v) for v in h.best)),
+            nfev=opt.nfev, nit=opt.nit, message=opt.message, seconds=seconds))
+    return records
+
+
+def lockstep_groups(runs: Sequence[Run], size: int = LOCKSTEP) -> list[list[Run]]:
+    """Runs grouped by their content without the seed, in run order, at most ``size``
+    each: the work items of ``execute``."""
+    cells: dict[str, list[Run]] = {}
+    for run in runs:
+        cells.setdefault(run.seedless, []).append(run)
+    return [members[i:i + size] for members in cells.values()
+            for i in range(0, len(members), size)]
 
 
 @dataclass(frozen=True)
@@ -139,18 +172,20 @@ def execute(runs: Sequence[Run], executor: int | Executor | None = None, *,
         if resolve_workers(executor) > 1 and len(pending) > 1:
             pool, owned = local_pool(executor), True
     try:
+        groups = lockstep_groups(pending)
         if pool is None:
-            outcomes: Iterator[RunRecord] = (run_or_fail(r) for r in pending)
+            outcomes: Iterator[list[RunRecord]] = (run_group(g) for g in groups)
         else:
             for _ in _as_completed(pool, warm_kernels, _warm_jobs(pending)):
                 pass
-            outcomes = _as_completed(pool, run_or_fail, pending)
-        for record in outcomes:
-            if store is None or store.add(record):
-                fresh[record.run_id] = record
-            else:  # another process stored it first: keep theirs
-                stored[record.run_id] = store.records_by_id([record.run_id])[record.run_id]
-            bar.update(1)
+            outcomes = _as_completed(pool, run_group, groups)
+        for records_of_group in outcomes:
+            for record in records_of_group:
+                if store is None or store.add(record):
+                    fresh[record.run_id] = record
+                else:  # another process stored it first: keep theirs
+                    stored[record.run_id] = store.records_by_id([record.run_id])[record.run_id]
+                bar.update(1)
     finally:
         bar.close()
         if owned and pool is not None:  # close only the pools made here

@@ -125,6 +125,11 @@ def run_id(content: Mapping[str, JSONValue], root_seed: int, seed_index: int) ->
     return hashlib.sha256(canonical_json(whole).encode()).hexdigest()[:20]
 
 
+def content_digest(content: Mapping[str, JSONValue]) -> str:
+    """SHA-256 (hex) of a run's content without its seed: the same for all its seeds."""
+    return hashlib.sha256(canonical_json(content).encode()).hexdigest()
+
+
 def spawn_key(content: Mapping[str, JSONValue], seed_index: int) -> tuple[int, ...]:
     digest = hashlib.sha256(canonical_json(content).encode()).digest()
     words = tuple(int.from_bytes(digest[4 * i:4 * i + 4], "little") for i in range(4))

@@ -192,7 +192,7 @@ def reproduce(args: argparse.Namespace) -> int:
                 result = run_study(campaign, executor, store=store)
         else:
             result = run_study(campaign, executor)
-    files = write_report(result, out)
+        files = write_report(result, out, executor)
     print(f"{len(result.records)} runs in {result.info['seconds']:.1f} s; report: "
           f"{files.report}")
     if result.failed:

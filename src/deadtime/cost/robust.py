@@ -100,10 +100,8 @@ def delay_set_cost(
 
 @dataclass
 class CoverageLog:
-    """What a guaranteed robust cost has seen: its best coverage of the range so far."""
+    """How many candidates a guaranteed robust cost has seen, and rejected unsimulated."""
 
-    best_fraction: float = -1.0
-    best_free: FloatArray | None = None
     evaluated: int = 0
     rejected: int = 0
 
@@ -129,7 +127,7 @@ class GuaranteedRobustCost:
         structure: the loop.
         scenario: the scenario every member shares (its delay profile is replaced).
         objective: F's weights and the ``DelayRobustness``.
-        log: the best coverage seen, for the error when nothing covers the range.
+        log: how many candidates it has seen and rejected without simulating.
     """
 
     plant: Plant
@@ -201,29 +199,24 @@ class GuaranteedRobustCost:
         covered = share == 1.0
         if covered.any():
             out[covered] = self._members(x[covered])
-        log = self.log
-        log.evaluated += len(x)
-        log.rejected += int((~covered).sum())
-        i = int(np.argmax(share))
-        if share[i] > log.best_fraction:
-            log.best_fraction, log.best_free = float(share[i]), x[i].copy()
+        self.log.evaluated += len(x)
+        self.log.rejected += int((~covered).sum())
         return out
 
-    def uncovered_message(self) -> str:
-        """Why no controller was found: the widest stable interval the search met."""
+    def uncovered_message(self, free: ArrayLike) -> str:
+        """Why a run found no controller: how far its best candidate got."""
         low, high = self._range
+        x = np.atleast_2d(np.asarray(free, dtype=float))
         text = (f"no {self.structure.key} controller found is stable over the whole delay "
                 f"range [{low:.4g}, {high:.4g}] s")
-        if self.log.best_free is not None:
-            gains = dict(zip(self.structure.gain_names,
-                             self.structure.expand(self.log.best_free[None, :])[0], strict=True))
-            interval = stability_interval(self.plant, self.structure, gains)
-            if interval.nominal_stable:
-                theta = self.plant.delay
-                text += (f"; the widest stable interval met was [{interval.lo:.4g}, "
-                         f"{interval.hi:.4g}] s ({100 * (interval.lo / theta - 1):+.0f}% to "
-                         f"{100 * (interval.hi / theta - 1):+.0f}% of θ0 = {theta:g} s)")
-            else:
-                text += (f"; the best candidate met was stable on "
-                         f"{100 * self.log.best_fraction:.0f}% of it")
+        gains = dict(zip(self.structure.gain_names, self.structure.expand(x)[0], strict=True))
+        interval = stability_interval(self.plant, self.structure, gains)
+        theta = self.plant.delay
+        if interval.nominal_stable:
+            text += (f"; the best one found is stable on [{interval.lo:.4g}, "
+                     f"{interval.hi:.4g}] s ({100 * (interval.lo / theta - 1):+.0f}% to "
+                     f"{100 * (interval.hi / theta - 1):+.0f}% of θ0 = {theta:g} s)")
+        else:
+            text += (f"; the best one found is stable on {100 * self.coverage(x)[0]:.0f}% of "
+                     "it")
         return text + ": narrow the range, or give the search more budget or wider bounds"

@@ -18,7 +18,7 @@ from deadtime.optimize.base import History, IterationInfo, Optimizer, OptimizeRe
 from deadtime.optimize.baselines import DE, PSO, RandomSearch
 from deadtime.optimize.fpa import FPA, levy_steps, mantegna_sigma
 from deadtime.optimize.hbo import HBO, colleague_range, hbo_gamma, heap_parent
-from deadtime.optimize.minimize import minimize
+from deadtime.optimize.minimize import OptimizationRun, minimize, minimize_many
 
 _REGISTRY: dict[str, type[Optimizer]] = {}
 
@@ -97,6 +97,7 @@ __all__ = [
     "PSO",
     "History",
     "IterationInfo",
+    "OptimizationRun",
     "OptimizeResult",
     "Optimizer",
     "RandomSearch",
@@ -108,6 +109,7 @@ __all__ = [
     "make_optimizer",
     "mantegna_sigma",
     "minimize",
+    "minimize_many",
     "optimizer_names",
     "register",
 ]

@@ -41,6 +41,102 @@ def _iterations(optimizer: Optimizer, budget: int | None, max_iter: int | None) 
     return min(limits)
 
 
+class OptimizationRun:
+    """One optimizer run as explicit state: ask for candidates, tell their costs.
+
+    ``minimize`` drives one; ``minimize_many`` drives several in lockstep. All
+    the bookkeeping (non-finite costs, history, callback, message) lives here,
+    so a run gives the same result whoever drives it.
+    """
+
+    def __init__(self, optimizer: Optimizer, lower: FloatArray, upper: FloatArray,
+                 iterations: int, seed: int | np.random.SeedSequence | None,
+                 callback: Callable[[IterationInfo], Any] | None = None) -> None:
+        # population, candidates, velocities/previous, random draws: ~8 arrays of (N, d)
+        need = 8 * 8 * optimizer.pop_size * lower.size
+        if need > MAX_STATE_BYTES:
+            raise DeadtimeError(
+                f"{optimizer.name}: pop_size {optimizer.pop_size} in {lower.size} dimensions "
+                f"needs about {need / 1024**3:.1f} GiB of optimizer state; the limit is "
+                f"{MAX_STATE_BYTES / 1024**3:.0f} GiB"
+            )
+        if isinstance(seed, int | np.integer) and not isinstance(seed, bool) and seed < 0:
+            raise DeadtimeError(f"seed must be >= 0, got {seed}")
+        self.optimizer = optimizer
+        self.callback = callback
+        self.state = optimizer.start(lower, upper, iterations, np.random.default_rng(seed))
+        self.hist_nit: list[int] = []
+        self.hist_nfev: list[int] = []
+        self.hist_best: list[float] = []
+        self.nonfinite = 0
+        self.stopped = False
+        self._last_recorded = -1
+        self._pending: FloatArray | None = None
+
+    @property
+    def done(self) -> bool:
+        return self.stopped or self.state.done
+
+    def ask(self) -> FloatArray:
+        """The next candidates (n, d)."""
+        self._pending = self.optimizer.ask(self.state)
+        return self._pending
+
+    def tell(self, costs: ArrayLike) -> None:
+        """The costs (n,) of the candidates of the last ``ask``."""
+        X = self._pending
+        assert X is not None, "tell() without ask()"
+        raw = np.asarray(costs, dtype=float)
+        if raw.shape != (X.shape[0],):
+            raise DeadtimeError(
+                f"fun must map candidates of shape (n, d) to costs of shape (n,); "
+                f"got {raw.shape} for n = {X.shape[0]}"
+            )
+        bad = ~np.isfinite(raw)
+        if bad.any():
+            self.nonfinite += int(bad.sum())
+            raw = np.where(bad, np.inf, raw)
+        state = self.state
+        self.optimizer.tell(state, X, raw)
+        self._pending = None
+        if state.initialized and state.nit != self._last_recorded:
+            self._last_recorded = state.nit
+            self.hist_nit.append(state.nit)
+            self.hist_nfev.append(state.nfev)
+            self.hist_best.append(state.best_f)
+            if self.callback is not None and self.callback(
+                IterationInfo(state.nit, state.nfev, state.best_x.copy(), state.best_f)
+            ):
+                self.stopped = True
+
+    def result(self) -> OptimizeResult:
+        state = self.state
+        finite = bool(np.isfinite(state.best_f))
+        if self.stopped:
+            message = f"stopped by callback after {state.nit} iterations"
+        elif not finite:
+            message = "no candidate had a finite cost"
+        else:
+            message = f"completed {state.nit} iterations"
+        message += f" ({state.nfev} evaluations)"
+        if self.nonfinite:
+            message += (f"; {self.nonfinite} evaluations returned non-finite costs (treated "
+                        "as +inf)")
+        best_x = state.best_x if state.best_x.size else state.X[0]
+        return OptimizeResult(
+            x=np.array(best_x, dtype=float),
+            fun=float(state.best_f),
+            nfev=state.nfev,
+            nit=state.nit,
+            success=finite and not self.stopped,
+            message=message,
+            history=History(np.array(self.hist_nit, dtype=np.int64),
+                            np.array(self.hist_nfev, dtype=np.int64), np.array(self.hist_best)),
+            optimizer=self.optimizer.describe(),
+            nonfinite=self.nonfinite,
+        )
+
+
 def minimize(
     fun: BatchFunction,
     optimizer: Optimizer,
@@ -70,68 +166,56 @@ def minimize(
         and the per-iteration ``history``.
     """
     lower, upper = as_bounds(bounds)
-    iterations = _iterations(optimizer, budget, max_iter)
-    # population, candidates, velocities/previous, random draws: about 8 arrays of (N, d)
-    need = 8 * 8 * optimizer.pop_size * lower.size
-    if need > MAX_STATE_BYTES:
-        raise DeadtimeError(
-            f"{optimizer.name}: pop_size {optimizer.pop_size} in {lower.size} dimensions needs "
-            f"about {need / 1024**3:.1f} GiB of optimizer state; the limit is "
-            f"{MAX_STATE_BYTES / 1024**3:.0f} GiB"
-        )
-    if isinstance(seed, int | np.integer) and not isinstance(seed, bool) and seed < 0:
-        raise DeadtimeError(f"seed must be >= 0, got {seed}")
-    rng = np.random.default_rng(seed)
-    state = optimizer.start(lower, upper, iterations, rng)
-    hist_nit: list[int] = []
-    hist_nfev: list[int] = []
-    hist_best: list[float] = []
-    nonfinite = 0
-    stopped = False
-    last_recorded = -1
-    while not state.done:
-        X = optimizer.ask(state)
-        raw = np.asarray(fun(X), dtype=float)
-        if raw.shape != (X.shape[0],):
-            raise DeadtimeError(
-                f"fun must map candidates of shape (n, d) to costs of shape (n,); "
-                f"got {raw.shape} for n = {X.shape[0]}"
-            )
-        bad = ~np.isfinite(raw)
-        if bad.any():
-            nonfinite += int(bad.sum())
-            raw = np.where(bad, np.inf, raw)
-        optimizer.tell(state, X, raw)
-        if state.initialized and state.nit != last_recorded:
-            last_recorded = state.nit
-            hist_nit.append(state.nit)
-            hist_nfev.append(state.nfev)
-            hist_best.append(state.best_f)
-            if callback is not None and callback(
-                IterationInfo(state.nit, state.nfev, state.best_x.copy(), state.best_f)
-            ):
-                stopped = True
-                break
-    finite = bool(np.isfinite(state.best_f))
-    if stopped:
-        message = f"stopped by callback after {state.nit} iterations"
-    elif not finite:
-        message = "no candidate had a finite cost"
-    else:
-        message = f"completed {state.nit} iterations"
-    message += f" ({state.nfev} evaluations)"
-    if nonfinite:
-        message += f"; {nonfinite} evaluations returned non-finite costs (treated as +inf)"
-    best_x = state.best_x if state.best_x.size else state.X[0]
-    return OptimizeResult(
-        x=np.array(best_x, dtype=float),
-        fun=float(state.best_f),
-        nfev=state.nfev,
-        nit=state.nit,
-        success=finite and not stopped,
-        message=message,
-        history=History(np.array(hist_nit, dtype=np.int64), np.array(hist_nfev, dtype=np.int64),
-                        np.array(hist_best)),
-        optimizer=optimizer.describe(),
-        nonfinite=nonfinite,
-    )
+    run = OptimizationRun(optimizer, lower, upper, _iterations(optimizer, budget, max_iter),
+                          seed, callback)
+    while not run.done:
+        run.tell(fun(run.ask()))
+    return run.result()
+
+
+def minimize_many(
+    fun: BatchFunction,
+    optimizers: Sequence[Optimizer],
+    *,
+    bounds: Sequence[tuple[float, float]] | ArrayLike,
+    seeds: Sequence[int | np.random.SeedSequence | None],
+    budget: int | None = None,
+    max_iter: int | None = None,
+) -> list[OptimizeResult]:
+    """Several independent runs of ``minimize`` in lockstep, one cost call per step.
+
+    Sequential optimizers (HBO, FPA) evaluate one candidate at a time and each
+    depends on the last result, so one run cannot be batched; independent runs
+    can. Each step asks every unfinished run for its next candidates, evaluates
+    them all in one call of ``fun`` and tells each run its own costs. As long as
+    ``fun`` scores each candidate independently of the others in the call (the
+    compiled kernel and the costs here do, to the last bit), every result —
+    x, fun, history, nfev — equals the run done alone.
+
+    Args:
+        fun: as for ``minimize``.
+        optimizers: one per run (often the same optimizer k times).
+        bounds, budget, max_iter: shared by every run.
+        seeds: one per run.
+
+    Returns:
+        One ``OptimizeResult`` per run, in order.
+    """
+    if len(optimizers) != len(seeds):
+        raise DeadtimeError(f"give one seed per optimizer: {len(optimizers)} optimizers, "
+                            f"{len(seeds)} seeds")
+    lower, upper = as_bounds(bounds)
+    runs = [OptimizationRun(opt, lower, upper, _iterations(opt, budget, max_iter), seed)
+            for opt, seed in zip(optimizers, seeds, strict=True)]
+    while active := [r for r in runs if not r.done]:
+        blocks = [r.ask() for r in active]
+        costs = np.asarray(fun(np.concatenate(blocks)), dtype=float)
+        total = sum(len(b) for b in blocks)
+        if costs.shape != (total,):
+            raise DeadtimeError(f"fun must map candidates of shape (n, d) to costs of shape "
+                                f"(n,); got {costs.shape} for n = {total}")
+        start = 0
+        for run, block in zip(active, blocks, strict=True):
+            run.tell(costs[start:start + len(block)])
+            start += len(block)
+    return [r.result() for r in runs]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import html as _html
+from concurrent.futures import Executor
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -30,8 +31,10 @@ class ReportFiles:
     verdicts: list[Verdict]
 
 
-def write_report(result: StudyResult, out: Path) -> ReportFiles:
-    """Write tables/, figures/, results.json, config.toml and report.html under ``out``."""
+def write_report(result: StudyResult, out: Path,
+                 executor: Executor | None = None) -> ReportFiles:
+    """Write tables/, figures/, results.json, config.toml and report.html under ``out``;
+    the figures are drawn on ``executor``'s workers when one is given."""
     out.mkdir(parents=True, exist_ok=True)
     verdicts = judge(result)
     rows = {
@@ -52,7 +55,7 @@ def write_report(result: StudyResult, out: Path) -> ReportFiles:
         path = out / "tables" / f"{name}.csv"
         write_csv(path, rows[name])
         table_paths[name] = path
-    figure_paths = _figures.all_figures(result, out / "figures")
+    figure_paths = _figures.all_figures(result, out / "figures", executor)
     write_json(out / "results.json",
                result.to_dict() | {"verdicts": [asdict(v) for v in verdicts]})
     write_text_atomic(out / "config.toml", result.campaign.to_toml())

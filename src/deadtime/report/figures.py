@@ -7,9 +7,11 @@ this module leaves the user's matplotlib backend alone.
 from __future__ import annotations
 
 import io
+from concurrent.futures import Executor
 from pathlib import Path
 
 import numpy as np
+from matplotlib import rc_context
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.ticker import LogFormatter
@@ -38,7 +40,8 @@ def save(fig: Figure, folder: Path, stem: str) -> list[Path]:
     paths = []
     for ext in ("png", "svg"):
         buffer = io.BytesIO()
-        fig.savefig(buffer, format=ext, dpi=DPI)
+        with rc_context({"svg.fonttype": "none"}):  # text as text: smaller, faster SVG
+            fig.savefig(buffer, format=ext, dpi=DPI)
         path = folder / f"{stem}.{ext}"
         write_bytes_atomic(path, buffer.getvalue())
         paths.append(path)
@@ -188,35 +191,63 @@ def robustness(result: StudyResult, objective: str, plant: str) -> Figure:
     return fig
 
 
-def all_figures(result: StudyResult, folder: Path) -> dict[str, list[Path]]:
-    """Every figure of the report; keys are figure stems."""
-    out: dict[str, list[Path]] = {}
+def tradeoff(result: StudyResult, plant: str) -> Figure | None:
+    from deadtime.report.tradeoff import tradeoff_figure
+
+    points = [p for p in result.tradeoff if p.plant == plant]
+    if not points:
+        return None
+    settings = result.campaign.report
+    return tradeoff_figure(points, f"{plant}: F at the nominal delay against the guaranteed "
+                                   f"delay range ({settings.tradeoff_optimizer}, "
+                                   f"{settings.tradeoff_seeds} seeds, "
+                                   f"{settings.tradeoff_objective} weights)")
+
+
+FigureJob = tuple[str, str, tuple[str, ...]]  # (stem, builder, its arguments after result)
+BUILDERS = {"convergence": convergence, "boxplot": boxplot, "robustness": robustness,
+            "optimizer_comparison": optimizer_comparison,
+            "structure_comparison": structure_comparison, "tradeoff": tradeoff}
+
+
+def figure_jobs(result: StudyResult) -> list[FigureJob]:
+    """Every figure of the report, as (stem, builder, arguments), in report order."""
+    jobs: list[FigureJob] = []
     for objective in result.objectives:
         for plant in result.plants:
             tag = f"{objective}_{plant}"
-            figures: list[tuple[str, Figure | None]] = [
-                (f"convergence_{tag}", convergence(result, objective, plant)),
-                (f"boxplot_{tag}", boxplot(result, objective, plant)),
-                (f"robustness_{tag}", robustness(result, objective, plant)),
-                (f"msp_hbo_vs_fpa_{tag}", optimizer_comparison(result, objective, plant)),
-            ]
-            for optimizer in ("hbo", "fpa"):
-                figures.append((f"response_{tag}_{optimizer}",
-                                structure_comparison(result, objective, plant, optimizer)))
-            for stem, fig in figures:
-                if fig is not None:
-                    out[stem] = save(fig, folder, stem)
-    for plant in result.plants:
-        points = [p for p in result.tradeoff if p.plant == plant]
-        if points:
-            from deadtime.report.tradeoff import tradeoff_figure
+            jobs += [(f"convergence_{tag}", "convergence", (objective, plant)),
+                     (f"boxplot_{tag}", "boxplot", (objective, plant)),
+                     (f"robustness_{tag}", "robustness", (objective, plant)),
+                     (f"msp_hbo_vs_fpa_{tag}", "optimizer_comparison", (objective, plant))]
+            jobs += [(f"response_{tag}_{o}", "structure_comparison", (objective, plant, o))
+                     for o in ("hbo", "fpa")]
+    jobs += [(f"tradeoff_{plant}", "tradeoff", (plant,)) for plant in result.plants]
+    return jobs
 
-            settings = result.campaign.report
-            stem = f"tradeoff_{plant}"
-            out[stem] = save(tradeoff_figure(points, f"{plant}: F at the nominal delay against "
-                                             f"the guaranteed delay range "
-                                             f"({settings.tradeoff_optimizer}, "
-                                             f"{settings.tradeoff_seeds} seeds, "
-                                             f"{settings.tradeoff_objective} weights)"),
-                             folder, stem)
+
+def render(job: tuple[StudyResult, list[FigureJob], Path]) -> dict[str, list[Path]]:
+    """Draw and save some of the figures (a worker's share); skips figures without data."""
+    result, jobs, folder = job
+    out = {}
+    for stem, builder, args in jobs:
+        fig = BUILDERS[builder](result, *args)  # type: ignore[operator]
+        if fig is not None:
+            out[stem] = save(fig, folder, stem)
     return out
+
+
+def all_figures(result: StudyResult, folder: Path,
+                executor: Executor | None = None) -> dict[str, list[Path]]:
+    """Every figure of the report, keyed by stem, in report order; drawn in this
+    process, or shared out over ``executor``'s workers (rendering is most of a
+    report's time)."""
+    jobs = figure_jobs(result)
+    if executor is None:
+        return render((result, jobs, folder))
+    shares = [jobs[i::8] for i in range(8) if jobs[i::8]]
+    done: dict[str, list[Path]] = {}
+    for share in [f.result() for f in [executor.submit(render, (result, share, folder))
+                                       for share in shares]]:
+        done |= share
+    return {stem: done[stem] for stem, _, _ in jobs if stem in done}

@@ -11,7 +11,7 @@ from deadtime.tuning.rules import (
     simc_pi,
     simc_pid,
 )
-from deadtime.tuning.tune import TuneResult, tune
+from deadtime.tuning.tune import TuneResult, tune, tune_many
 
 __all__ = [
     "FOPDTFit",
@@ -24,4 +24,5 @@ __all__ = [
     "simc_pi",
     "simc_pid",
     "tune",
+    "tune_many",
 ]

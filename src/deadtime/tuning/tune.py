@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -14,7 +14,7 @@ from deadtime.cost.objective import BatchCost, Objective
 from deadtime.cost.robust import GuaranteedRobustCost, RobustCost, delay_set_cost
 from deadtime.delay.profiles import DelayProfile
 from deadtime.errors import DeadtimeError
-from deadtime.optimize import IterationInfo, Optimizer, OptimizeResult, minimize
+from deadtime.optimize import IterationInfo, Optimizer, OptimizeResult, minimize, minimize_many
 from deadtime.plant.model import Plant
 from deadtime.simulate.scenario import Scenario
 from deadtime.structures import Structure
@@ -40,6 +40,44 @@ class TuneResult:
 
     def gain_vector(self) -> np.ndarray:
         return np.array([self.gains[n] for n in self.structure.gain_names])
+
+
+def tuning_cost(plant: Plant, structure: Structure, scenario: Scenario, objective: Objective, *,
+                robust_deltas: tuple[float, ...] | None = None,
+                robust_profiles: tuple[DelayProfile, ...] = (),
+                aggregate: Aggregate = "max") -> BatchCost | RobustCost | GuaranteedRobustCost:
+    """What ``tune`` minimizes (see there)."""
+    if objective.robustness is not None:
+        if robust_deltas is not None or robust_profiles:
+            raise DeadtimeError("give a delay range or robust deltas/profiles, not both")
+        return GuaranteedRobustCost(plant, structure, scenario, objective)
+    if robust_deltas is not None or robust_profiles:
+        return delay_set_cost(plant, structure, scenario, objective,
+                              deltas=robust_deltas or (), profiles=robust_profiles,
+                              aggregate=aggregate)
+    return BatchCost(plant, structure, scenario, objective)
+
+
+def _results(plant: Plant, structure: Structure, cost: Any, nominal: BatchCost,
+             optimized: Sequence[OptimizeResult]) -> list[TuneResult | DeadtimeError]:
+    """TuneResults of finished optimizations (their metrics in one batch), or the error
+    of a robust run that found no controller covering its range."""
+    x = np.array([r.x for r in optimized])
+    metrics: Metrics = nominal.metrics(x)
+    full = structure.expand(x)
+    covered = (cost.coverage(x) == 1.0 if isinstance(cost, GuaranteedRobustCost)
+               else np.ones(len(x), dtype=bool))
+    out: list[TuneResult | DeadtimeError] = []
+    for i, result in enumerate(optimized):
+        if not covered[i]:
+            assert isinstance(cost, GuaranteedRobustCost)
+            out.append(DeadtimeError(cost.uncovered_message(result.x)))
+            continue
+        out.append(TuneResult(
+            plant=plant, structure=structure,
+            gains=dict(zip(structure.gain_names, map(float, full[i]), strict=True)),
+            fun=float(result.fun), metrics=metrics.at(i), optimization=result))
+    return out
 
 
 def tune(
@@ -69,34 +107,42 @@ def tune(
       grid in it, profiles): only controllers whose exact stability interval
       covers the range are simulated, and F is the worst case (or mean) over the
       grid and the profiles; if no candidate covers the range, ``DeadtimeError``
-      names the widest stable interval the search met;
+      says how far the best one found got;
     * ``robust_deltas`` (relative delay errors) and/or ``robust_profiles``: the
       worst case or mean of F over those scenarios, without a guarantee between
       the grid points.
     """
     scenario = scenario or Scenario()
     objective = objective or Objective()
+    cost = tuning_cost(plant, structure, scenario, objective, robust_deltas=robust_deltas,
+                       robust_profiles=robust_profiles, aggregate=aggregate)
     nominal = BatchCost(plant, structure, scenario, replace(objective, robustness=None))
-    cost: BatchCost | RobustCost | GuaranteedRobustCost = nominal
-    if objective.robustness is not None:
-        if robust_deltas is not None or robust_profiles:
-            raise DeadtimeError("give a delay range or robust deltas/profiles, not both")
-        cost = GuaranteedRobustCost(plant, structure, scenario, objective)
-    elif robust_deltas is not None or robust_profiles:
-        cost = delay_set_cost(plant, structure, scenario, objective,
-                              deltas=robust_deltas or (), profiles=robust_profiles,
-                              aggregate=aggregate)
-    result = minimize(cost, optimizer, bounds=structure.bounds, max_iter=max_iter,
-                      budget=budget, seed=seed, callback=callback)
-    if isinstance(cost, GuaranteedRobustCost) and cost.coverage(result.x)[0] < 1.0:
-        raise DeadtimeError(cost.uncovered_message())
-    full = structure.expand(result.x[None, :])[0]
-    metrics: Metrics = nominal.metrics(result.x[None, :])
-    return TuneResult(
-        plant=plant,
-        structure=structure,
-        gains=dict(zip(structure.gain_names, map(float, full), strict=True)),
-        fun=float(result.fun),
-        metrics=metrics.at(0),
-        optimization=result,
-    )
+    optimized = minimize(cost, optimizer, bounds=structure.bounds, max_iter=max_iter,
+                         budget=budget, seed=seed, callback=callback)
+    (result,) = _results(plant, structure, cost, nominal, [optimized])
+    if isinstance(result, DeadtimeError):
+        raise result
+    return result
+
+
+def tune_many(
+    plant: Plant,
+    structure: Structure,
+    optimizer: Optimizer,
+    seeds: Sequence[int | np.random.SeedSequence | None],
+    *,
+    scenario: Scenario | None = None,
+    objective: Objective | None = None,
+    max_iter: int | None = None,
+    budget: int | None = None,
+) -> list[TuneResult | DeadtimeError]:
+    """``tune`` for several seeds in lockstep (``minimize_many``): one cost call per step
+    for all of them, each result equal to ``tune`` with that seed alone. A run that
+    found no controller covering a required delay range gives its error instead."""
+    scenario = scenario or Scenario()
+    objective = objective or Objective()
+    cost = tuning_cost(plant, structure, scenario, objective)
+    nominal = BatchCost(plant, structure, scenario, replace(objective, robustness=None))
+    optimized = minimize_many(cost, [optimizer] * len(seeds), bounds=structure.bounds,
+                              seeds=seeds, max_iter=max_iter, budget=budget)
+    return _results(plant, structure, cost, nominal, optimized)
