@@ -275,9 +275,14 @@ class CharacteristicTerms:
         return int(self.a0.shape[0])
 
     def tail(self, i: int) -> Tail:
-        """ω_K and the principal roots of candidate i (computed once)."""
+        """ω_K and the principal roots of candidate i (all candidates' at the first call)."""
+        if not self._tails:
+            bound = _plus(np.abs(self.a1), np.abs(self.b0))
+            retarded = np.flatnonzero(self.retarded)
+            w_k, roots = _tail_starts(self.a0[retarded], bound[retarded])
+            self._tails = {int(r): (float(w_k[j]), roots[j]) for j, r in enumerate(retarded)}
         if i not in self._tails:
-            self._tails[i] = _tail_start(self.a0[i], [self.a1[i], self.b0[i]])
+            raise DeadtimeError("the characteristic equation is not retarded")
         return self._tails[i]
 
     def parts(self, w: FloatArray) -> tuple[ComplexArray, ComplexArray]:
@@ -326,6 +331,52 @@ def _tail_start(principal: FloatArray, others: Sequence[FloatArray]) -> Tail:
         return float(ladder[0]), roots
     fine = np.linspace(ladder[k - 1], ladder[k], 65)  # tighten: smaller ω_K, smaller grids
     return float(fine[np.flatnonzero(ratio(fine) < _TAIL_RATIO)[0]]), roots
+
+
+def _tail_starts(principal: FloatArray, bound: FloatArray) -> tuple[FloatArray, list[ComplexArray]]:
+    """``_tail_start`` for a batch at once: principal (n, L) ascending coefficients,
+    bound (n, L') the summed magnitudes of the other terms' coefficients. Candidates
+    are grouped by degree, so that roots and the bound ratio are computed per group
+    in single numpy calls (the same numbers as ``_tail_start``, candidate by candidate)."""
+    n = principal.shape[0]
+    w_k = np.zeros(n)
+    roots: list[ComplexArray] = [np.zeros(0, dtype=complex)] * n
+    degree = _degree(principal)
+    for d in np.unique(degree):
+        rows = np.flatnonzero(degree == d)
+        lead = principal[rows, d]
+        if d > 0:  # companion matrices of the monic polynomials, one eigvals call
+            monic = principal[rows, :d] / lead[:, None]
+            companion = np.zeros((rows.size, d, d))
+            companion[:, 0, :] = -monic[:, ::-1]
+            companion[:, np.arange(1, d), np.arange(d - 1)] = 1.0
+            group_roots = np.linalg.eigvals(companion).astype(complex)
+        else:
+            group_roots = np.zeros((rows.size, 0), dtype=complex)
+        radii = np.abs(group_roots)
+        start = np.maximum(1.1 * radii.max(axis=1, initial=0.0), 1e-6)
+
+        def ratio(w: FloatArray, radii: FloatArray = radii, lead: FloatArray = lead,
+                  rows: NDArray[np.intp] = rows) -> FloatArray:
+            top = np.zeros(w.shape)
+            for k in range(bound.shape[1] - 1, -1, -1):
+                top = top * w + bound[rows, k:k + 1]
+            below = np.prod(w[:, :, None] - radii[:, None, :], axis=2)
+            return np.asarray(top / (np.abs(lead)[:, None] * below))
+
+        ladder = start[:, None] * 2.0 ** np.arange(41)[None, :]
+        ok = ratio(ladder) < _TAIL_RATIO
+        if not ok.any(axis=1).all():
+            raise DeadtimeError("the characteristic equation is not retarded")
+        k = ok.argmax(axis=1)
+        top = ladder[np.arange(rows.size), k]
+        bottom = np.where(k > 0, ladder[np.arange(rows.size), np.maximum(k - 1, 0)], top)
+        fine = bottom[:, None] + (top - bottom)[:, None] * np.linspace(0.0, 1.0, 65)[None, :]
+        first = (ratio(fine) < _TAIL_RATIO).argmax(axis=1)
+        w_k[rows] = np.where(k > 0, fine[np.arange(rows.size), first], top)
+        for j, row in enumerate(rows):
+            roots[row] = group_roots[j]
+    return w_k, roots
 
 
 def _scan_grid(w_max: float, model_delay: float) -> FloatArray:
@@ -419,6 +470,212 @@ def _count(polys: Sequence[FloatArray], delays: Sequence[float], *, tail: Tail |
     return int(rounded), False
 
 
+def _counts(terms: CharacteristicTerms, rows: NDArray[np.intp],
+            delay: float) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
+    """``_count`` of F(s; delay) for the candidates ``rows`` at once, on one grid.
+
+    The grid holds every candidate's ω_K and is refined wherever any candidate's
+    phase step is too large; a root count is an integer, so it does not depend on
+    the other candidates as long as each winding is resolved.
+    """
+    counts = np.zeros(rows.size, dtype=np.int64)
+    on_axis = np.zeros(rows.size, dtype=bool)
+    if rows.size == 0:
+        return counts, on_axis
+    w_k = np.array([terms.tail(int(i))[0] for i in rows])
+    a0, a1, b0 = terms.a0[rows], terms.a1[rows], terms.b0[rows]
+
+    def value(w: FloatArray) -> ComplexArray:
+        s: ComplexArray = np.asarray(1j * w, dtype=complex)
+        out: ComplexArray = (_at(a0, s) + _at(a1, s) * np.exp(-s * terms.model_delay)[None, :]
+                             + _at(b0, s) * np.exp(-s * delay)[None, :])
+        return out
+
+    grid = np.unique(np.concatenate((_phase_grid(float(w_k.max()), terms.model_delay + delay),
+                                     w_k)))
+    f = value(grid)
+    for _ in range(14):
+        inside = grid[None, 1:] <= w_k[:, None]  # the steps of each candidate's [0, ω_K]
+        steps = np.where(inside, np.angle(f[:, 1:] / f[:, :-1]), 0.0)
+        coarse = (np.abs(steps) > _MAX_PHASE_STEP).any(axis=0)
+        if not coarse.any():
+            break
+        mids = 0.5 * (grid[:-1][coarse] + grid[1:][coarse])
+        grid = np.concatenate((grid, mids))
+        order = np.argsort(grid, kind="stable")
+        f = np.concatenate((f, value(mids)), axis=1)[:, order]
+        grid = grid[order]
+    else:
+        coarse_rows = (np.abs(steps) > _MAX_PHASE_STEP).any(axis=1)
+        on_axis |= coarse_rows  # did not converge: a root on (or at) the axis
+    mask = grid[None, :] <= w_k[:, None]
+    magnitude = np.where(mask, np.abs(f), np.nan)
+    on_axis |= np.nanmin(magnitude, axis=1) <= 1e-12 * np.nanmax(magnitude, axis=1)
+    turned = steps.sum(axis=1)
+    at_k = np.array([int(np.searchsorted(grid, wk)) for wk in w_k])
+    f_k = f[np.arange(rows.size), at_k]
+    principal_k = np.array([complex(np.polynomial.polynomial.polyval(1j * wk, a0[j]))
+                            for j, wk in enumerate(w_k)])
+    for j, i in enumerate(rows):
+        roots = terms.tail(int(i))[1]
+        remainder = float(np.sum(math.pi / 2 - np.angle(1j * w_k[j] - roots)))
+        remainder -= float(np.angle(f_k[j] / principal_k[j]))
+        count = terms.degree[i] / 2 - (turned[j] + remainder) / math.pi
+        rounded = round(count)
+        if on_axis[j]:
+            continue
+        if abs(count - rounded) > 0.1 or rounded < 0:
+            raise DeadtimeError(f"the root count came out as {count:.3f}, not a whole number "
+                                "(a root close to the imaginary axis?)")
+        counts[j] = rounded
+    return counts, on_axis
+
+
+# ---------------------------------------------------------------------- counts by algebra
+def _sum(p: FloatArray, q: FloatArray) -> FloatArray:
+    """p + q, ascending coefficients of any lengths."""
+    return np.asarray(np.polynomial.polynomial.polyadd(p, q), dtype=float)
+
+
+def _trimmed(p: FloatArray) -> FloatArray:
+    return np.trim_zeros(np.asarray(p, dtype=float), "b")
+
+
+def _polynomial_count(p: FloatArray) -> tuple[int, bool]:
+    """Right-half-plane roots of a polynomial (ascending), and whether one is on the axis."""
+    coefs = _trimmed(p)
+    if coefs.size <= 1:
+        return 0, coefs.size == 0
+    roots = np.roots(coefs[::-1])
+    scale = max(1.0, float(np.abs(roots).max()))
+    return int(np.sum(roots.real > 1e-9 * scale)), bool(np.any(np.abs(roots.real)
+                                                                <= 1e-9 * scale))
+
+
+def _squared_magnitude(p: FloatArray) -> FloatArray:
+    """|p(jω)|² as a polynomial in x = ω² (ascending), p real (ascending)."""
+    coefs = _trimmed(p)
+    if coefs.size == 0:
+        return np.zeros(1)
+    mirrored = coefs * (-1.0) ** np.arange(coefs.size)  # p(−s)
+    product = np.polynomial.polynomial.polymul(coefs, mirrored)  # even powers only
+    even = product[::2]
+    return np.asarray(even * (-1.0) ** np.arange(even.size))
+
+
+def _single_delay_crossings(p: FloatArray, q: FloatArray) -> list[tuple[float, float, int]]:
+    """(ω, arg(−p/q), direction) where p(s) + q(s)·e^{−τs} has roots ±jω for some τ:
+    the positive roots x = ω² of |p|² − |q|², exact (a polynomial in x)."""
+    g = _trimmed(_sum(_squared_magnitude(p), -_squared_magnitude(q)))
+    if g.size <= 1:
+        return []
+    xs = np.roots(g[::-1])
+    slope = np.polynomial.polynomial.polyder(g)
+    out = []
+    for x in xs:
+        if abs(x.imag) > 1e-9 * max(1.0, abs(x)) or x.real <= 1e-14 * max(1.0, abs(x)):
+            continue
+        w = math.sqrt(x.real)
+        s = 1j * w
+        ratio = -np.polynomial.polynomial.polyval(s, p) / np.polynomial.polynomial.polyval(s, q)
+        direction = np.sign(np.polynomial.polynomial.polyval(x.real, slope))
+        if direction != 0:
+            out.append((w, float(np.angle(ratio)), int(direction)))
+    return out
+
+
+def _batch_roots(polys: FloatArray) -> list[ComplexArray]:
+    """The roots of every row (ascending coefficients), one eigvals call per degree."""
+    degree = _degree(polys)
+    out: list[ComplexArray] = [np.zeros(0, dtype=complex)] * polys.shape[0]
+    for d in np.unique(degree):
+        rows = np.flatnonzero(degree == d)
+        if d <= 0:
+            continue
+        monic = polys[rows, :d] / polys[rows, d][:, None]
+        companion = np.zeros((rows.size, d, d))
+        companion[:, 0, :] = -monic[:, ::-1]
+        companion[:, np.arange(1, d), np.arange(d - 1)] = 1.0
+        roots = np.linalg.eigvals(companion).astype(complex)
+        for j, row in enumerate(rows):
+            out[row] = roots[j]
+    return out
+
+
+def _squared_magnitudes(p: FloatArray) -> FloatArray:
+    """``_squared_magnitude`` of every row at once."""
+    n, width = p.shape
+    mirrored = p * (-1.0) ** np.arange(width)
+    product = np.zeros((n, 2 * width - 1))
+    for k in range(width):
+        product[:, k:k + width] += p[:, k:k + 1] * mirrored
+    even = product[:, ::2]
+    return np.asarray(even * (-1.0) ** np.arange(even.shape[1]))
+
+
+def _crossings_of_rows(p: FloatArray, q: FloatArray) -> list[list[tuple[float, float, int]]]:
+    """``_single_delay_crossings`` of every row pair (p, q) at once."""
+    pm, qm = _squared_magnitudes(p), _squared_magnitudes(q)
+    g = _plus(pm, -qm)
+    found: list[list[tuple[float, float, int]]] = [[] for _ in range(p.shape[0])]
+    for i, xs in enumerate(_batch_roots(g)):
+        real = xs[(np.abs(xs.imag) <= 1e-9 * np.maximum(1.0, np.abs(xs)))
+                  & (xs.real > 1e-14 * np.maximum(1.0, np.abs(xs)))].real
+        if real.size == 0:
+            continue
+        w = np.sqrt(real)
+        s = 1j * w
+        ratio = (-np.polynomial.polynomial.polyval(s, p[i])
+                 / np.polynomial.polynomial.polyval(s, q[i]))
+        direction = np.sign(np.polynomial.polynomial.polyval(
+            real, np.polynomial.polynomial.polyder(g[i])))
+        found[i] = [(float(wk), float(ph), int(dk))
+                    for wk, ph, dk in zip(w, np.angle(ratio), direction, strict=True) if dk]
+    return found
+
+
+def _counts_at_zero(terms: CharacteristicTerms) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
+    """``_count_at_zero`` for every candidate at once (neutral ones: on the axis)."""
+    n = terms.size
+    counts = np.zeros(n, dtype=np.int64)
+    on_axis = ~terms.retarded.copy()
+    principal = _plus(terms.a0, terms.b0)
+    for i, roots in enumerate(_batch_roots(_plus(principal, terms.a1))):
+        scale = max(1.0, float(np.abs(roots).max(initial=0.0)))
+        counts[i] = int(np.sum(roots.real > 1e-9 * scale))
+        on_axis[i] |= bool(np.any(np.abs(roots.real) <= 1e-9 * scale))
+    if terms.model_delay == 0.0 or not np.any(_degree(terms.a1) >= 0):
+        return counts, on_axis
+    for i, frequencies in enumerate(_crossings_of_rows(principal, terms.a1)):
+        if on_axis[i] or not frequencies:
+            continue
+        delays, _, directions = _crossing_arrays(frequencies, terms.model_delay)
+        counts[i] += 2 * int(np.sum(directions[delays < terms.model_delay]))
+        on_axis[i] |= bool(np.any(np.abs(delays - terms.model_delay)
+                                  <= 1e-12 * terms.model_delay))
+    return counts, on_axis
+
+
+def _walk(count: int, frequencies: list[tuple[float, float, int]], delay: float) -> int:
+    """The root count at ``delay`` from the count at 0 and the crossings in between."""
+    delays, _, directions = _crossing_arrays(frequencies, delay)
+    return count + 2 * int(np.sum(directions[delays < delay]))
+
+
+def _count_at_zero(a0: FloatArray, a1: FloatArray, b0: FloatArray,
+                   model_delay: float) -> tuple[int, bool]:
+    """Right-half-plane roots of F(s; θ = 0) = (A0 + B0) + A1·e^{−θm s}: the polynomial's
+    count at θm = 0, walked through the crossings in θm up to the model's delay."""
+    principal = _sum(a0, b0)
+    count, on_axis = _polynomial_count(_sum(principal, a1))
+    if on_axis or not _trimmed(a1).size or model_delay == 0.0:
+        return count, on_axis
+    frequencies = _single_delay_crossings(principal, a1)
+    hits = [d for d in _crossing_arrays(frequencies, model_delay)[0]
+            if abs(d - model_delay) <= 1e-12 * model_delay]
+    return _walk(count, frequencies, model_delay), bool(hits)
+
+
 # ---------------------------------------------------------------------- crossings
 def _crossing_frequencies(terms: CharacteristicTerms) -> list[list[tuple[float, float, int]]]:
     """Per candidate: (ω, arg(−A/B), direction) at every ω > 0 with |A(jω)| = |B(jω)|.
@@ -426,16 +683,22 @@ def _crossing_frequencies(terms: CharacteristicTerms) -> list[list[tuple[float, 
     Above ω_K, |A| > |B| (the tail bound), so the scan ends there.
     """
     n = terms.size
-    feedback = _degree(terms.b0) >= 0
-    w_hi = max((terms.tail(i)[0] for i in range(n) if feedback[i]), default=0.0)
+    found: list[list[tuple[float, float, int]]] = [[] for _ in range(n)]
+    scan = (_degree(terms.b0) >= 0) & terms.retarded
+    if not terms.predictor:  # |A|² − |B|² is a polynomial in ω²: its roots, exactly
+        rows = np.flatnonzero(scan)
+        for i, crossings in zip(rows, _crossings_of_rows(terms.a0[rows], terms.b0[rows]),
+                                strict=True):
+            found[i] = crossings
+        return found
+    w_hi = max((terms.tail(int(i))[0] for i in np.flatnonzero(scan)), default=0.0)
     if w_hi == 0.0:
-        return [[] for _ in range(n)]
+        return found
     w = _scan_grid(w_hi, terms.model_delay)
     a, b = terms.parts(w)
     with np.errstate(divide="ignore"):
         g = np.log(np.abs(a)) - np.log(np.abs(b))
-    sign = np.sign(g)
-    found: list[list[tuple[float, float, int]]] = [[] for _ in range(n)]
+    sign = np.where(scan[:, None], np.sign(g), 0.0)
     rows, cols = np.nonzero(sign[:, :-1] * sign[:, 1:] < 0)
     if rows.size == 0:
         return found
@@ -505,9 +768,17 @@ def _model_loop_stable(terms: CharacteristicTerms, i: int) -> bool | None:
     the integrator's root at s = 0, which E has by construction."""
     if not terms.predictor:
         return None
-    count, on_axis = _count([terms.e0[i], terms.e1[i]], [0.0, terms.model_delay],
-                            divide_by_s=bool(terms.integral[i]))
-    return count == 0 and not on_axis
+    e0, e1 = terms.e0[i], terms.e1[i]
+    at_zero = _sum(e0, e1)  # E at θm = 0, the integrator's s taken out
+    if terms.integral[i]:
+        at_zero = at_zero[1:]
+    count, on_axis = _polynomial_count(at_zero)
+    if on_axis:
+        return False
+    if terms.model_delay > 0.0 and _trimmed(e1).size:
+        frequencies = _single_delay_crossings(e0, e1)
+        count = _walk(count, frequencies, terms.model_delay)
+    return count == 0
 
 
 def _next_delay(frequencies: list[tuple[float, float, int]], after: float) -> float:
@@ -526,7 +797,9 @@ def _interval(terms: CharacteristicTerms, i: int, nominal: float,
         first = _next_delay(frequencies, 0.0)
         horizon = max(3.0 * nominal, 2.0 * first if math.isfinite(first) else 1.0)
     crossings = _delays_of(frequencies, horizon)
-    count, on_axis = _count(*_terms_of(terms, i, nominal), tail=terms.tail(i))
+    at_zero, on_axis = _count_at_zero(terms.a0[i], terms.a1[i], terms.b0[i],
+                                      terms.model_delay)
+    count = _walk(at_zero, frequencies, nominal)
     at_nominal = any(abs(c.delay - nominal) <= 1e-12 * max(1.0, nominal) for c in crossings)
     stable = count == 0 and not on_axis and not at_nominal
     lo = hi = math.nan
@@ -601,15 +874,14 @@ def delay_coverage(plant: Plant, structure: Structure, gains: FloatArray, low: f
     share, gap = np.zeros(n), np.full(n, math.inf)
     roots = np.full(n, -1, dtype=np.int64)
     horizon = 3.0 * max(high, plant.delay)
+    at_zero, on_axis_at_zero = _counts_at_zero(terms)
     for i in range(n):
-        if not terms.retarded[i]:
+        if on_axis_at_zero[i]:
             continue
-        count, on_axis = _count(*_terms_of(terms, i, low), tail=terms.tail(i))
-        if on_axis:
-            continue
-        roots[i] = count
+        count = int(at_zero[i])
         at, _, directions = _crossing_arrays(frequencies[i], horizon)
-        delays = DelayMap(low, count, at, directions, horizon)
+        delays = DelayMap(0.0, count, at, directions, horizon)
+        roots[i] = delays.unstable_roots_at(low)
         share[i] = delays.stable_fraction(low, high)
         gap[i] = delays.gap_to_stable(low, high) if share[i] == 0.0 else 0.0
     return Coverage(share, gap, roots)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -15,7 +16,7 @@ from deadtime.errors import DeadtimeError
 from deadtime.plant.model import Plant
 from deadtime.simulate.kernel import IAE, IAU, ISE, ISU, ITAE, ITSE
 from deadtime.simulate.scenario import Scenario
-from deadtime.simulate.simulator import KernelOutput, Simulator
+from deadtime.simulate.simulator import Abandon, KernelOutput, Simulator
 from deadtime.structures.base import Structure
 
 FloatArray = NDArray[np.float64]
@@ -98,6 +99,15 @@ class Objective:
         return _penalize(total, metrics.diverged, metrics.diverged_at, scenario, base)
 
     @property
+    def abandoning(self) -> tuple[NDArray[np.int64], FloatArray]:
+        """The integral terms of F (accumulator columns and weights, in F's order): their
+        running sum is a lower bound of F at every step, which early abandoning uses."""
+        terms = [(ACCUMULATED[name], w) for name, w in self.weights.items()
+                 if name in ACCUMULATED]
+        return (np.array([c for c, _ in terms], dtype=np.int64),
+                np.array([w for _, w in terms], dtype=float))
+
+    @property
     def uses_accumulators_only(self) -> bool:
         """True when F needs only the kernel's integrals (no step-response figures)."""
         return all(name in ACCUMULATED for name in self.weights)
@@ -127,6 +137,32 @@ def _penalize(total: FloatArray, diverged: NDArray[np.bool_], diverged_at: Float
     return np.where(diverged, base * (1.0 + early), total)
 
 
+@dataclass
+class AbandonLog:
+    """What early abandoning saved: candidates simulated with a threshold, how many were
+    abandoned, and the candidate-steps run against those a full run would take."""
+
+    candidates: int = 0
+    abandoned: int = 0
+    steps_run: int = 0
+    steps_full: int = 0
+
+    def count(self, n: int, stop_step: NDArray[np.int64], steps: int) -> None:
+        self.candidates += n
+        self.abandoned += int(np.sum(stop_step >= 0))
+        self.steps_run += int(np.sum(np.where(stop_step >= 0, stop_step + 1, steps)))
+        self.steps_full += n * steps
+
+    def merge(self, other: AbandonLog) -> None:
+        for name in ("candidates", "abandoned", "steps_run", "steps_full"):
+            setattr(self, name, getattr(self, name) + getattr(other, name))
+
+    @property
+    def saved(self) -> float:
+        """The share of candidate-steps not simulated."""
+        return 1.0 - self.steps_run / self.steps_full if self.steps_full else 0.0
+
+
 @dataclass(frozen=True)
 class BatchCost:
     """Maps free gains X (n, d_free) to costs (n,): what every optimizer minimizes.
@@ -138,8 +174,11 @@ class BatchCost:
     structure: Structure
     scenario: Scenario = field(default_factory=Scenario)
     objective: Objective = field(default_factory=Objective)
+    log: AbandonLog = field(default_factory=lambda: AbandonLog(), repr=False, compare=False)
     _sim: Simulator = field(init=False, repr=False, compare=False)
     _base: float = field(init=False, repr=False, compare=False)
+    _abandoning: tuple[NDArray[np.int64], FloatArray] = field(init=False, repr=False,
+                                                              compare=False)
 
     def __post_init__(self) -> None:
         if self.scenario.reference == 0.0 and any(
@@ -148,6 +187,7 @@ class BatchCost:
             raise DeadtimeError("overshoot, rise and settling time need a non-zero reference step")
         object.__setattr__(self, "_sim", Simulator(self.plant, self.structure, self.scenario))
         object.__setattr__(self, "_base", self.objective.penalty_base(self.scenario))
+        object.__setattr__(self, "_abandoning", self.objective.abandoning)
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -164,8 +204,40 @@ class BatchCost:
     def metrics(self, free: ArrayLike) -> Metrics:
         return evaluate_metrics(self._sim, self.structure.expand(np.atleast_2d(free)))
 
-    def __call__(self, free: ArrayLike) -> FloatArray:
+    accepts_thresholds: ClassVar[bool] = True
+
+    def __call__(self, free: ArrayLike, thresholds: ArrayLike | None = None) -> FloatArray:
+        """F of every candidate (n, d_free) → (n,).
+
+        With ``thresholds`` (n,), a candidate whose running cost passes its threshold
+        is abandoned: its value is then a lower bound of its F, above the threshold,
+        which is all an optimizer comparing against that threshold needs. The
+        others are exact, and equal to a call without thresholds.
+        """
+        return self.evaluate(free, thresholds)[0]
+
+    def evaluate(self, free: ArrayLike,
+                 thresholds: ArrayLike | None = None) -> tuple[FloatArray, NDArray[np.bool_]]:
+        """``__call__``, and which candidates were abandoned (their value a lower bound)."""
+        full = self.structure.expand(np.atleast_2d(free))
+        abandon = None
+        if thresholds is not None:
+            columns, weights = self._abandoning
+            abandon = Abandon(np.asarray(thresholds, dtype=float), columns, weights)
+        out = self._sim.run(full, abandon=abandon)
         if self.objective.uses_accumulators_only:
-            out = self._sim.run(self.structure.expand(np.atleast_2d(free)))
-            return self.objective.combine_accumulators(out, self.scenario, self._base)
-        return self.objective.combine(self.metrics(free), self.scenario, self._base)
+            value = self.objective.combine_accumulators(out, self.scenario, self._base)
+        else:
+            value = self.objective.combine(Metrics.from_kernel(out, self._sim), self.scenario,
+                                           self._base)
+        stopped = np.zeros(len(full), dtype=bool)
+        if abandon is not None and out.stop_step is not None:
+            stopped = out.stop_step >= 0
+            self.log.count(len(full), out.stop_step, self.scenario.steps + 1)
+            if stopped.any():
+                columns, weights = self._abandoning
+                lower = np.zeros(len(full))
+                for c, w in zip(columns, weights, strict=True):
+                    lower += w * out.acc[:, c]
+                value = np.where(stopped, lower, value)
+        return value, stopped

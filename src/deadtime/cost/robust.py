@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -61,14 +62,53 @@ class RobustCost:
     def structure(self) -> Structure:
         return self.members[0].structure
 
+    accepts_thresholds: ClassVar[bool] = True
+
     def each(self, free: ArrayLike) -> FloatArray:
         """Costs per scenario, shape (scenarios, n)."""
         return np.array([m(free) for m in self.members])
 
-    def __call__(self, free: ArrayLike) -> FloatArray:
-        per = self.each(free)
-        out: FloatArray = per.max(axis=0) if self.aggregate == "max" else per.mean(axis=0)
-        return out
+    def __call__(self, free: ArrayLike, thresholds: ArrayLike | None = None) -> FloatArray:
+        return self.evaluate(free, thresholds)[0]
+
+    def evaluate(self, free: ArrayLike, thresholds: ArrayLike | None = None,
+                 order: Sequence[int] | None = None) -> tuple[FloatArray, NDArray[np.bool_]]:
+        """The aggregate per candidate, and which were abandoned.
+
+        With thresholds, the scenarios are simulated in ``order`` (default: the
+        given one) and a candidate leaves as soon as it cannot beat its threshold
+        any more: one scenario above it (worst case), or a partial sum above
+        k × it (mean). Its value is then a lower bound above the threshold; the
+        others are exact, aggregated in the members' own order.
+        """
+        x = np.atleast_2d(np.asarray(free, dtype=float))
+        k, n = len(self.members), x.shape[0]
+        if thresholds is None:
+            per = self.each(x)
+            exact: FloatArray = per.max(axis=0) if self.aggregate == "max" else per.mean(axis=0)
+            return exact, np.zeros(n, dtype=bool)
+        thr = np.asarray(thresholds, dtype=float)
+        per = np.zeros((k, n))
+        alive = np.ones(n, dtype=bool)
+        total = np.zeros(n)  # partial max, or partial sum
+        for m in (order if order is not None else range(k)):
+            idx = np.flatnonzero(alive)
+            if idx.size == 0:
+                break
+            budget = thr[idx] if self.aggregate == "max" else k * thr[idx] - total[idx]
+            values, stopped = self.members[m].evaluate(x[idx], budget)
+            per[m, idx] = values
+            if self.aggregate == "max":
+                total[idx] = np.maximum(total[idx], values)
+                out_now = stopped | (values > thr[idx])
+            else:
+                total[idx] += values
+                out_now = stopped | (total[idx] / k > thr[idx])
+            alive[idx[out_now]] = False
+        value = np.where(alive, per.max(axis=0) if self.aggregate == "max"
+                         else per.mean(axis=0), total if self.aggregate == "max" else
+                         np.maximum(total / k, np.nextafter(thr, np.inf)))
+        return value, ~alive
 
 
 def delay_set_cost(
@@ -138,6 +178,7 @@ class GuaranteedRobustCost:
     _members: RobustCost = field(init=False, repr=False, compare=False)
     _range: tuple[float, float] = field(init=False, repr=False, compare=False)
     _base: float = field(init=False, repr=False, compare=False)
+    _order: tuple[int, ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         robustness = self.objective.robustness
@@ -154,6 +195,13 @@ class GuaranteedRobustCost:
                       for p in robustness.delay_profiles(self.plant.delay)]
         members = tuple(BatchCost(self.plant, self.structure, sc, nominal) for sc in scenarios)
         object.__setattr__(self, "_members", RobustCost(members, robustness.aggregate))
+        # the likely losers first: the range's far end, its near end, the profiles, then
+        # the delays between (the order changes nothing but how soon a loser is out)
+        n_grid = len(robustness.delays(self.plant.delay))
+        inner = list(range(1, n_grid - 1))
+        order = [n_grid - 1, 0] if n_grid > 1 else [0]
+        order += list(range(n_grid, len(members))) + inner
+        object.__setattr__(self, "_order", tuple(order))
         object.__setattr__(self, "_range", (low, high))
         object.__setattr__(self, "_base", nominal.penalty_base(self.scenario))
         lower, upper = np.array(self.structure.bounds).T  # a neutral loop fails here, once
@@ -190,17 +238,48 @@ class GuaranteedRobustCost:
                                                 2.0 + np.minimum(nowhere, 0.999))
         return out
 
-    def __call__(self, free: ArrayLike) -> FloatArray:
+    accepts_thresholds: ClassVar[bool] = True
+
+    def __call__(self, free: ArrayLike, thresholds: ArrayLike | None = None) -> FloatArray:
+        """The cost of each candidate (see the class).
+
+        With ``thresholds``, a candidate that provably cannot beat its threshold is
+        abandoned and its value is only above the threshold. Where the threshold is
+        below every penalty (the usual case once a search has a bounded candidate),
+        the simulations come first, the most likely losers first (the range's ends,
+        the profiles), and the exact stability check only for the candidates that
+        survive them; otherwise the check comes first, and only candidates that
+        cover the range are simulated. Either way every value that can matter is
+        the one a call without thresholds gives.
+        """
         x = np.atleast_2d(np.asarray(free, dtype=float))
-        coverage = delay_coverage(self.plant, self.structure, self.structure.expand(x),
-                                  *self._range)
-        share = coverage.share
-        out = self.penalty(coverage)
-        covered = share == 1.0
-        if covered.any():
-            out[covered] = self._members(x[covered])
-        self.log.evaluated += len(x)
-        self.log.rejected += int((~covered).sum())
+        n = x.shape[0]
+        out = np.full(n, np.nan)
+        check = np.ones(n, dtype=bool)
+        if thresholds is not None:
+            thr = np.asarray(thresholds, dtype=float)
+            first = thr < self._base  # any penalty is above these: simulate first
+            if first.any():
+                idx = np.flatnonzero(first)
+                values, stopped = self._members.evaluate(x[idx], thr[idx], self._order)
+                out[idx[stopped]] = values[stopped]
+                check[idx[stopped]] = False
+                survivors = idx[~stopped]
+                out[survivors] = values[~stopped]  # exact, if they cover the range
+        idx = np.flatnonzero(check)
+        if idx.size:
+            coverage = delay_coverage(self.plant, self.structure, self.structure.expand(x[idx]),
+                                      *self._range)
+            covered = coverage.share == 1.0
+            penalty = self.penalty(coverage)
+            simulated = ~np.isnan(out[idx])
+            todo = idx[covered & ~simulated]
+            if todo.size:
+                sub = None if thresholds is None else np.asarray(thresholds, float)[todo]
+                out[todo] = self._members.evaluate(x[todo], sub, self._order)[0]
+            out[idx[~covered]] = penalty[~covered]
+            self.log.rejected += int((~covered).sum())
+        self.log.evaluated += n
         return out
 
     def uncovered_message(self, free: ArrayLike) -> str:

@@ -148,6 +148,18 @@ class Optimizer(ABC):
             return
         self._tell(state, X, f)
 
+    def thresholds(self, state: State, X: FloatArray) -> FloatArray | None:
+        """What each candidate of the last ``ask`` must not exceed to be of any use
+        (its F above it changes nothing in ``tell``), or None when every F is needed
+        exactly (the initial population). A cost may stop simulating a candidate once
+        it is certainly above its threshold (early abandoning)."""
+        if not state.initialized:
+            return None
+        return self._thresholds(state, X)
+
+    def _thresholds(self, state: State, X: FloatArray) -> FloatArray | None:
+        return None
+
     def _initialize(self, state: State) -> None:
         """Default: the best of the initial population (first of equals)."""
         i = int(np.argmin(state.F))

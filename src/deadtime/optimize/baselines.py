@@ -71,6 +71,11 @@ class PSO(Optimizer):
         ex["v"] = v
         return clipped
 
+    def _thresholds(self, state: State, X: FloatArray) -> FloatArray:
+        """A particle's F matters only below its personal best (the best so far is at most
+        that); its current F is kept but never read."""
+        return np.asarray(state.extra["pf"], dtype=float).copy()
+
     def _tell(self, state: State, X: FloatArray, f: FloatArray) -> None:
         ex = state.extra
         state.X, state.F = X.copy(), f.copy()
@@ -135,6 +140,10 @@ class DE(Optimizer):
             trial[outside] = fresh[outside]
         return trial
 
+    def _thresholds(self, state: State, X: FloatArray) -> FloatArray:
+        """A trial replaces its target when not worse (≤); the best is at most that."""
+        return state.F.copy()
+
     def _tell(self, state: State, X: FloatArray, f: FloatArray) -> None:
         better = f <= state.F
         state.X[better] = X[better]
@@ -152,6 +161,10 @@ class RandomSearch(Optimizer):
 
     def _ask(self, state: State) -> FloatArray:
         return state.uniform(self.pop_size)
+
+    def _thresholds(self, state: State, X: FloatArray) -> FloatArray:
+        """Only a new best matters."""
+        return np.full(len(X), state.best_f)
 
     def _tell(self, state: State, X: FloatArray, f: FloatArray) -> None:
         i = int(np.argmin(f))

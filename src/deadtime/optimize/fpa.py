@@ -152,6 +152,12 @@ class FPA(Optimizer):
         self._draw_iteration(state)
         return np.array([self._move(state, i) for i in range(self.pop_size)])
 
+    def _thresholds(self, state: State, X: FloatArray) -> FloatArray:
+        """A flower replaces its solution when not worse (≤), and g* is at most that."""
+        if self.update == "sequential":
+            return np.array([state.F[state.extra["cursor"]]])
+        return state.F.copy()
+
     def _tell(self, state: State, X: FloatArray, f: FloatArray) -> None:
         if self.update == "sequential":
             self._accept(state, state.extra["cursor"], X[0], float(f[0]))

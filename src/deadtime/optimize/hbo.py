@@ -231,6 +231,14 @@ class HBO(Optimizer):
         state.extra["movers"] = state.extra["heap_i"][order].copy()
         return np.array([self._move(state, node) for node in order])
 
+    def _thresholds(self, state: State, X: FloatArray) -> FloatArray:
+        """A move replaces its node's solution only if strictly better than it, and then
+        it is not the best so far either (the best is at most the node's value)."""
+        ex = state.extra
+        if self.update == "sequential":
+            return np.array([ex["heap_f"][ex["order"][ex["cursor"]]]])
+        return np.array([ex["heap_f"][node] for node in ex["order"]])
+
     def _tell(self, state: State, X: FloatArray, f: FloatArray) -> None:
         order = state.extra["order"]
         if self.update == "sequential":

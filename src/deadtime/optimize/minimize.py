@@ -82,6 +82,11 @@ class OptimizationRun:
         self._pending = self.optimizer.ask(self.state)
         return self._pending
 
+    def thresholds(self) -> FloatArray | None:
+        """The last ``ask``'s thresholds (``Optimizer.thresholds``)."""
+        assert self._pending is not None
+        return self.optimizer.thresholds(self.state, self._pending)
+
     def tell(self, costs: ArrayLike) -> None:
         """The costs (n,) of the candidates of the last ``ask``."""
         X = self._pending
@@ -146,6 +151,7 @@ def minimize(
     max_iter: int | None = None,
     seed: int | np.random.SeedSequence | None = None,
     callback: Callable[[IterationInfo], Any] | None = None,
+    early_abandoning: bool = True,
 ) -> OptimizeResult:
     """Minimize a batch function over a box.
 
@@ -160,6 +166,10 @@ def minimize(
         seed: int or SeedSequence for the run's one ``np.random.Generator``.
         callback: called after every iteration (and after the initial
             population, as iteration 0); returning True stops the run.
+        early_abandoning: when ``fun`` takes ``thresholds`` (the costs here do),
+            pass each candidate the value it must beat to matter (``Optimizer.
+            thresholds``), so that a cost can stop simulating a certain loser. It
+            changes no result: the run is the same to the last bit.
 
     Returns:
         An :class:`OptimizeResult` with ``x, fun, nfev, nit, success, message``
@@ -168,8 +178,11 @@ def minimize(
     lower, upper = as_bounds(bounds)
     run = OptimizationRun(optimizer, lower, upper, _iterations(optimizer, budget, max_iter),
                           seed, callback)
+    abandon = early_abandoning and getattr(fun, "accepts_thresholds", False)
     while not run.done:
-        run.tell(fun(run.ask()))
+        X = run.ask()
+        thresholds = run.thresholds() if abandon else None
+        run.tell(fun(X) if thresholds is None else fun(X, thresholds=thresholds))  # type: ignore[call-arg]
     return run.result()
 
 
@@ -181,6 +194,7 @@ def minimize_many(
     seeds: Sequence[int | np.random.SeedSequence | None],
     budget: int | None = None,
     max_iter: int | None = None,
+    early_abandoning: bool = True,
 ) -> list[OptimizeResult]:
     """Several independent runs of ``minimize`` in lockstep, one cost call per step.
 
@@ -207,9 +221,17 @@ def minimize_many(
     lower, upper = as_bounds(bounds)
     runs = [OptimizationRun(opt, lower, upper, _iterations(opt, budget, max_iter), seed)
             for opt, seed in zip(optimizers, seeds, strict=True)]
+    abandon = early_abandoning and getattr(fun, "accepts_thresholds", False)
     while active := [r for r in runs if not r.done]:
         blocks = [r.ask() for r in active]
-        costs = np.asarray(fun(np.concatenate(blocks)), dtype=float)
+        X = np.concatenate(blocks)
+        if abandon:
+            limits = [r.thresholds() for r in active]
+            thresholds = np.concatenate([np.full(len(b), np.inf) if t is None else t
+                                         for b, t in zip(blocks, limits, strict=True)])
+            costs = np.asarray(fun(X, thresholds=thresholds), dtype=float)  # type: ignore[call-arg]
+        else:
+            costs = np.asarray(fun(X), dtype=float)
         total = sum(len(b) for b in blocks)
         if costs.shape != (total,):
             raise DeadtimeError(f"fun must map candidates of shape (n, d) to costs of shape "

@@ -23,6 +23,9 @@ Costs use the true (noise-free) error e = r − y: the trapezoid rule on the
 samples for ∫|e|, ∫e², ∫t|e|, ∫t e², and the exact integral of the held input
 for ∫|u|, ∫u². A candidate whose |y| or |u| exceeds the bound (or turns
 non-finite) stops; its step index is returned so the cost layer can grade it.
+With thresholds (early abandoning), a candidate whose running cost exceeds its
+threshold stops too: the optimizer would reject it whatever the rest of the
+run, and its partial cost is a lower bound of the full one.
 
 Layout (why it is fast): candidates are simulated in blocks of ``lanes`` side by
 side, and one step of one candidate is a single pass of straight-line code over
@@ -112,8 +115,11 @@ def _simulate(  # type: ignore[no-untyped-def]
     # controller and scenario
     filter_n, dt, n_steps, r_amp, k_ref, d_amp, k_dist, u_min, u_max, bound, noise,
     k_window_end,
-    # outputs
-    acc, div_step, trace_y, trace_u,
+    # early abandoning: a lane stops once Σ wvals[q]·∫(column wcols[q]) exceeds its
+    # threshold thr (checked every ``check`` steps; thr of size 0: never)
+    thr, wcols, wvals, check,
+    # outputs (stop_step: the step a lane was abandoned at, −1 if it was not)
+    acc, div_step, stop_step, trace_y, trace_u,
 ):
     literally(nx)
     literally(nm)
@@ -132,6 +138,8 @@ def _simulate(  # type: ignore[no-untyped-def]
     mg1 = to_fixed_tuple(m_g1, nm)
     trace = trace_y.shape[1] > 0
     has_noise = noise.shape[0] > 0
+    has_thr = thr.shape[0] > 0
+    n_w = wcols.shape[0]
     tv = p_m.shape[0] > 1  # time-varying plant delay: Γ0, Γ1, m change per step
     # Ring buffers of length m + 2 hold v_{k-m-1} .. v_k; unwritten slots are zero
     # (the loop is at rest before t = 0).
@@ -164,6 +172,7 @@ def _simulate(  # type: ignore[no-untyped-def]
             for c in range(7):
                 S[c, j] = law[start + j, c]
             S[ACTIVE, j] = 1.0
+            stop_step[start + j] = -1
         for j in range(lanes):
             S[PEAK_ROW, j] = -np.inf
             S[T10_ROW, j] = np.nan
@@ -332,6 +341,19 @@ def _simulate(  # type: ignore[no-untyped-def]
                     if S[ACTIVE, j] > 0.0:
                         trace_y[start + j, k] = S[Y, j]
                         trace_u[start + j, k] = S[U, j]
+            if has_thr and k % check == check - 1:
+                # The running cost, summed as the cost layer sums F (same terms, same
+                # order): every increment is non-negative and rounding is monotone,
+                # so it never exceeds the F a complete run would give.
+                for j in range(nb):
+                    if S[ACTIVE, j] > 0.0:
+                        running = 0.0
+                        for q in range(n_w):
+                            running += wvals[q] * (S[S_IAE + wcols[q], j] * dt)
+                        if running > thr[start + j]:
+                            S[ACTIVE, j] = 0.0
+                            stop_step[start + j] = k
+                            n_active -= 1
             if k == n_steps or n_active == 0:
                 break
             pw = _wrap(pw + 1, p_len)
@@ -384,12 +406,15 @@ def _specialization(constants: tuple[Any, ...], args: tuple[Any, ...]) -> Callab
 
 
 def run_batch(law: Any, loop: tuple[Any, ...], ideal: bool, options: tuple[Any, ...],
-              acc: Any, div_step: Any, trace_y: Any, trace_u: Any) -> None:
-    """Simulate every row of ``law`` (n, 7); fill acc (n, 10), div_step (n,) and the traces.
+              abandon: tuple[Any, ...], acc: Any, div_step: Any, stop_step: Any,
+              trace_y: Any, trace_u: Any) -> None:
+    """Simulate every row of ``law`` (n, 7); fill acc (n, 10), div_step (n,),
+    stop_step (n,) and the traces.
 
     ``loop`` holds the discretized plant, the predictor flag and the model (Φ
     as ``matrix_coefficients``), ``options`` the filter and scenario arguments
-    (see ``Simulator``).
+    (see ``Simulator``), ``abandon`` the early-abandoning arguments (thresholds,
+    accumulator columns and weights of the running cost, check interval).
     """
     pphi, p_g0, p_g1, p_c, p_ca, p_cb, p_m, p_frac, predictor, *model = loop
     nx = p_c.shape[0]
@@ -402,7 +427,7 @@ def run_batch(law: Any, loop: tuple[Any, ...], ideal: bool, options: tuple[Any, 
     for lanes, first, count in ((VECTOR_LANES, 0, n - tail), (1, n - tail, tail)):
         if count == 0:
             continue
-        args = (bool(ideal), first, count, law, *plant, *model, *options,
-                acc, div_step, trace_y, trace_u)
+        args = (bool(ideal), first, count, law, *plant, *model, *options, *abandon,
+                acc, div_step, stop_step, trace_y, trace_u)
         constants = (nx, nm, lanes, bool(predictor))
         _specialization(constants, args)(*constants, *args)

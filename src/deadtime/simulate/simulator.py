@@ -30,6 +30,27 @@ def _check_memory(what: str, nbytes: float, fix: str) -> None:
 
 # Zero-size trace arrays: the kernel's "do not trace" (never written).
 _NO_TRACE = (np.zeros((0, 0)), np.zeros((0, 0)))
+# ... and "no early abandoning".
+_NO_THRESHOLDS, _NO_COLUMNS, _NO_WEIGHTS = np.zeros(0), np.zeros(0, dtype=np.int64), np.zeros(0)
+# Running costs are compared with the thresholds every this many steps.
+ABANDON_CHECK = 64
+
+
+@dataclass(frozen=True)
+class Abandon:
+    """Early abandoning: stop a candidate once Σ weights[q]·∫(accumulator columns[q]) dt
+    exceeds its threshold. The terms must be those of the objective's F, in its order
+    (``Objective.abandoning``), so that the running sum never exceeds F.
+
+    Attributes:
+        thresholds: (n,) per candidate (inf: never stop it).
+        columns: accumulator columns (``kernel.ACC_COLUMNS`` 0–5) of the running cost.
+        weights: their weights.
+    """
+
+    thresholds: FloatArray
+    columns: NDArray[np.int64]
+    weights: FloatArray
 
 
 class InternalStabilityWarning(UserWarning):
@@ -67,12 +88,15 @@ class KernelOutput(NamedTuple):
         acc: (n, 10) accumulators, columns ``kernel.ACC_COLUMNS``.
         div_step: (n,) sample index where a candidate diverged, −1 if it did not.
         y, u: (n, K+1) traces, or None when not traced.
+        stop_step: (n,) sample index where a candidate was abandoned (its running
+            cost passed its threshold), −1 if it ran to the end.
     """
 
     acc: FloatArray
     div_step: NDArray[np.int64]
     y: FloatArray | None
     u: FloatArray | None
+    stop_step: NDArray[np.int64] | None = None
 
 
 @dataclass(frozen=True)
@@ -179,8 +203,13 @@ class Simulator:
             end = k_dist
         return start, end
 
-    def run(self, gains: ArrayLike, *, trace: bool = False) -> KernelOutput:
-        """Simulate all gains (n, d) of the structure in one compiled call."""
+    def run(self, gains: ArrayLike, *, trace: bool = False,
+            abandon: Abandon | None = None) -> KernelOutput:
+        """Simulate all gains (n, d) of the structure in one compiled call.
+
+        With ``abandon`` a candidate stops as soon as its running cost exceeds its
+        threshold (``stop_step`` says where); the others run exactly as without.
+        """
         law = np.ascontiguousarray(self.structure.law(gains))
         if self.structure.derivative == "ideal" and (law[:, CW] != 0.0).any():
             raise DeadtimeError("a derivative set-point weight needs derivative='filtered'")
@@ -197,13 +226,22 @@ class Simulator:
         ty, tu = (np.zeros((n, steps + 1)), np.zeros((n, steps + 1))) if trace else _NO_TRACE
         loop, options = self._statics
         ideal = self.structure.derivative == "ideal" and bool((law[:, KD] != 0.0).any())
-        run_batch(law, loop, ideal, options, acc, div, ty, tu)
+        stop = np.empty(n, dtype=np.int64)
+        if abandon is None:
+            args = (_NO_THRESHOLDS, _NO_COLUMNS, _NO_WEIGHTS, 1)
+        else:
+            if abandon.thresholds.shape != (n,):
+                raise ValueError(f"thresholds must have shape ({n},), got "
+                                 f"{abandon.thresholds.shape}")
+            args = (np.ascontiguousarray(abandon.thresholds, dtype=float), abandon.columns,
+                    abandon.weights, ABANDON_CHECK)
+        run_batch(law, loop, ideal, options, args, acc, div, stop, ty, tu)
         if trace:
             for i in np.flatnonzero(div >= 0):
                 ty[i, div[i]:] = np.nan
                 tu[i, div[i]:] = np.nan
-            return KernelOutput(acc, div, ty, tu)
-        return KernelOutput(acc, div, None, None)
+            return KernelOutput(acc, div, ty, tu, stop)
+        return KernelOutput(acc, div, None, None, stop)
 
     def gains_array(self, gains: Mapping[str, float] | ArrayLike) -> FloatArray:
         """Accept a name → value mapping, one gain vector (d,) or a batch (n, d)."""
