@@ -58,6 +58,9 @@ _TAIL_RATIO = 0.5
 _MAX_PHASE_STEP = math.pi / 4
 # The argument-principle grid starts this far below ω_K.
 _DECADES_BELOW = 7
+# Where ||A0| − |B0|| is within this many |A1| of zero, a predictor loop's crossing
+# scan takes fine steps (a crossing needs it within one |A1|; the rest is margin).
+_BAND_MARGIN = 2.0
 
 
 @dataclass(frozen=True)
@@ -694,23 +697,76 @@ def _crossing_frequencies(terms: CharacteristicTerms) -> list[list[tuple[float, 
     w_hi = max((terms.tail(int(i))[0] for i in np.flatnonzero(scan)), default=0.0)
     if w_hi == 0.0:
         return found
-    w = _scan_grid(w_hi, terms.model_delay)
-    a, b = terms.parts(w)
+    # |A| = |A0 + A1 e^{−jωθm}| lies in [|A0| − |A1|, |A0| + |A1|]: a crossing needs
+    # ||A0| − |B0|| ≤ |A1|. These magnitudes are smooth; only where a candidate comes
+    # near that band does its scan need the fine steps that follow |A|'s ripple.
+    ladder = _scan_grid(w_hi, 0.0)
+    s: ComplexArray = np.asarray(1j * ladder, dtype=complex)
+    m0, m1, mb = np.abs(_at(terms.a0, s)), np.abs(_at(terms.a1, s)), np.abs(_at(terms.b0, s))
+    near = np.abs(m0 - mb) <= _BAND_MARGIN * m1
+    near = near | np.roll(near, 1, axis=1) | np.roll(near, -1, axis=1)  # and the cells beside
+    rows = np.flatnonzero(scan)
+    w_k = np.array([terms.tail(int(i))[0] for i in rows])
+    # Each candidate's own points (the same alone or in a batch): the ends of its
+    # flagged ladder cells below ω_K, and every multiple of the fine step inside them.
+    # Outside them the band test decides the sign of |A| − |B|, so no crossing is
+    # missed; a flagged run's ends carry that sign.
+    below = ladder[None, :] < w_k[:, None]
+    flagged = (near[rows, :-1] | near[rows, 1:]) & below[:, :-1]
+    r_c, c_c = np.nonzero(flagged)
+    point_rows = [rows[r_c], rows[r_c]]
+    point_w = [ladder[c_c], np.minimum(ladder[c_c + 1], w_k[r_c])]
+    if terms.model_delay > 0.0:
+        step = math.pi / (32.0 * terms.model_delay)
+        first = np.ceil(ladder[c_c] / step).astype(np.int64)
+        count = np.maximum(np.floor(ladder[c_c + 1] / step).astype(np.int64) - first + 1, 0)
+        owner = np.repeat(np.arange(r_c.size), count)
+        k = first[owner] + np.arange(owner.size) - np.repeat(np.cumsum(count) - count, count)
+        point_rows.append(rows[r_c[owner]])
+        point_w.append(step * k)
+    pr, pw = np.concatenate(point_rows), np.concatenate(point_w)
+    order = np.lexsort((pw, pr))
+    pr, pw = pr[order], pw[order]
+    keep = np.ones(pr.size, dtype=bool)
+    keep[1:] = (pr[1:] != pr[:-1]) | (pw[1:] != pw[:-1])
+    pr, pw = pr[keep], pw[keep]
+    if pr.size == 0:
+        return found
+    a, b = _parts_by_row(terms, pr, pw)
     with np.errstate(divide="ignore"):
         g = np.log(np.abs(a)) - np.log(np.abs(b))
-    sign = np.where(scan[:, None], np.sign(g), 0.0)
-    rows, cols = np.nonzero(sign[:, :-1] * sign[:, 1:] < 0)
-    if rows.size == 0:
+    sign = np.sign(g)
+    # consecutive points of one candidate (across a gap between its flagged runs the
+    # band test fixes the sign: both sides agree)
+    c = np.flatnonzero((sign[:-1] * sign[1:] < 0) & (pr[:-1] == pr[1:]))
+    if c.size == 0:
         return found
-    rising = sign[rows, cols] < 0
-    sub = _Subset(terms, rows)
-    root = illinois(sub.log_ratio, w[cols].copy(), w[cols + 1].copy(),
-                     g[rows, cols].copy(), g[rows, cols + 1].copy())
+    sub = _Subset(terms, pr[c])
+    root = illinois(sub.log_ratio, pw[c].copy(), pw[c + 1].copy(), g[c].copy(),
+                    g[c + 1].copy())
     am, bm = sub.parts_at(root)
     phase = np.angle(-am / bm)
-    for r, wr, ph, up in zip(rows, root, phase, rising, strict=True):
+    for r, wr, ph, up in zip(pr[c], root, phase, sign[c] < 0, strict=True):
         found[int(r)].append((float(wr), float(ph), 1 if up else -1))
     return found
+
+
+def _parts_by_row(terms: CharacteristicTerms, rows: NDArray[np.intp],
+                  w: FloatArray) -> tuple[ComplexArray, ComplexArray]:
+    """A(jω) and B(jω) at points (rows[k], w[k]), rows sorted: one Horner pass per
+    candidate on its own points (no copies of coefficient rows)."""
+    a = np.empty(w.size, dtype=complex)
+    b = np.empty(w.size, dtype=complex)
+    starts = np.flatnonzero(np.r_[True, rows[1:] != rows[:-1]])
+    ends = np.r_[starts[1:], rows.size]
+    delay_factor = np.exp(-1j * w * terms.model_delay)
+    for lo, hi in zip(starts, ends, strict=True):
+        i = rows[lo]
+        s = 1j * w[lo:hi]
+        a[lo:hi] = (np.polynomial.polynomial.polyval(s, terms.a0[i])
+                    + np.polynomial.polynomial.polyval(s, terms.a1[i]) * delay_factor[lo:hi])
+        b[lo:hi] = np.polynomial.polynomial.polyval(s, terms.b0[i])
+    return a, b
 
 
 class _Subset:
