@@ -194,3 +194,61 @@ def test_coverage_is_the_same_to_the_last_bit_alone_or_in_a_batch() -> None:
         alone = delay_coverage(G2, structure, full[i:i + 1], 4.0, 6.0)
         assert alone.share[0] == batch.share[i] and alone.roots[0] == batch.roots[i], i
         assert alone.gap[0] == batch.gap[i] or (np.isinf(alone.gap[0]) and np.isinf(batch.gap[i]))
+
+
+def _dense_crossings(terms: CharacteristicTerms, i: int) -> list[float]:
+    """Reference for the banded scan: every point of the fine grid π/(32 θm) and the log
+    ladder up to ω_K, sign changes of log|A| − log|B| refined by bisection."""
+    from numpy.polynomial import polynomial as P
+
+    w_k = terms.tail(i)[0]
+
+    def g(w):
+        s = 1j * w
+        a = P.polyval(s, terms.a0[i]) + P.polyval(s, terms.a1[i]) * np.exp(-s * terms.model_delay)
+        return np.log(np.abs(a)) - np.log(np.abs(P.polyval(s, terms.b0[i])))
+
+    step = math.pi / (32.0 * terms.model_delay)
+    ladder = 10.0 ** (np.arange(-600, 100 * math.log10(w_k) + 1) / 100.0)
+    w = np.unique(np.concatenate((ladder, step * np.arange(1, math.floor(w_k / step) + 1),
+                                  [w_k])))
+    w = w[w <= w_k]
+    values = g(w)
+    roots = []
+    for c in np.flatnonzero(np.sign(values[:-1]) * np.sign(values[1:]) < 0):
+        lo, hi, f_lo = w[c], w[c + 1], values[c]
+        for _ in range(200):
+            mid = 0.5 * (lo + hi)
+            if mid in (lo, hi):
+                break
+            if np.sign(g(np.array([mid]))[0]) == np.sign(f_lo):
+                lo = mid
+            else:
+                hi = mid
+        roots.append(0.5 * (lo + hi))
+    return roots
+
+
+def test_the_banded_predictor_scan_finds_what_a_dense_scan_finds() -> None:
+    # The scan walks fine steps only near the band ||A0| − |B0|| ≤ 2|A1|; a dense
+    # walk of every fine step is the reference (unstable and integrating plants too).
+    from deadtime.analysis.delay_stability import _crossing_frequencies
+
+    compared = with_crossings = 0
+    for plant in (G1, G2, get_plant("exp(-0.5s)/((s-1)(s+2)(s+3))"),
+                  get_plant("exp(-2s)/(s(s+1)^2)")):
+        for key in ("sp-pipd", "msp-pipd"):
+            structure = make_structure(key, model_plant=plant)
+            rng = np.random.default_rng(4)
+            low, high = np.array(structure.bounds).T
+            full = structure.expand(low + (high - low) * rng.random((25, len(low))) ** 2)
+            terms = CharacteristicTerms(plant, structure, full)
+            found = _crossing_frequencies(terms)
+            for i in np.flatnonzero(terms.retarded):
+                ours = sorted(found[i][0].tolist())
+                reference = _dense_crossings(terms, int(i))
+                assert len(ours) == len(reference), (plant, key, i)
+                np.testing.assert_allclose(ours, reference, rtol=1e-9)
+                compared += 1
+                with_crossings += bool(ours)
+    assert compared >= 150 and with_crossings >= 100

@@ -38,12 +38,18 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from deadtime.analysis.roots import illinois
+from deadtime.analysis.delay_kernels import (
+    coverage_of,
+    crossing_delays,
+    predictor_crossings,
+    single_delay_crossings,
+    tail_frequency,
+    walk_to,
+)
 from deadtime.errors import DeadtimeError
 from deadtime.plant.model import Plant
 from deadtime.structures.base import KC1, KC2, KD, KI, KPY, Structure
@@ -51,6 +57,10 @@ from deadtime.structures.base import KC1, KC2, KD, KI, KPY, Structure
 FloatArray = NDArray[np.float64]
 ComplexArray = NDArray[np.complex128]
 Tail = tuple[float, ComplexArray]  # (ω_K, roots of the principal polynomial)
+# Crossing frequencies of one candidate: ω, arg(−A/B) there, direction (+1: roots move
+# into the right half-plane as the delay grows).
+Frequencies = tuple[FloatArray, FloatArray, NDArray[np.int64]]
+_NO_FREQUENCIES: Frequencies = (np.zeros(0), np.zeros(0), np.zeros(0, dtype=np.int64))
 
 # Beyond ω_K the non-principal terms are below half the principal one (bound below).
 _TAIL_RATIO = 0.5
@@ -309,95 +319,28 @@ def _tail_start(principal: FloatArray, others: Sequence[FloatArray]) -> Tail:
 
     For ω > ρ = max |roots|, |A0(jω)| ≥ |c|·Π(ω − |r_i|) and |P(jω)| ≤ Σ|p_k|ω^k, and
     the ratio of the bounds decreases (its log-derivative is ≤ (m − n)/ω < 0), so
-    the first ω above 1.1ρ where it is below 1/2 is a valid ω_K.
+    the first ω above 1.1ρ where it is below 1/2 is a valid ω_K (searched on a
+    doubling ladder, then tightened within its cell: smaller ω_K, smaller grids).
     """
     coefs = np.trim_zeros(principal, "b")
-    roots: ComplexArray = (np.roots(coefs[::-1]).astype(complex) if coefs.size > 1
-                           else np.zeros(0, dtype=complex))
-    radii = np.abs(roots)
-    lead = abs(coefs[-1])
     bound = np.zeros(max((p.size for p in others), default=1))
     for p in others:
         bound[:p.size] += np.abs(p)
-    start = max(1.1 * float(radii.max(initial=0.0)), 1e-6)
-
-    def ratio(w: NDArray[np.floating[Any]]) -> FloatArray:
-        top = np.polynomial.polynomial.polyval(w, bound)
-        return np.asarray(top / (lead * np.prod(w[:, None] - radii[None, :], axis=1)))
-
-    ladder = start * 2.0 ** np.arange(41)  # up to 2^40·ρ; a retarded loop is below long before
-    below = np.flatnonzero(ratio(ladder) < _TAIL_RATIO)
-    if below.size == 0:
-        raise DeadtimeError("the characteristic equation is not retarded")
-    k = int(below[0])
-    if k == 0:
-        return float(ladder[0]), roots
-    fine = np.linspace(ladder[k - 1], ladder[k], 65)  # tighten: smaller ω_K, smaller grids
-    return float(fine[np.flatnonzero(ratio(fine) < _TAIL_RATIO)[0]]), roots
+    w_k, roots = _tail_starts(coefs[None, :], bound[None, :])
+    return float(w_k[0]), roots[0]
 
 
 def _tail_starts(principal: FloatArray, bound: FloatArray) -> tuple[FloatArray, list[ComplexArray]]:
-    """``_tail_start`` for a batch at once: principal (n, L) ascending coefficients,
-    bound (n, L') the summed magnitudes of the other terms' coefficients. Candidates
-    are grouped by degree, so that roots and the bound ratio are computed per group
-    in single numpy calls (the same numbers as ``_tail_start``, candidate by candidate)."""
-    n = principal.shape[0]
-    w_k = np.zeros(n)
-    roots: list[ComplexArray] = [np.zeros(0, dtype=complex)] * n
+    """``_tail_start`` for a batch: principal (n, L) ascending coefficients, bound (n, L')
+    the summed magnitudes of the other terms' coefficients (roots in one eigvals call
+    per degree, the search compiled, candidate by candidate)."""
+    roots = _batch_roots(principal)
     degree = _degree(principal)
-    for d in np.unique(degree):
-        rows = np.flatnonzero(degree == d)
-        lead = principal[rows, d]
-        if d > 0:  # companion matrices of the monic polynomials, one eigvals call
-            monic = principal[rows, :d] / lead[:, None]
-            companion = np.zeros((rows.size, d, d))
-            companion[:, 0, :] = -monic[:, ::-1]
-            companion[:, np.arange(1, d), np.arange(d - 1)] = 1.0
-            group_roots = np.linalg.eigvals(companion).astype(complex)
-        else:
-            group_roots = np.zeros((rows.size, 0), dtype=complex)
-        radii = np.abs(group_roots)
-        start = np.maximum(1.1 * radii.max(axis=1, initial=0.0), 1e-6)
-
-        def ratio(w: FloatArray, radii: FloatArray = radii, lead: FloatArray = lead,
-                  rows: NDArray[np.intp] = rows) -> FloatArray:
-            top = np.zeros(w.shape)
-            for k in range(bound.shape[1] - 1, -1, -1):
-                top = top * w + bound[rows, k:k + 1]
-            below = np.prod(w[:, :, None] - radii[:, None, :], axis=2)
-            return np.asarray(top / (np.abs(lead)[:, None] * below))
-
-        ladder = start[:, None] * 2.0 ** np.arange(41)[None, :]
-        ok = ratio(ladder) < _TAIL_RATIO
-        if not ok.any(axis=1).all():
-            raise DeadtimeError("the characteristic equation is not retarded")
-        k = ok.argmax(axis=1)
-        top = ladder[np.arange(rows.size), k]
-        bottom = np.where(k > 0, ladder[np.arange(rows.size), np.maximum(k - 1, 0)], top)
-        fine = bottom[:, None] + (top - bottom)[:, None] * np.linspace(0.0, 1.0, 65)[None, :]
-        first = (ratio(fine) < _TAIL_RATIO).argmax(axis=1)
-        w_k[rows] = np.where(k > 0, fine[np.arange(rows.size), first], top)
-        for j, row in enumerate(rows):
-            roots[row] = group_roots[j]
+    w_k = np.array([tail_frequency(np.abs(r), principal[i, max(degree[i], 0)], bound[i],
+                                   _TAIL_RATIO) for i, r in enumerate(roots)])
+    if np.any(w_k < 0.0):
+        raise DeadtimeError("the characteristic equation is not retarded")
     return w_k, roots
-
-
-def _scan_grid(w_max: float, model_delay: float) -> FloatArray:
-    """Frequencies for the crossing scan: a fixed log ladder (100 per decade from
-    1e-6 rad/s) and, with a model delay, multiples of π/(16 θm) (|A| ripples with
-    period 2π/θm), both up to ``w_max``.
-
-    The points below any ω do not depend on ``w_max``: a candidate scanned alone or
-    in a batch (whose ``w_max`` is the largest ω_K) meets the same grid below its
-    own ω_K, above which there is no crossing, so it gets the same crossings to the
-    last bit (tuning in lockstep relies on it).
-    """
-    ladder = 10.0 ** (np.arange(-600, 100 * math.log10(w_max) + 1) / 100.0)
-    points: list[FloatArray] = [ladder[ladder <= w_max], np.array([w_max])]
-    if model_delay > 0.0:
-        step = math.pi / (16.0 * model_delay)
-        points.append(step * np.arange(1, math.floor(w_max / step) + 1, dtype=np.float64))
-    return np.unique(np.concatenate(points))
 
 
 def _phase_grid(w_max: float, rate: float) -> FloatArray:
@@ -566,25 +509,16 @@ def _squared_magnitude(p: FloatArray) -> FloatArray:
     return np.asarray(even * (-1.0) ** np.arange(even.size))
 
 
-def _single_delay_crossings(p: FloatArray, q: FloatArray) -> list[tuple[float, float, int]]:
+def _single_delay_crossings(p: FloatArray, q: FloatArray) -> Frequencies:
     """(ω, arg(−p/q), direction) where p(s) + q(s)·e^{−τs} has roots ±jω for some τ:
     the positive roots x = ω² of |p|² − |q|², exact (a polynomial in x)."""
     g = _trimmed(_sum(_squared_magnitude(p), -_squared_magnitude(q)))
     if g.size <= 1:
-        return []
-    xs = np.roots(g[::-1])
-    slope = np.polynomial.polynomial.polyder(g)
-    out = []
-    for x in xs:
-        if abs(x.imag) > 1e-9 * max(1.0, abs(x)) or x.real <= 1e-14 * max(1.0, abs(x)):
-            continue
-        w = math.sqrt(x.real)
-        s = 1j * w
-        ratio = -np.polynomial.polynomial.polyval(s, p) / np.polynomial.polynomial.polyval(s, q)
-        direction = np.sign(np.polynomial.polynomial.polyval(x.real, slope))
-        if direction != 0:
-            out.append((w, float(np.angle(ratio)), int(direction)))
-    return out
+        return _NO_FREQUENCIES
+    xs = np.roots(g[::-1]).astype(complex)
+    width = max(p.size, q.size)
+    return single_delay_crossings(xs, np.pad(p, (0, width - p.size)),  # type: ignore[no-any-return]
+                                  np.pad(q, (0, width - q.size)), g)
 
 
 def _batch_roots(polys: FloatArray) -> list[ComplexArray]:
@@ -616,25 +550,11 @@ def _squared_magnitudes(p: FloatArray) -> FloatArray:
     return np.asarray(even * (-1.0) ** np.arange(even.shape[1]))
 
 
-def _crossings_of_rows(p: FloatArray, q: FloatArray) -> list[list[tuple[float, float, int]]]:
+def _crossings_of_rows(p: FloatArray, q: FloatArray) -> list[Frequencies]:
     """``_single_delay_crossings`` of every row pair (p, q) at once."""
-    pm, qm = _squared_magnitudes(p), _squared_magnitudes(q)
-    g = _plus(pm, -qm)
-    found: list[list[tuple[float, float, int]]] = [[] for _ in range(p.shape[0])]
-    for i, xs in enumerate(_batch_roots(g)):
-        real = xs[(np.abs(xs.imag) <= 1e-9 * np.maximum(1.0, np.abs(xs)))
-                  & (xs.real > 1e-14 * np.maximum(1.0, np.abs(xs)))].real
-        if real.size == 0:
-            continue
-        w = np.sqrt(real)
-        s = 1j * w
-        ratio = (-np.polynomial.polynomial.polyval(s, p[i])
-                 / np.polynomial.polynomial.polyval(s, q[i]))
-        direction = np.sign(np.polynomial.polynomial.polyval(
-            real, np.polynomial.polynomial.polyder(g[i])))
-        found[i] = [(float(wk), float(ph), int(dk))
-                    for wk, ph, dk in zip(w, np.angle(ratio), direction, strict=True) if dk]
-    return found
+    g = _plus(_squared_magnitudes(p), -_squared_magnitudes(q))
+    return [single_delay_crossings(xs, p[i], q[i], g[i]) if xs.size else _NO_FREQUENCIES
+            for i, xs in enumerate(_batch_roots(g))]
 
 
 def _counts_at_zero(terms: CharacteristicTerms) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
@@ -650,19 +570,16 @@ def _counts_at_zero(terms: CharacteristicTerms) -> tuple[NDArray[np.int64], NDAr
     if terms.model_delay == 0.0 or not np.any(_degree(terms.a1) >= 0):
         return counts, on_axis
     for i, frequencies in enumerate(_crossings_of_rows(principal, terms.a1)):
-        if on_axis[i] or not frequencies:
+        if on_axis[i] or not frequencies[0].size:
             continue
-        delays, _, directions = _crossing_arrays(frequencies, terms.model_delay)
-        counts[i] += 2 * int(np.sum(directions[delays < terms.model_delay]))
-        on_axis[i] |= bool(np.any(np.abs(delays - terms.model_delay)
-                                  <= 1e-12 * terms.model_delay))
+        counts[i], hit = walk_to(int(counts[i]), *frequencies, terms.model_delay)
+        on_axis[i] |= hit
     return counts, on_axis
 
 
-def _walk(count: int, frequencies: list[tuple[float, float, int]], delay: float) -> int:
+def _walk(count: int, frequencies: Frequencies, delay: float) -> int:
     """The root count at ``delay`` from the count at 0 and the crossings in between."""
-    delays, _, directions = _crossing_arrays(frequencies, delay)
-    return count + 2 * int(np.sum(directions[delays < delay]))
+    return int(walk_to(count, *frequencies, delay)[0])
 
 
 def _count_at_zero(a0: FloatArray, a1: FloatArray, b0: FloatArray,
@@ -673,20 +590,18 @@ def _count_at_zero(a0: FloatArray, a1: FloatArray, b0: FloatArray,
     count, on_axis = _polynomial_count(_sum(principal, a1))
     if on_axis or not _trimmed(a1).size or model_delay == 0.0:
         return count, on_axis
-    frequencies = _single_delay_crossings(principal, a1)
-    hits = [d for d in _crossing_arrays(frequencies, model_delay)[0]
-            if abs(d - model_delay) <= 1e-12 * model_delay]
-    return _walk(count, frequencies, model_delay), bool(hits)
+    walked, hit = walk_to(count, *_single_delay_crossings(principal, a1), model_delay)
+    return int(walked), bool(hit)
 
 
 # ---------------------------------------------------------------------- crossings
-def _crossing_frequencies(terms: CharacteristicTerms) -> list[list[tuple[float, float, int]]]:
+def _crossing_frequencies(terms: CharacteristicTerms) -> list[Frequencies]:
     """Per candidate: (ω, arg(−A/B), direction) at every ω > 0 with |A(jω)| = |B(jω)|.
 
     Above ω_K, |A| > |B| (the tail bound), so the scan ends there.
     """
     n = terms.size
-    found: list[list[tuple[float, float, int]]] = [[] for _ in range(n)]
+    found: list[Frequencies] = [_NO_FREQUENCIES] * n
     scan = (_degree(terms.b0) >= 0) & terms.retarded
     if not terms.predictor:  # |A|² − |B|² is a polynomial in ω²: its roots, exactly
         rows = np.flatnonzero(scan)
@@ -694,120 +609,20 @@ def _crossing_frequencies(terms: CharacteristicTerms) -> list[list[tuple[float, 
                                 strict=True):
             found[i] = crossings
         return found
-    w_hi = max((terms.tail(int(i))[0] for i in np.flatnonzero(scan)), default=0.0)
-    if w_hi == 0.0:
-        return found
-    # |A| = |A0 + A1 e^{−jωθm}| lies in [|A0| − |A1|, |A0| + |A1|]: a crossing needs
-    # ||A0| − |B0|| ≤ |A1|. These magnitudes are smooth; only where a candidate comes
-    # near that band does its scan need the fine steps that follow |A|'s ripple.
-    ladder = _scan_grid(w_hi, 0.0)
-    s: ComplexArray = np.asarray(1j * ladder, dtype=complex)
-    m0, m1, mb = np.abs(_at(terms.a0, s)), np.abs(_at(terms.a1, s)), np.abs(_at(terms.b0, s))
-    near = np.abs(m0 - mb) <= _BAND_MARGIN * m1
-    near = near | np.roll(near, 1, axis=1) | np.roll(near, -1, axis=1)  # and the cells beside
-    rows = np.flatnonzero(scan)
-    w_k = np.array([terms.tail(int(i))[0] for i in rows])
-    # Each candidate's own points (the same alone or in a batch): the ends of its
-    # flagged ladder cells below ω_K, and every multiple of the fine step inside them.
-    # Outside them the band test decides the sign of |A| − |B|, so no crossing is
-    # missed; a flagged run's ends carry that sign.
-    below = ladder[None, :] < w_k[:, None]
-    flagged = (near[rows, :-1] | near[rows, 1:]) & below[:, :-1]
-    r_c, c_c = np.nonzero(flagged)
-    point_rows = [rows[r_c], rows[r_c]]
-    point_w = [ladder[c_c], np.minimum(ladder[c_c + 1], w_k[r_c])]
-    if terms.model_delay > 0.0:
-        step = math.pi / (32.0 * terms.model_delay)
-        first = np.ceil(ladder[c_c] / step).astype(np.int64)
-        count = np.maximum(np.floor(ladder[c_c + 1] / step).astype(np.int64) - first + 1, 0)
-        owner = np.repeat(np.arange(r_c.size), count)
-        k = first[owner] + np.arange(owner.size) - np.repeat(np.cumsum(count) - count, count)
-        point_rows.append(rows[r_c[owner]])
-        point_w.append(step * k)
-    pr, pw = np.concatenate(point_rows), np.concatenate(point_w)
-    order = np.lexsort((pw, pr))
-    pr, pw = pr[order], pw[order]
-    keep = np.ones(pr.size, dtype=bool)
-    keep[1:] = (pr[1:] != pr[:-1]) | (pw[1:] != pw[:-1])
-    pr, pw = pr[keep], pw[keep]
-    if pr.size == 0:
-        return found
-    a, b = _parts_by_row(terms, pr, pw)
-    with np.errstate(divide="ignore"):
-        g = np.log(np.abs(a)) - np.log(np.abs(b))
-    sign = np.sign(g)
-    # consecutive points of one candidate (across a gap between its flagged runs the
-    # band test fixes the sign: both sides agree)
-    c = np.flatnonzero((sign[:-1] * sign[1:] < 0) & (pr[:-1] == pr[1:]))
-    if c.size == 0:
-        return found
-    sub = _Subset(terms, pr[c])
-    root = illinois(sub.log_ratio, pw[c].copy(), pw[c + 1].copy(), g[c].copy(),
-                    g[c + 1].copy())
-    am, bm = sub.parts_at(root)
-    phase = np.angle(-am / bm)
-    for r, wr, ph, up in zip(pr[c], root, phase, sign[c] < 0, strict=True):
-        found[int(r)].append((float(wr), float(ph), 1 if up else -1))
+    for i in np.flatnonzero(scan):
+        found[int(i)] = predictor_crossings(terms.a0[i], terms.a1[i], terms.b0[i],
+                                            terms.model_delay, terms.tail(int(i))[0],
+                                            _BAND_MARGIN)
     return found
 
 
-def _parts_by_row(terms: CharacteristicTerms, rows: NDArray[np.intp],
-                  w: FloatArray) -> tuple[ComplexArray, ComplexArray]:
-    """A(jω) and B(jω) at points (rows[k], w[k]), rows sorted: one Horner pass per
-    candidate on its own points (no copies of coefficient rows)."""
-    a = np.empty(w.size, dtype=complex)
-    b = np.empty(w.size, dtype=complex)
-    starts = np.flatnonzero(np.r_[True, rows[1:] != rows[:-1]])
-    ends = np.r_[starts[1:], rows.size]
-    delay_factor = np.exp(-1j * w * terms.model_delay)
-    for lo, hi in zip(starts, ends, strict=True):
-        i = rows[lo]
-        s = 1j * w[lo:hi]
-        a[lo:hi] = (np.polynomial.polynomial.polyval(s, terms.a0[i])
-                    + np.polynomial.polynomial.polyval(s, terms.a1[i]) * delay_factor[lo:hi])
-        b[lo:hi] = np.polynomial.polynomial.polyval(s, terms.b0[i])
-    return a, b
-
-
-class _Subset:
-    """Evaluate A and B of selected candidates, one frequency each."""
-
-    def __init__(self, terms: CharacteristicTerms, rows: NDArray[np.intp]) -> None:
-        self.a0, self.a1, self.b0 = terms.a0[rows], terms.a1[rows], terms.b0[rows]
-        self.model_delay = terms.model_delay
-
-    def log_ratio(self, w: FloatArray) -> FloatArray:
-        """log|A| − log|B| at one frequency per row."""
-        a, b = self.parts_at(w)
-        return np.asarray(np.log(np.abs(a)) - np.log(np.abs(b)))
-
-    def parts_at(self, w: FloatArray) -> tuple[ComplexArray, ComplexArray]:
-        s = 1j * w
-        def at(p: FloatArray) -> ComplexArray:
-            out = np.zeros(s.shape, dtype=complex)
-            for k in range(p.shape[1] - 1, -1, -1):
-                out = out * s + p[:, k]
-            return out
-        return at(self.a0) + at(self.a1) * np.exp(-s * self.model_delay), at(self.b0)
-
-
-def _crossing_arrays(frequencies: list[tuple[float, float, int]],
+def _crossing_arrays(frequencies: Frequencies,
                      horizon: float) -> tuple[FloatArray, FloatArray, NDArray[np.int64]]:
     """Every crossing delay θ = (2πk − φ)/ω ≤ horizon, increasing: (delays, ω, directions)."""
-    if not frequencies:
-        return np.zeros(0), np.zeros(0), np.zeros(0, dtype=np.int64)
-    w, phase, direction = (np.array(v) for v in zip(*frequencies, strict=True))
-    first = np.where(phase <= 0.0, 0, 1)
-    last = np.floor((horizon * w + phase) / (2.0 * math.pi)).astype(np.int64)
-    count = np.maximum(last - first + 1, 0)
-    which = np.repeat(np.arange(w.size), count)
-    k = first[which] + np.arange(which.size) - np.repeat(np.cumsum(count) - count, count)
-    delays = (2.0 * math.pi * k - phase[which]) / w[which]
-    order = np.argsort(delays, kind="stable")
-    return delays[order], w[which][order], direction[which][order].astype(np.int64)
+    return crossing_delays(*frequencies, horizon)  # type: ignore[no-any-return]
 
 
-def _delays_of(frequencies: list[tuple[float, float, int]], horizon: float) -> list[Crossing]:
+def _delays_of(frequencies: Frequencies, horizon: float) -> list[Crossing]:
     delays, w, directions = _crossing_arrays(frequencies, horizon)
     return [Crossing(float(d), float(f), int(k))
             for d, f, k in zip(delays, w, directions, strict=True)]
@@ -837,18 +652,17 @@ def _model_loop_stable(terms: CharacteristicTerms, i: int) -> bool | None:
     return count == 0
 
 
-def _next_delay(frequencies: list[tuple[float, float, int]], after: float) -> float:
+def _next_delay(frequencies: Frequencies, after: float) -> float:
     """The first crossing delay above ``after`` (inf when the loop never crosses)."""
     best = math.inf
-    for w, phase, _ in frequencies:
+    for w, phase in zip(frequencies[0].tolist(), frequencies[1].tolist(), strict=True):
         k = max(0 if phase <= 0.0 else 1, math.floor((after * w + phase) / (2 * math.pi)) + 1)
         best = min(best, (2.0 * math.pi * k - phase) / w)
     return best
 
 
 def _interval(terms: CharacteristicTerms, i: int, nominal: float,
-              frequencies: list[tuple[float, float, int]],
-              horizon: float | None) -> StabilityInterval:
+              frequencies: Frequencies, horizon: float | None) -> StabilityInterval:
     if horizon is None:  # three times the nominal delay, and past the first crossing
         first = _next_delay(frequencies, 0.0)
         horizon = max(3.0 * nominal, 2.0 * first if math.isfinite(first) else 1.0)
@@ -932,14 +746,9 @@ def delay_coverage(plant: Plant, structure: Structure, gains: FloatArray, low: f
     horizon = 3.0 * max(high, plant.delay)
     at_zero, on_axis_at_zero = _counts_at_zero(terms)
     for i in range(n):
-        if on_axis_at_zero[i]:
-            continue
-        count = int(at_zero[i])
-        at, _, directions = _crossing_arrays(frequencies[i], horizon)
-        delays = DelayMap(0.0, count, at, directions, horizon)
-        roots[i] = delays.unstable_roots_at(low)
-        share[i] = delays.stable_fraction(low, high)
-        gap[i] = delays.gap_to_stable(low, high) if share[i] == 0.0 else 0.0
+        if not on_axis_at_zero[i]:  # the DelayMap of the count at 0, compiled
+            share[i], gap[i], roots[i] = coverage_of(int(at_zero[i]), *frequencies[i],
+                                                     horizon, low, high)
     return Coverage(share, gap, roots)
 
 

@@ -1,0 +1,339 @@
+"""The crossing scan of a predictor loop, compiled: one candidate per call.
+
+For F = A0 + A1·e^{−θm s} + B0·e^{−θ s} the frequencies where |A| = |B|,
+A = A0 + A1·e^{−jωθm}, B = B0, are not the roots of a polynomial: |A| ripples
+with period 2π/θm. The scan (``docs/structures.md`` §7) walks a fixed log
+ladder (100 points per decade from 1e-6 rad/s) up to the candidate's ω_K,
+above which |A| > |B| (the tail bound). |A| lies in [|A0| − |A1|, |A0| + |A1|],
+so a crossing needs ||A0| − |B0|| ≤ |A1|: only the ladder cells near that band
+(within ``margin``·|A1|, and their neighbours) are walked in fine steps
+π/(32 θm) that follow the ripple; every sign change of log|A| − log|B| between
+consecutive points is refined by the Illinois method.
+
+Everything depends on the candidate alone (its coefficients, θm and ω_K), so
+its crossings are the same to the last bit alone or in any batch.
+"""
+
+from __future__ import annotations
+
+import cmath
+import math
+from typing import Any
+
+import numpy as np
+from numba import njit
+
+# The fixed log ladder, 1e-6 to 1e12 rad/s (ω_K above it is refused by the caller).
+LADDER = 10.0 ** (np.arange(-600, 1201) / 100.0)
+FINE_STEPS_PER_RIPPLE = 64  # a step of π/(32 θm): 64 points per period 2π/θm
+_ILLINOIS_STEPS = 30
+_ILLINOIS_TOL = 1e-12
+
+
+@njit(cache=True)
+def _at_jw(p, w):  # type: ignore[no-untyped-def]
+    """p(jω) = Σ c_2i (−ω²)^i + jω Σ c_2i+1 (−ω²)^i: two real Horner passes."""
+    x = -w * w
+    re = 0.0
+    im = 0.0
+    top = p.shape[0] - 1
+    for k in range(top - (top % 2), -1, -2):
+        re = re * x + p[k]
+    for k in range(top - ((top + 1) % 2), 0, -2):
+        im = im * x + p[k]
+    return re, im * w
+
+
+@njit(cache=True)
+def _parts(a0, a1, b0, model_delay, w):  # type: ignore[no-untyped-def]
+    """A(jω) = A0 + A1·e^{−jωθm} and B(jω) = B0, as (re, im) pairs."""
+    r0, i0 = _at_jw(a0, w)
+    r1, i1 = _at_jw(a1, w)
+    c, sn = math.cos(w * model_delay), -math.sin(w * model_delay)
+    rb, ib = _at_jw(b0, w)
+    return r0 + (r1 * c - i1 * sn), i0 + (r1 * sn + i1 * c), rb, ib
+
+
+@njit(cache=True, error_model="numpy")
+def _log_ratio(a0, a1, b0, model_delay, w):  # type: ignore[no-untyped-def]
+    """log|A(jω)| − log|B(jω)|."""
+    ra, ia, rb, ib = _parts(a0, a1, b0, model_delay, w)
+    return 0.5 * (np.log(ra * ra + ia * ia) - np.log(rb * rb + ib * ib))
+
+
+@njit(cache=True, error_model="numpy")
+def _illinois(a0, a1, b0, model_delay, left, right, f_left, f_right):  # type: ignore[no-untyped-def]
+    """The root in [left, right] (f changes sign): regula falsi with the Illinois
+    modification (an end kept twice in a row has its value halved)."""
+    x = 0.5 * (left + right)
+    kept_left_last = False
+    kept_right_last = False
+    for _ in range(_ILLINOIS_STEPS):
+        x = (left * f_right - right * f_left) / (f_right - f_left)
+        fx = _log_ratio(a0, a1, b0, model_delay, x)
+        if abs(fx) <= _ILLINOIS_TOL:
+            break
+        moves_left = np.sign(fx) == np.sign(f_left)  # x replaces the left end
+        if moves_left:
+            if kept_right_last:
+                f_right = 0.5 * f_right
+            left, f_left = x, fx
+        else:
+            if kept_left_last:
+                f_left = 0.5 * f_left
+            right, f_right = x, fx
+        kept_right_last, kept_left_last = moves_left, not moves_left
+    return x
+
+
+@njit(cache=True, error_model="numpy")
+def _scan_points(a0, a1, b0, model_delay, w_k, ladder, margin):  # type: ignore[no-untyped-def]
+    """The points walked: the flagged ladder cells' ends and the fine steps inside."""
+    n_log = np.searchsorted(ladder, w_k)  # log points below ω_K, then ω_K itself
+    coarse = np.empty(n_log + 1)
+    coarse[:n_log] = ladder[:n_log]
+    coarse[n_log] = w_k
+    size = coarse.shape[0]
+    near = np.zeros(size, dtype=np.bool_)
+    for i in range(size):
+        r0, i0 = _at_jw(a0, coarse[i])
+        r1, i1 = _at_jw(a1, coarse[i])
+        rb, ib = _at_jw(b0, coarse[i])
+        near[i] = (abs(math.sqrt(r0 * r0 + i0 * i0) - math.sqrt(rb * rb + ib * ib))
+                   <= margin * math.sqrt(r1 * r1 + i1 * i1))
+    flag = np.zeros(size, dtype=np.bool_)  # a point near the band, or beside one
+    for i in range(size):
+        flag[i] = near[i] or (i > 0 and near[i - 1]) or (i + 1 < size and near[i + 1])
+    fine = model_delay > 0.0  # without a model delay |A| does not ripple
+    step = math.pi / (0.5 * FINE_STEPS_PER_RIPPLE * model_delay) if fine else 1.0
+    total = 0
+    for c in range(size - 1):
+        if flag[c] or flag[c + 1]:
+            total += 2
+            if fine:
+                total += max(math.floor(coarse[c + 1] / step)
+                             - math.ceil(coarse[c] / step) + 1, 0)
+    points = np.empty(total)
+    n = 0
+    for c in range(size - 1):
+        if not (flag[c] or flag[c + 1]):
+            continue
+        lo, hi = coarse[c], coarse[c + 1]
+        if n == 0 or lo > points[n - 1]:
+            points[n] = lo
+            n += 1
+        if fine:
+            for k in range(math.ceil(lo / step), math.floor(hi / step) + 1):
+                w = step * k
+                if w > points[n - 1] and w < hi:
+                    points[n] = w
+                    n += 1
+        points[n] = hi
+        n += 1
+    return points[:n]
+
+
+@njit(cache=True, error_model="numpy")
+def scan_crossings(a0, a1, b0, model_delay, w_k, ladder, margin):  # type: ignore[no-untyped-def]
+    """(ω, arg(−A/B), direction) of every crossing of one candidate below ω_K."""
+    points = _scan_points(a0, a1, b0, model_delay, w_k, ladder, margin)
+    g = np.empty(points.shape[0])  # |A|² − |B|²: the sign of log|A| − log|B|, no logs
+    for i in range(points.shape[0]):
+        ra, ia, rb, ib = _parts(a0, a1, b0, model_delay, points[i])
+        g[i] = (ra * ra + ia * ia) - (rb * rb + ib * ib)
+    found = 0
+    for i in range(points.shape[0] - 1):
+        if np.sign(g[i]) * np.sign(g[i + 1]) < 0.0:
+            found += 1
+    w = np.empty(found)
+    phase = np.empty(found)
+    direction = np.empty(found, dtype=np.int64)
+    j = 0
+    for i in range(points.shape[0] - 1):
+        if np.sign(g[i]) * np.sign(g[i + 1]) < 0.0:
+            left, right = points[i], points[i + 1]
+            f_left = _log_ratio(a0, a1, b0, model_delay, left)
+            f_right = _log_ratio(a0, a1, b0, model_delay, right)
+            if np.sign(f_left) * np.sign(f_right) < 0.0:
+                root = _illinois(a0, a1, b0, model_delay, left, right, f_left, f_right)
+            else:  # the logs round to a zero at an end: the root is there
+                root = left if abs(f_left) <= abs(f_right) else right
+            ra, ia, rb, ib = _parts(a0, a1, b0, model_delay, root)
+            w[j] = root
+            phase[j] = cmath.phase(-complex(ra, ia) / complex(rb, ib))
+            direction[j] = 1 if g[i] < 0.0 else -1
+            j += 1
+    return w, phase, direction
+
+
+@njit(cache=True)
+def _horner_real(p, x):  # type: ignore[no-untyped-def]
+    out = 0.0
+    for k in range(p.shape[0] - 1, -1, -1):
+        out = out * x + p[k]
+    return out
+
+
+@njit(cache=True)
+def _slope(p, x):  # type: ignore[no-untyped-def]
+    """p'(x) for real x."""
+    out = 0.0
+    for k in range(p.shape[0] - 1, 0, -1):
+        out = out * x + k * p[k]
+    return out
+
+
+@njit(cache=True)
+def single_delay_crossings(xs, p, q, g):  # type: ignore[no-untyped-def]
+    """(ω, arg(−p/q), direction) where p(s) + q(s)·e^{−τs} has roots ±jω for some τ,
+    from the roots xs of g(x) = |p(j√x)|² − |q(j√x)|²: its real positive roots."""
+    keep = np.zeros(xs.shape[0], dtype=np.bool_)
+    direction = np.zeros(xs.shape[0], dtype=np.int64)
+    for i in range(xs.shape[0]):
+        x = xs[i]
+        scale = max(1.0, abs(x))
+        if abs(x.imag) <= 1e-9 * scale and x.real > 1e-14 * scale:
+            direction[i] = int(np.sign(_slope(g, x.real)))
+            keep[i] = direction[i] != 0
+    count = int(keep.sum())
+    w = np.empty(count)
+    phase = np.empty(count)
+    out_direction = np.empty(count, dtype=np.int64)
+    j = 0
+    for i in range(xs.shape[0]):
+        if keep[i]:
+            w[j] = math.sqrt(xs[i].real)
+            rp, ip = _at_jw(p, w[j])
+            rq, iq = _at_jw(q, w[j])
+            phase[j] = cmath.phase(-complex(rp, ip) / complex(rq, iq))
+            out_direction[j] = direction[i]
+            j += 1
+    return w, phase, out_direction
+
+
+@njit(cache=True)
+def crossing_delays(w, phase, direction, horizon):  # type: ignore[no-untyped-def]
+    """Every crossing delay θ = (2πk − φ)/ω ≤ horizon, increasing (ties in the order of
+    the frequencies): (delays, ω, directions)."""
+    total = 0
+    for i in range(w.shape[0]):
+        first = 0 if phase[i] <= 0.0 else 1
+        last = math.floor((horizon * w[i] + phase[i]) / (2.0 * math.pi))
+        total += max(last - first + 1, 0)
+    delays = np.empty(total)
+    freq = np.empty(total)
+    dirs = np.empty(total, dtype=np.int64)
+    n = 0
+    for i in range(w.shape[0]):
+        first = 0 if phase[i] <= 0.0 else 1
+        last = math.floor((horizon * w[i] + phase[i]) / (2.0 * math.pi))
+        for k in range(first, last + 1):
+            delays[n] = (2.0 * math.pi * k - phase[i]) / w[i]
+            freq[n] = w[i]
+            dirs[n] = direction[i]
+            n += 1
+    order = np.argsort(delays, kind="mergesort")
+    return delays[order], freq[order], dirs[order]
+
+
+@njit(cache=True)
+def walk_to(count, w, phase, direction, delay):  # type: ignore[no-untyped-def]
+    """The root count at ``delay`` from the count at 0 and the crossings before it, and
+    whether a crossing sits at ``delay`` itself (a root on the axis there)."""
+    delays, _, dirs = crossing_delays(w, phase, direction, delay)
+    on_axis = False
+    for k in range(delays.shape[0]):
+        if delays[k] < delay:
+            count += 2 * dirs[k]
+        if abs(delays[k] - delay) <= 1e-12 * delay:
+            on_axis = True
+    return count, on_axis
+
+
+@njit(cache=True)
+def coverage_of(count_at_zero, w, phase, direction, horizon, low, high):  # type: ignore[no-untyped-def]
+    """(stable share of [low, high], distance from it to the nearest stable delay in
+    [0, horizon] when none of it is stable (inf: none; 0 otherwise), roots at ``low``)
+    of one candidate: its count at θ = 0 walked through its crossing delays."""
+    delays, _, dirs = crossing_delays(w, phase, direction, horizon)
+    m = delays.shape[0]
+    starts = np.empty(m + 1)  # segment starts: 0, then every crossing delay
+    counts = np.empty(m + 1, dtype=np.int64)  # the root count on each
+    starts[0] = 0.0
+    counts[0] = 0
+    for k in range(m):
+        starts[k + 1] = delays[k]
+        counts[k + 1] = counts[k] + 2 * dirs[k]
+    here = np.searchsorted(starts, 0.0, side="right") - 1
+    offset = count_at_zero - counts[here]
+    for k in range(m + 1):
+        counts[k] += offset
+    roots = counts[np.searchsorted(starts, low, side="right") - 1]
+    if high <= low:  # one delay: stable there, and not at a crossing
+        inside = False
+        for k in range(m):
+            inside |= delays[k] == low
+        share = 1.0 if roots == 0 and not inside else 0.0
+    else:
+        stable = 0.0
+        for k in range(m + 1):
+            end = starts[k + 1] if k < m else max(horizon, high)
+            if counts[k] == 0:
+                stable += max(min(end, high) - max(starts[k], low), 0.0)
+        share = stable / (high - low)
+    gap = 0.0
+    if share == 0.0:
+        gap = np.inf
+        for k in range(m + 1):
+            end = starts[k + 1] if k < m else horizon
+            if counts[k] == 0 and end > starts[k]:
+                if end <= low:
+                    gap = min(gap, low - end)
+                elif starts[k] >= high:
+                    gap = min(gap, starts[k] - high)
+                else:
+                    gap = 0.0
+    return share, gap, roots
+
+
+@njit(cache=True)
+def _tail_ratio(w, radii, lead, bound):  # type: ignore[no-untyped-def]
+    below = abs(lead)
+    for r in radii:
+        below *= w - r
+    return _horner_real(bound, w) / below
+
+
+@njit(cache=True)
+def tail_frequency(radii, lead, bound, limit):  # type: ignore[no-untyped-def]
+    """The first ω above 1.1·ρ (ρ = max radii) on a doubling ladder, then on 64 steps of
+    the cell it falls in, where Σ bound_k ω^k / (|lead|·Π(ω − r_i)) < limit: a valid
+    ω_K (``delay_stability._tail_start``); −1 when none is below 2^40·ρ."""
+    rho = 0.0
+    for r in radii:
+        rho = max(rho, r)
+    start = max(1.1 * rho, 1e-6)
+
+    for k in range(41):
+        top = start * 2.0 ** k
+        if _tail_ratio(top, radii, lead, bound) < limit:
+            if k == 0:
+                return top
+            bottom = start * 2.0 ** (k - 1)
+            for j in range(65):
+                w = bottom + (top - bottom) * (j / 64.0)
+                if _tail_ratio(w, radii, lead, bound) < limit:
+                    return w
+            return top
+    return -1.0
+
+
+def predictor_crossings(a0: Any, a1: Any, b0: Any, model_delay: float, w_k: float,
+                        margin: float) -> tuple[Any, Any, Any]:
+    """``scan_crossings`` of one candidate's rows: (ω, arg(−A/B), direction) arrays."""
+    if not w_k < LADDER[-1]:
+        raise ValueError(f"ω_K = {w_k:g} rad/s is beyond the scan's ladder")
+    return scan_crossings(np.ascontiguousarray(a0, dtype=np.float64),  # type: ignore[no-any-return]
+                          np.ascontiguousarray(a1, dtype=np.float64),
+                          np.ascontiguousarray(b0, dtype=np.float64),
+                          float(model_delay), float(w_k), LADDER, float(margin))
