@@ -8,10 +8,23 @@
 2. ns per candidate per simulated step, against an estimate of the flops per step;
 3. scaling in horizon, delay, batch size and plant order (skipped with --quick);
 4. paper-budget tuning runs (HBO, FPA 25 × 30): wall time and share outside the kernel;
-5. ``deadtime reproduce --seeds 30`` wall time (skipped with --quick; about 5-6 min).
+6. sequential optimizers in lockstep: HBO and FPA (paper preset), 8 seeds as one
+   ``minimize_many``, ns per candidate-step (every evaluation counted at its full
+   10 001 steps) against the same runs one at a time;
+7. early abandoning, per optimizer (5 seeds in lockstep): the share of
+   candidate-steps not simulated, the time with and without it, and whether every
+   result is the same;
+8. robust tuning (MSP + PI-PD on G2, delay range ±20 %: 5 delays and one sine
+   profile, exact stability pre-check) against nominal tuning, HBO and PSO, 5
+   seeds in lockstep: the time ratio and where the robust run's time goes;
+5. ``deadtime reproduce`` wall times on this machine's cores: the default (5 seeds)
+   with and without the robust objective and trade-off, and ``--seeds 30`` with the
+   paper and tracking objectives only (skipped with --quick; several minutes).
 
 Targets (issue 8): ≥ 300× the peer; ≤ 20 ns per candidate-step; flat in θ (10 %);
-outside-kernel share ≤ 15 %. All numbers come from this one run on this machine.
+outside-kernel share ≤ 15 %. Issue 14: lockstep ≤ 15 ns per candidate-step;
+robust ≤ 2× nominal; default reproduce ≤ 45 s; --seeds 30 (paper and tracking)
+≤ 150 s. All numbers come from this one run on this machine.
 """
 
 from __future__ import annotations
@@ -187,12 +200,158 @@ def _timed_run(cost, opt, structure) -> float:  # type: ignore[no-untyped-def]
     return (time.perf_counter() - start) / res.nfev
 
 
-def section_reproduce() -> float:
-    with tempfile.TemporaryDirectory() as folder:
-        start = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "deadtime.cli", "reproduce", "--seeds", "30",
-                        "--out", str(Path(folder) / "r")], check=True, capture_output=True)
-        return time.perf_counter() - start
+def _lockstep_cost():  # type: ignore[no-untyped-def]
+    from deadtime import G2, BatchCost, Objective, Scenario, make_structure
+
+    return BatchCost(G2, make_structure("msp-pipd"), Scenario(), Objective.paper(10.0, 1.0))
+
+
+def section_lockstep() -> dict[str, dict[str, float]]:
+    """8 seeds of HBO / FPA in lockstep against the same runs alone (best of 3 each)."""
+    from deadtime.optimize import FPA, HBO, minimize, minimize_many
+
+    cost = _lockstep_cost()
+    seeds = [np.random.SeedSequence(1, spawn_key=(k,)) for k in range(8)]
+    steps = cost.scenario.steps + 1
+    out = {}
+    for opt in (HBO(), FPA(preset="paper")):
+        minimize_many(cost, [opt] * 8, bounds=cost.bounds, seeds=seeds, max_iter=2)
+        together = best_time(lambda opt=opt: minimize_many(
+            cost, [opt] * 8, bounds=cost.bounds, seeds=seeds, max_iter=30), 3)
+        runs = minimize_many(cost, [opt] * 8, bounds=cost.bounds, seeds=seeds, max_iter=30)
+        alone = best_time(lambda opt=opt: [minimize(cost, opt, bounds=cost.bounds, seed=s,
+                                                    max_iter=30) for s in seeds], 3)
+        alone_runs = [minimize(cost, opt, bounds=cost.bounds, seed=s, max_iter=30)
+                      for s in seeds]
+        nfev = sum(r.nfev for r in runs)
+        out[opt.name + (" paper" if getattr(opt, "preset", None) else "")] = {
+            "lockstep_s": together, "alone_s": alone, "nfev": nfev,
+            "lockstep_ns_per_step": together / (nfev * steps) * 1e9,
+            "alone_ns_per_step": alone / (nfev * steps) * 1e9,
+            "identical": all(a.fun == b.fun and np.array_equal(a.x, b.x) and a.nfev == b.nfev
+                             for a, b in zip(runs, alone_runs, strict=True))}
+    return out
+
+
+def section_abandoning() -> dict[str, dict[str, float]]:
+    """Every optimizer, 5 seeds in lockstep, with and without early abandoning."""
+    from deadtime.optimize import DE, FPA, HBO, PSO, RandomSearch, minimize_many
+
+    cost = _lockstep_cost()
+    seeds = [np.random.SeedSequence(1, spawn_key=(k,)) for k in range(5)]
+    out = {}
+    for opt in (HBO(), FPA(preset="paper"), PSO(), DE(), RandomSearch()):
+        def run(abandon: bool, opt=opt):  # type: ignore[no-untyped-def]
+            return minimize_many(cost, [opt] * 5, bounds=cost.bounds, seeds=seeds,
+                                 max_iter=30, early_abandoning=abandon)
+        run(True)
+        cost.log.__init__()  # type: ignore[misc]
+        with_it = run(True)
+        saved = cost.log.saved
+        without = run(False)
+        out[opt.name + (" paper" if getattr(opt, "preset", None) else "")] = {
+            "steps_saved": saved,
+            "with_s": best_time(lambda: run(True), 3),
+            "without_s": best_time(lambda: run(False), 3),
+            "identical": all(a.fun == b.fun and np.array_equal(a.x, b.x) and a.nfev == b.nfev
+                             and np.array_equal(a.history.best, b.history.best)
+                             for a, b in zip(with_it, without, strict=True))}
+    return out
+
+
+def section_robust() -> dict[str, dict[str, float]]:
+    """Robust against nominal tuning on the same seeds (best of 3), and the robust run's
+    time in the exact coverage check and in the kernel."""
+    from deadtime import G2, Objective, Scenario, make_structure
+    from deadtime.analysis import delay_stability
+    from deadtime.cost import robust
+    from deadtime.cost.delay_range import DelayRobustness
+    from deadtime.optimize import HBO, PSO, minimize_many
+    from deadtime.simulate import simulator
+    from deadtime.tuning.tune import tuning_cost
+
+    structure = make_structure("msp-pipd")
+    delays = DelayRobustness(-0.2, 0.2, profiles=("sine:mean=100%,amplitude=10%,period=30",))
+    objectives = {"nominal": Objective.paper(10.0, 1.0),
+                  "robust": Objective.paper(10.0, 1.0, delays)}
+    seeds = [np.random.SeedSequence(1, spawn_key=(k,)) for k in range(5)]
+    clock = {"coverage": 0.0, "kernel": 0.0}
+    coverage, kernel = delay_stability.delay_coverage, simulator.run_batch
+
+    def timed(name, fn):  # type: ignore[no-untyped-def]
+        def wrapper(*args, **kwargs):  # type: ignore[no-untyped-def]
+            start = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                clock[name] += time.perf_counter() - start
+        return wrapper
+
+    out = {}
+    robust.delay_coverage = timed("coverage", coverage)  # type: ignore[assignment]
+    simulator.run_batch = timed("kernel", kernel)  # type: ignore[assignment]
+    try:
+        for opt in (HBO(), PSO()):
+            row: dict[str, float] = {}
+            for name, objective in objectives.items():
+                def run(objective=objective, opt=opt):  # type: ignore[no-untyped-def]
+                    cost = tuning_cost(G2, structure, Scenario(), objective)
+                    return minimize_many(cost, [opt] * 5, bounds=structure.bounds,
+                                         seeds=seeds, max_iter=30)
+                run()
+                best = None
+                for _ in range(3):
+                    clock.update(coverage=0.0, kernel=0.0)
+                    start = time.perf_counter()
+                    run()
+                    wall = time.perf_counter() - start
+                    if best is None or wall < best[0]:
+                        best = (wall, clock["coverage"], clock["kernel"])
+                row[f"{name}_s"] = best[0]
+                if name == "robust":
+                    row["robust_coverage_share"] = best[1] / best[0]
+                    row["robust_kernel_share"] = best[2] / best[0]
+            row["ratio"] = row["robust_s"] / row["nominal_s"]
+            out[opt.name] = row
+    finally:
+        robust.delay_coverage = coverage  # type: ignore[assignment]
+        simulator.run_batch = kernel  # type: ignore[assignment]
+    return out
+
+
+def _reproduce(folder: Path, *extra: str) -> float:
+    start = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "deadtime.cli", "reproduce", "--out",
+                    str(folder / f"r{len(list(folder.iterdir()))}"), *extra],
+                   check=True, capture_output=True)
+    return time.perf_counter() - start
+
+
+def _spec_without_robust(folder: Path, seeds: int) -> Path:
+    """The study as issue 14 found it: the paper and tracking objectives, no trade-off."""
+    from deadtime.campaign.toml import dump_campaign
+    from deadtime.study.paper import paper_study_mapping
+
+    mapping = paper_study_mapping(seeds)
+    campaign = mapping["campaign"]
+    campaign["objectives"].pop("robust")
+    campaign["report"]["tradeoff_widths"] = []
+    path = folder / f"nominal-{seeds}.toml"
+    path.write_text(dump_campaign(mapping))
+    return path
+
+
+def section_reproduce() -> dict[str, float]:
+    with tempfile.TemporaryDirectory() as name:
+        folder = Path(name)
+        _reproduce(folder)  # warm: compile caches
+        return {
+            "default_s": _reproduce(folder),
+            "default_without_robust_s": _reproduce(
+                folder, "--config", str(_spec_without_robust(folder, 5))),
+            "seeds30_without_robust_s": _reproduce(
+                folder, "--config", str(_spec_without_robust(folder, 30))),
+        }
 
 
 def main() -> None:
@@ -226,9 +385,36 @@ def main() -> None:
         print("3. scaling (ns per candidate-step, batch of 32 unless stated; best of 7)")
         for key, rows in scaling.items():
             print(f"  {key}: " + ", ".join(f"{x:g} -> {v:.1f}" for x, v in rows))
-        seconds = section_reproduce()
-        result["reproduce_seeds30_s"] = seconds
-        print(f"5. deadtime reproduce --seeds 30: {seconds:.0f} s")
+    lockstep = section_lockstep()
+    result["lockstep"] = lockstep
+    print("6. 8 seeds in lockstep (minimize_many), paper budget, MSP + PI-PD on G2")
+    for name, row in lockstep.items():
+        print(f"  {name:<10}: {row['lockstep_ns_per_step']:.1f} ns per candidate-step "
+              f"(target <= 15); alone {row['alone_ns_per_step']:.1f}; results identical: "
+              f"{row['identical']}")
+    abandoning = section_abandoning()
+    result["early_abandoning"] = abandoning
+    print("7. early abandoning, 5 seeds in lockstep")
+    for name, row in abandoning.items():
+        print(f"  {name:<10}: {row['steps_saved']:.1%} of candidate-steps saved; "
+              f"{row['with_s']:.3f} s with, {row['without_s']:.3f} s without; "
+              f"results identical: {row['identical']}")
+    robust_rows = section_robust()
+    result["robust"] = robust_rows
+    print("8. robust (±20 %: 5 delays + 1 sine, exact pre-check) vs nominal tuning, 5 seeds")
+    for name, row in robust_rows.items():
+        print(f"  {name:<10}: {row['robust_s']:.2f} s vs {row['nominal_s']:.2f} s: "
+              f"{row['ratio']:.1f}x (target <= 2); robust run: coverage check "
+              f"{row['robust_coverage_share']:.0%}, kernel {row['robust_kernel_share']:.0%}")
+    if not args.quick:
+        times = section_reproduce()
+        result["reproduce"] = times
+        print("5. deadtime reproduce (warm, every core)")
+        print(f"  default (5 seeds, 3 objectives, trade-off): {times['default_s']:.0f} s; "
+              f"without the robust objective and trade-off: "
+              f"{times['default_without_robust_s']:.0f} s (target <= 45)")
+        print(f"  --seeds 30, paper and tracking objectives: "
+              f"{times['seeds30_without_robust_s']:.0f} s (target <= 150)")
     if args.json:
         print(json.dumps(result))
 

@@ -9,7 +9,7 @@ coefficients, ``Plant.from_ss(A, B, C, D, delay)``, or ``get_plant(text)`` from 
 catalog name ("G2") or an expression ("exp(-5s)/(s+1)^3").
 """
 
-from deadtime.cost import BatchCost, Metrics, Objective
+from deadtime.cost import BatchCost, DelayRobustness, Metrics, Objective
 from deadtime.errors import DeadtimeError
 from deadtime.optimize import DE, FPA, HBO, PSO, OptimizeResult, RandomSearch, minimize
 from deadtime.plant import G1, G2, G3, Plant, fopdt, get_plant, sopdt
@@ -40,6 +40,7 @@ __all__ = [
     "PSO",
     "BatchCost",
     "DeadtimeError",
+    "DelayRobustness",
     "InternalStabilityWarning",
     "Metrics",
     "ModifiedSmithPredictor",
