@@ -11,7 +11,7 @@ import sys
 from collections.abc import Sequence
 
 from deadtime import __version__
-from deadtime.cli import loop, studies
+from deadtime.cli import loop, studies, workflow
 from deadtime.cli.options import Parser, UsageError
 from deadtime.errors import DeadtimeError, WorkerDied
 
@@ -24,6 +24,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", parser_class=Parser, metavar="COMMAND")
     loop.register(sub)
     studies.register(sub)
+    workflow.register(sub)
     return parser
 
 

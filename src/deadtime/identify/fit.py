@@ -1,0 +1,495 @@
+"""Output-error identification of a process model with an exact delay.
+
+Model (``docs/identification.md``): before the record the process sat in a steady
+state with the input at u0 (the first sample's unless given), so
+
+    y_k = y0 + K·(g ∗ (u − u0))_k             (self-regulating)
+    y_k = y0 + b·(t_k − t_0) + K·(g ∗ (u − u0))_k   (integrating: the start may ramp)
+
+g the unit-gain dynamics with e^{−θs}, simulated exactly for the held input
+(``deadtime.simulate.forced``). K, y0 (and b) enter linearly and are solved for
+by least squares at every trial of the dynamic parameters and θ (variable
+projection), which ``scipy.optimize.least_squares`` searches within bounds.
+The search over θ is global: a profile over a grid of θ (each point fitted
+from several starts), then the best points refined with θ free. The record's
+last ``holdout`` share is not fitted: it scores the model on data it has not
+seen, and ``auto`` picks a model by an information criterion there.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy import stats
+from scipy.optimize import least_squares
+
+from deadtime.errors import DeadtimeError
+from deadtime.identify.data import Record, check_record
+from deadtime.identify.models import MODELS, ProcessModel, get_model
+from deadtime.plant.model import Plant
+from deadtime.simulate.forced import forced_response_tf
+
+FloatArray = NDArray[np.float64]
+
+THETA_GRID = 20  # profile points over [0, θ_max]
+FRESH_STARTS = 2  # fresh starts per profile point (cycling through them), besides the warm one
+WHITENESS_LAGS = 25
+# Residuals below this share of the output's range count as an exact fit (noise-free
+# data): such fits tie, and the criterion's penalty picks the simpler model.
+EXACT_FIT = 1e-9
+
+
+@dataclass(frozen=True)
+class Whiteness:
+    """Are the residuals white? Ljung–Box over the first ``lags`` autocorrelations."""
+
+    lags: int
+    statistic: float
+    p_value: float
+    inside_band: float  # share of the autocorrelations within ±1.96/√N
+
+    @property
+    def white(self) -> bool:
+        return self.p_value > 0.05
+
+
+@dataclass(frozen=True)
+class Identification:
+    """A fitted process model and how well it fits.
+
+    Attributes:
+        model: the model family.
+        parameters: K, the dynamic parameters, θ (s), and the offsets y0 (and the
+            initial slope b of an integrating model).
+        stderr: the standard error of each parameter (from the Jacobian at the fit).
+        ci95: 95 % intervals (value ± t·stderr; θ's clipped at 0).
+        fit_percent: 100·(1 − ‖y − ŷ‖/‖y − ȳ‖) on the fitting part.
+        holdout_fit_percent: the same on the held-out tail (None without one).
+        nrmse: ‖y − ŷ‖/(√N·range of y) on the fitting part.
+        whiteness: the residuals' whiteness test on the fitting part.
+        criterion: AIC on the held-out tail (on the fitting part without one).
+        record, u0, y_model: the data, the input's initial steady value, the model
+            output over the whole record.
+        n_fit: samples fitted.
+        alternatives: with ``auto``, every model's (name, criterion, fit %), and
+            ``reason`` says why this one.
+    """
+
+    model: ProcessModel
+    parameters: dict[str, float]
+    stderr: dict[str, float]
+    ci95: dict[str, tuple[float, float]]
+    fit_percent: float
+    holdout_fit_percent: float | None
+    nrmse: float
+    whiteness: Whiteness
+    criterion: float
+    record: Record
+    u0: float
+    y_model: FloatArray
+    n_fit: int
+    alternatives: tuple[tuple[str, float, float], ...] = field(default=())
+    reason: str = ""
+
+    @property
+    def plant(self) -> Plant:
+        return self.model.plant(self.parameters)
+
+    @property
+    def expression(self) -> str:
+        """The plant as a ``--plant`` expression."""
+        return self.model.expression(self.parameters)
+
+    @property
+    def theta_interval(self) -> tuple[float, float]:
+        """θ's 95 % interval, in seconds: the natural delay range for robust tuning."""
+        return self.ci95["theta"]
+
+    @property
+    def residuals(self) -> FloatArray:
+        return np.asarray(self.record.y - self.y_model)
+
+    def summary(self) -> str:
+        lines = [f"model: {self.model.name}  {self.model.form}"]
+        for name, value in self.parameters.items():
+            lo, hi = self.ci95[name]
+            lines.append(f"  {name:<6} = {value:.6g}   ± {self.stderr[name]:.3g}   "
+                         f"95 % [{lo:.6g}, {hi:.6g}]")
+        for name, value in self.model.derived(self.parameters).items():
+            lines.append(f"  {name:<6} = {value:.6g}")
+        held = ("" if self.holdout_fit_percent is None
+                else f", held-out tail {self.holdout_fit_percent:.2f} %")
+        lines.append(f"fit: {self.fit_percent:.2f} % on the fitted part{held}; "
+                     f"NRMSE {self.nrmse:.3g}")
+        w = self.whiteness
+        lines.append(f"residuals: Ljung–Box p = {w.p_value:.3g} over {w.lags} lags "
+                     f"({'white' if w.white else 'not white: structure left in them'}), "
+                     f"{w.inside_band:.0%} of autocorrelations inside ±1.96/√N")
+        if self.reason:
+            lines.append(self.reason)
+        lines.append(f"plant: {self.expression}")
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "model": self.model.name, "form": self.model.form,
+            "parameters": self.parameters, "stderr": self.stderr,
+            "ci95": {k: list(v) for k, v in self.ci95.items()},
+            "derived": self.model.derived(self.parameters),
+            "plant": self.expression, "theta_interval": list(self.theta_interval),
+            "fit_percent": self.fit_percent, "holdout_fit_percent": self.holdout_fit_percent,
+            "nrmse": self.nrmse, "criterion": self.criterion,
+            "whiteness": {"lags": self.whiteness.lags, "ljung_box": self.whiteness.statistic,
+                          "p_value": self.whiteness.p_value,
+                          "inside_band": self.whiteness.inside_band,
+                          "white": self.whiteness.white},
+            "samples": self.record.size, "fitted_samples": self.n_fit,
+            "dt": self.record.dt, "u0": self.u0,
+            "alternatives": [{"model": m, "criterion": c, "holdout_fit_percent": f}
+                             for m, c, f in self.alternatives],
+            "reason": self.reason,
+        }
+
+
+# ---------------------------------------------------------------------- the fit
+class _Problem:
+    """One model on one record: the linear solve inside every residual."""
+
+    def __init__(self, model: ProcessModel, record: Record, u0: float, y0: float | None,
+                 n_fit: int, theta_max: float) -> None:
+        self.model, self.record, self.n_fit, self.u0 = model, record, n_fit, u0
+        self.v = record.u - u0
+        self.elapsed = record.t - record.t[0]
+        self.dt = record.dt
+        self.y0_given = y0
+        self.target = record.y - (y0 if y0 is not None else 0.0)
+        duration = self.elapsed[n_fit - 1]
+        self.theta_max = theta_max
+        # search space: log T, log ζ (positive), Tz scaled by the record, θ as is
+        self.lower, self.upper = [], []
+        for name in model.dynamic:
+            if name == "T":
+                self.lower.append(math.log(self.dt / 20.0))
+                self.upper.append(math.log(20.0 * duration))
+            elif name == "zeta":
+                self.lower.append(math.log(0.05))
+                self.upper.append(math.log(20.0))
+            else:  # Tz
+                self.lower.append(-5.0)
+                self.upper.append(5.0)
+        self.scale = duration
+
+    def dynamic(self, z: FloatArray) -> tuple[float, ...]:
+        out = []
+        for name, value in zip(self.model.dynamic, z, strict=True):
+            out.append(float(value * self.scale) if name == "Tz" else math.exp(value))
+        return tuple(out)
+
+    def encode(self, values: dict[str, float]) -> list[float]:
+        return [values[n] / self.scale if n == "Tz" else math.log(values[n])
+                for n in self.model.dynamic]
+
+    def response(self, dynamic: tuple[float, ...], theta: float) -> FloatArray:
+        """The unit-gain model's response to the input's deviation from u0."""
+        num, den = self.model.unit_tf(dynamic)
+        return forced_response_tf(np.asarray(num), np.asarray(den), theta, self.v, self.dt)
+
+    def regressors(self, z: FloatArray, theta: float) -> FloatArray:
+        response = self.response(self.dynamic(z), theta)
+        columns = [response]
+        if self.y0_given is None:
+            columns.append(np.ones_like(response))
+        if self.model.integrating:
+            columns.append(self.elapsed)
+        return np.column_stack(columns)
+
+    def solve(self, z: FloatArray, theta: float) -> tuple[FloatArray, FloatArray]:
+        """(linear coefficients, model output over the whole record)."""
+        x = self.regressors(z, theta)
+        beta = np.asarray(np.linalg.lstsq(x[:self.n_fit], self.target[:self.n_fit], rcond=None)[0],
+                          dtype=float)
+        return beta, x @ beta + (self.y0_given or 0.0)
+
+    def residual(self, z: FloatArray, theta: float) -> FloatArray:
+        x = self.regressors(z, theta)
+        beta = np.linalg.lstsq(x[:self.n_fit], self.target[:self.n_fit], rcond=None)[0]
+        return np.asarray(self.target[:self.n_fit] - x[:self.n_fit] @ beta)
+
+    def fit_fixed_theta(self, theta: float, starts: list[list[float]],
+                        max_nfev: int = 30) -> tuple[float, FloatArray]:
+        best: tuple[float, FloatArray] = (math.inf, np.asarray(starts[0]))
+        for start in starts:
+            z0 = np.clip(start, self.lower, self.upper)
+            r = least_squares(lambda z: self.residual(z, theta), z0,
+                              bounds=(self.lower, self.upper), max_nfev=max_nfev, x_scale=1.0)
+            if r.cost < best[0]:
+                best = (float(r.cost), r.x)
+        return best
+
+    def fit_free(self, z: FloatArray, theta: float) -> tuple[float, FloatArray, float]:
+        lower = [*self.lower, 0.0]
+        upper = [*self.upper, self.theta_max]
+        x0 = np.clip([*z, theta], lower, upper)
+        scale = np.r_[np.ones(len(z)), max(self.dt, self.theta_max / 10.0)]
+        r = least_squares(lambda p: self.residual(p[:-1], float(p[-1])), x0,
+                          bounds=(lower, upper), x_scale=scale, xtol=1e-14, ftol=1e-14,
+                          gtol=1e-14, max_nfev=400)
+        return float(r.cost), r.x[:-1], float(r.x[-1])
+
+    def starts(self) -> list[list[float]]:
+        duration = self.scale
+        t_values = np.geomspace(max(2.0 * self.dt, duration / 300.0), duration / 3.0, 3)
+        out = []
+        for t in t_values:
+            values = {"T": float(t), "zeta": 1.0, "Tz": 0.0}
+            out.append(self.encode(values))
+            if "zeta" in self.model.dynamic:
+                out.append(self.encode(values | {"zeta": 0.4}))
+            if "Tz" in self.model.dynamic:
+                out.append(self.encode(values | {"Tz": float(t)}))
+                out.append(self.encode(values | {"Tz": -0.5 * float(t)}))
+        return out
+
+
+def _theta_interval(problem: _Problem, z: FloatArray, theta: float, rss: float, dof: int,
+                    stderr: float) -> tuple[float, float]:
+    """θ's 95 % profile-likelihood interval: the delays whose best fit (every other
+    parameter refitted) has RSS ≤ RSS*·(1 + F(0.95; 1, N − p)/(N − p)).
+
+    The output is only piecewise smooth in θ for a model of relative degree one
+    (each sample's response has a kink where θ crosses a multiple of dt), where
+    the Jacobian's interval is too narrow; the profile needs no derivative.
+    """
+    limit = rss * (1.0 + float(stats.f.ppf(0.95, 1, dof)) / dof)
+    start = [list(z)]
+
+    def excess(value: float) -> float:
+        return 2.0 * problem.fit_fixed_theta(value, start, max_nfev=100)[0] - limit
+
+    ends = []
+    step = max(stderr, problem.dt / 10.0) if math.isfinite(stderr) else problem.dt
+    for direction in (-1.0, 1.0):
+        inner, outer = theta, theta + direction * step
+        for _ in range(40):  # walk out until the profile passes the limit
+            if outer < 0.0:
+                outer = 0.0
+            if outer > problem.theta_max:
+                outer = problem.theta_max
+            if excess(outer) > 0.0 or outer in (0.0, problem.theta_max):
+                break
+            inner, outer = outer, outer + direction * step
+            step *= 1.5
+        if excess(outer) <= 0.0:  # the limit is not reached inside [0, θ_max]
+            ends.append(outer)
+            continue
+        for _ in range(30):  # bisect to a hundredth of a sample
+            if abs(outer - inner) <= problem.dt / 100.0:
+                break
+            mid = 0.5 * (inner + outer)
+            if excess(mid) > 0.0:
+                outer = mid
+            else:
+                inner = mid
+        ends.append(0.5 * (inner + outer))
+    return (max(ends[0], 0.0), ends[1])
+
+
+def _fit_percent(y: FloatArray, model: FloatArray) -> float:
+    spread = float(np.linalg.norm(y - y.mean()))
+    error = float(np.linalg.norm(y - model))
+    return 100.0 * (1.0 - error / spread) if spread > 0.0 else (100.0 if error == 0 else -math.inf)
+
+
+def _whiteness(residuals: FloatArray) -> Whiteness:
+    e = residuals - residuals.mean()
+    n = e.size
+    lags = max(1, min(WHITENESS_LAGS, n // 4))
+    denom = float(e @ e)
+    if denom == 0.0:
+        return Whiteness(lags, 0.0, 1.0, 1.0)
+    r = np.array([float(e[:-k] @ e[k:]) / denom for k in range(1, lags + 1)])
+    q = float(n * (n + 2) * np.sum(r * r / (n - np.arange(1, lags + 1))))
+    return Whiteness(lags, q, float(stats.chi2.sf(q, lags)),
+                     float(np.mean(np.abs(r) <= 1.96 / math.sqrt(n))))
+
+
+def _criterion(residuals: FloatArray, parameters: int, span: float) -> float:
+    """AIC = N·ln(RSS/N) + 2p, the RSS floored at an exact fit's (see EXACT_FIT)."""
+    n = residuals.size
+    rss = max(float(residuals @ residuals), n * (EXACT_FIT * span) ** 2)
+    return n * math.log(rss / n) + 2.0 * parameters
+
+
+def _fit_model(model: ProcessModel, record: Record, u0: float, y0: float | None,
+               n_fit: int, theta_max: float) -> Identification:
+    problem = _Problem(model, record, u0, y0, n_fit, theta_max)
+    grid = np.linspace(0.0, theta_max, THETA_GRID + 1)
+    profile = []
+    starts = problem.starts()
+    previous: FloatArray | None = None
+    for j, theta in enumerate(grid):
+        fresh = [starts[(j * FRESH_STARTS + i) % len(starts)] for i in range(FRESH_STARTS)]
+        trial = starts if previous is None else [list(previous), *fresh]
+        cost, z = problem.fit_fixed_theta(float(theta), trial)
+        profile.append((cost, float(theta), z))
+        previous = z
+    best: tuple[float, FloatArray, float] | None = None
+    for _cost, theta, z in sorted(profile, key=lambda item: item[0])[:3]:
+        refined = problem.fit_free(z, theta)
+        if best is None or refined[0] < best[0]:
+            best = refined
+    assert best is not None
+    _, z, theta = best
+    beta, y_model = problem.solve(z, theta)
+    return _statistics(problem, z, theta, beta, y_model)
+
+
+def _linear_names(problem: _Problem) -> list[str]:
+    names = ["K"]
+    if problem.y0_given is None:
+        names.append("y0")
+    if problem.model.integrating:
+        names.append("slope")
+    return names
+
+
+def _statistics(problem: _Problem, z: FloatArray, theta: float, beta: FloatArray,
+                y_model: FloatArray) -> Identification:
+    model, record, n_fit = problem.model, problem.record, problem.n_fit
+    dynamic = problem.dynamic(z)
+    linear = dict(zip(_linear_names(problem), beta.tolist(), strict=True))
+    values = {"K": linear["K"], **dict(zip(model.dynamic, dynamic, strict=True)),
+              "theta": theta}
+    extra = {k: v for k, v in linear.items() if k != "K"}
+    names = [*values, *extra]
+    point = np.array([*values.values(), *extra.values()])
+
+    def output(p: FloatArray) -> FloatArray:
+        params = dict(zip(names, p.tolist(), strict=True))
+        y = params["K"] * problem.response(tuple(params[n] for n in model.dynamic),
+                                           max(params["theta"], 0.0))
+        y = y + params.get("y0", problem.y0_given or 0.0)
+        if model.integrating:
+            y = y + params["slope"] * problem.elapsed
+        return np.asarray(y[:n_fit])
+
+    # Jacobian of the full model (every parameter) by central differences
+    base = output(point)
+    jac = np.empty((n_fit, point.size))
+    for i, value in enumerate(point):
+        h = 1e-6 * max(abs(value), problem.dt if names[i] == "theta" else 1e-3)
+        up, down = point.copy(), point.copy()
+        up[i] += h
+        down[i] = value - h
+        if names[i] == "theta" and down[i] < 0.0:
+            down[i] = value
+            jac[:, i] = (output(up) - base) / h
+            continue
+        jac[:, i] = (output(up) - output(down)) / (up[i] - down[i])
+    residuals = record.y[:n_fit] - y_model[:n_fit]
+    dof = max(n_fit - point.size, 1)
+    sigma2 = float(residuals @ residuals) / dof
+    cov = sigma2 * np.linalg.pinv(jac.T @ jac)
+    se = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    t_crit = float(stats.t.ppf(0.975, dof))
+    stderr = dict(zip(names, se.tolist(), strict=True))
+    ci95 = {n: (v - t_crit * s, v + t_crit * s) for n, v, s in zip(names, point, se, strict=True)}
+    ci95["theta"] = _theta_interval(problem, z, theta, float(residuals @ residuals), dof,
+                                    stderr["theta"])
+    holdout = record.size - n_fit
+    tail = slice(n_fit, None)
+    span = float(np.ptp(record.y)) or 1.0
+    criterion_part = (record.y[tail] - y_model[tail]) if holdout else residuals
+    return Identification(
+        model=model, parameters={n: float(v) for n, v in zip(names, point, strict=True)},
+        stderr=stderr, ci95=ci95,
+        fit_percent=_fit_percent(record.y[:n_fit], y_model[:n_fit]),
+        holdout_fit_percent=(_fit_percent(record.y[tail], y_model[tail]) if holdout else None),
+        nrmse=float(np.linalg.norm(residuals) / (math.sqrt(n_fit) * span)),
+        whiteness=_whiteness(residuals),
+        criterion=_criterion(criterion_part, point.size, span),
+        record=record, u0=problem.u0, y_model=y_model, n_fit=n_fit,
+    )
+
+
+def identify(t: ArrayLike, u: ArrayLike, y: ArrayLike, model: str = "auto", *,
+             holdout: float = 0.25, u0: float | None = None, y0: float | None = None,
+             theta_max: float | None = None) -> Identification:
+    """Fit a process model with an exact delay to a record of input u and output y
+    (``identify_record`` with the arrays checked first; see there)."""
+    return identify_record(check_record(t, u, y), model, holdout=holdout, u0=u0, y0=y0,
+                           theta_max=theta_max)
+
+
+def check_holdout(holdout: float) -> None:
+    if not (isinstance(holdout, float | int) and 0.0 <= holdout <= 0.5):
+        raise DeadtimeError(f"holdout must be a share in [0, 0.5], got {holdout!r}")
+
+
+def identify_record(record: Record, model: str = "auto", *, holdout: float = 0.25,
+                    u0: float | None = None, y0: float | None = None,
+                    theta_max: float | None = None) -> Identification:
+    """Fit a process model with an exact delay to a record of input u and output y.
+
+    Args:
+        t, u, y: uniformly sampled time, process input (held between samples) and
+            output, starting from a steady state.
+        model: ``fopdt``, ``sopdt``, ``sopdt-zero``, ``integrating`` or ``auto``
+            (all four, the lowest information criterion on the held-out tail).
+        holdout: the record's last share not fitted, to score the model on (0: none).
+        u0: the input's steady value before the record (default: its first sample).
+        y0: the output's (default: estimated).
+        theta_max: the largest delay searched (default: half the fitted part).
+
+    Raises:
+        DeadtimeError: bad data, or too few samples after the delay to fit.
+    """
+    check_holdout(holdout)
+    n_fit = record.size - round(holdout * record.size)
+    if u0 is None:
+        u0 = float(record.u[0])
+    moves = np.flatnonzero(record.u[:n_fit] != u0)
+    if moves.size == 0:
+        raise DeadtimeError("the input does not move in the fitted part of the record "
+                            f"(the first {n_fit} samples): nothing to identify")
+    duration = float(record.t[n_fit - 1] - record.t[0])
+    theta_max = 0.5 * duration if theta_max is None else float(theta_max)
+    if not (math.isfinite(theta_max) and theta_max > 0.0):
+        raise DeadtimeError(f"theta_max must be a finite delay > 0, got {theta_max!r}")
+    names = list(MODELS) if model == "auto" else [get_model(model).name]
+    fits = [_fit_model(MODELS[name], record, u0, y0, n_fit, theta_max) for name in names]
+    for fit in fits:
+        _check_enough_after_delay(fit, int(moves[0]))
+    if len(fits) == 1:
+        return fits[0]
+    return _pick(fits)
+
+
+def _check_enough_after_delay(fit: Identification, first_move: int) -> None:
+    record = fit.record
+    theta = fit.parameters["theta"]
+    after = int(np.sum(record.t[:fit.n_fit] >= record.t[first_move] + theta))
+    needed = max(10, 3 * len(fit.parameters))
+    if after < needed:
+        raise DeadtimeError(
+            f"too few samples after the delay: the {fit.model.name} fit puts θ at {theta:.4g} s, "
+            f"which leaves {after} fitted sample(s) after the first input change responds "
+            f"(at least {needed} are needed): record longer, or hold out less")
+
+
+def _pick(fits: list[Identification]) -> Identification:
+    ranked = sorted(fits, key=lambda f: (f.criterion, len(f.parameters)))
+    best = ranked[0]
+    alternatives = tuple((f.model.name, f.criterion, f.holdout_fit_percent
+                          if f.holdout_fit_percent is not None else f.fit_percent) for f in fits)
+    where = "the held-out tail" if best.holdout_fit_percent is not None else "the fitted part"
+    others = "; ".join(f"{f.model.name} {f.criterion:.1f} ({len(f.parameters)} parameters)"
+                       for f in ranked[1:])
+    reason = (f"auto: {best.model.name} has the lowest AIC on {where} ({best.criterion:.1f}, "
+              f"{len(best.parameters)} parameters; {others}); fits that agree to within "
+              f"{EXACT_FIT:g} of the output's range tie and the simpler one is taken")
+    return Identification(**{**best.__dict__, "alternatives": alternatives, "reason": reason})

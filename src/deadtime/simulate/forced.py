@@ -1,0 +1,142 @@
+"""The open-loop response of a plant to a sampled input held between samples.
+
+y_k = C x_k, x_{k+1} = Φ x_k + Γ0 v_{k−m} + Γ1 v_{k−m−1}: the exact
+discretization of ``deadtime.simulate.discretize`` for a zero-order-hold input
+and a fractional delay θ = m·dt + τ, from rest (v = 0 before the first sample).
+Identification runs it for every trial model, so the whole of it (the
+controllable canonical form, the matrix exponentials of the augmented
+[[A, B], [0, 0]] by scaling and squaring of a Taylor series, the recursion) is
+compiled: ~15 µs for 1500 samples instead of ~100 through scipy.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+from numpy.typing import ArrayLike, NDArray
+
+from deadtime.errors import DeadtimeError
+from deadtime.plant.model import Plant
+from deadtime.simulate.discretize import split_delay
+
+FloatArray = NDArray[np.float64]
+
+_TAYLOR_TERMS = 20  # with the scaled norm ≤ 1/2 the remainder is below 1e-26
+
+
+@njit(cache=True)
+def _matmul(p, q):  # type: ignore[no-untyped-def]
+    """p @ q for small square matrices (BLAS calls cost more than the arithmetic)."""
+    n = p.shape[0]
+    out = np.zeros((n, n))
+    for i in range(n):
+        for k in range(n):
+            pik = p[i, k]
+            for j in range(n):
+                out[i, j] += pik * q[k, j]
+    return out
+
+
+@njit(cache=True)
+def _expm(m):  # type: ignore[no-untyped-def]
+    """e^M for a small matrix: Taylor series of M/2^s (‖M/2^s‖∞ ≤ 1/2), squared s times."""
+    n = m.shape[0]
+    norm = 0.0
+    for i in range(n):
+        row = 0.0
+        for j in range(n):
+            row += abs(m[i, j])
+        norm = max(norm, row)
+    s = 0
+    while norm > 0.5:
+        norm *= 0.5
+        s += 1
+    x = m / 2.0 ** s
+    out = np.eye(n)
+    term = np.eye(n)
+    for k in range(1, _TAYLOR_TERMS + 1):
+        term = _matmul(term, x) / k
+        out = out + term
+    for _ in range(s):
+        out = _matmul(out, out)
+    return out
+
+
+@njit(cache=True)
+def _zoh(a, b, h):  # type: ignore[no-untyped-def]
+    """(e^{Ah}, ∫_0^h e^{As} ds B)."""
+    n = a.shape[0]
+    aug = np.zeros((n + 1, n + 1))
+    aug[:n, :n] = a * h
+    aug[:n, n] = b * h
+    e = _expm(aug)
+    return e[:n, :n].copy(), e[:n, n].copy()
+
+
+@njit(cache=True)
+def _respond(num, den, m, tau, dt, v):  # type: ignore[no-untyped-def]
+    """num, den: descending coefficients, den monic of degree n > deg num."""
+    n = den.shape[0] - 1
+    a = np.zeros((n, n))
+    for j in range(n):
+        a[0, j] = -den[j + 1]
+    for i in range(1, n):
+        a[i, i - 1] = 1.0
+    b = np.zeros(n)
+    b[0] = 1.0
+    c = np.zeros(n)
+    for j in range(num.shape[0]):
+        c[n - num.shape[0] + j] = num[j]
+    phi, gamma = _zoh(a, b, dt)
+    if tau == 0.0:
+        g0 = gamma
+        g1 = np.zeros(n)
+    else:
+        rest, g0 = _zoh(a, b, dt - tau)
+        _, part = _zoh(a, b, tau)
+        g1 = np.zeros(n)
+        for i in range(n):
+            for j in range(n):
+                g1[i] += rest[i, j] * part[j]
+    x = np.zeros(n)
+    nxt = np.zeros(n)
+    y = np.empty(v.shape[0])
+    for k in range(v.shape[0]):
+        out = 0.0
+        for i in range(n):
+            out += c[i] * x[i]
+        y[k] = out
+        v0 = v[k - m] if k >= m else 0.0
+        v1 = v[k - m - 1] if k >= m + 1 else 0.0
+        for i in range(n):
+            s = g0[i] * v0 + g1[i] * v1
+            for j in range(n):
+                s += phi[i, j] * x[j]
+            nxt[i] = s
+        for i in range(n):
+            x[i] = nxt[i]
+    return y
+
+
+def forced_response(plant: Plant, v: ArrayLike, dt: float) -> FloatArray:
+    """y at t_k = k·dt of ``plant`` driven from rest by v_k held over [t_k, t_{k+1}).
+
+    Raises:
+        DeadtimeError: the plant is not strictly proper.
+    """
+    return forced_response_tf(np.asarray(plant.num), np.asarray(plant.den), plant.delay, v, dt)
+
+
+def forced_response_tf(num: FloatArray, den: FloatArray, delay: float, v: ArrayLike,
+                       dt: float) -> FloatArray:
+    """``forced_response`` of num/den·e^{−θs} (descending coefficients), no Plant built."""
+    u = np.ascontiguousarray(v, dtype=np.float64)
+    if u.ndim != 1:
+        raise DeadtimeError("the input must be one sequence of samples")
+    den = np.trim_zeros(np.asarray(den, dtype=np.float64), "f")
+    num = np.trim_zeros(np.asarray(num, dtype=np.float64), "f")
+    if den.size < 2 or num.size >= den.size:
+        raise DeadtimeError("a forced response needs a strictly proper plant (deg num < deg den)")
+    m, tau = split_delay(delay, dt)
+    return _respond(np.ascontiguousarray(num / den[0]),  # type: ignore[no-any-return]
+                    np.ascontiguousarray(den / den[0]), m, tau, float(dt), u)

@@ -1,0 +1,70 @@
+"""``deadtime identify`` on CSV files: the fit's outputs, and bad files refused cleanly."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from deadtime import get_plant
+from deadtime.cli import main
+from tests.identify.records import TRUE, record, true_plant
+
+
+def _write(path: Path, header: str, rows: list[tuple[object, ...]]) -> Path:
+    path.write_text(header + "\n" + "\n".join(",".join(map(str, r)) for r in rows) + "\n")
+    return path
+
+
+@pytest.fixture
+def bump(tmp_path: Path) -> Path:
+    t, u, y = record("fopdt", "prbs")
+    return _write(tmp_path / "bump.csv", "time,valve,level",
+                  [(repr(float(a)), repr(float(b)), repr(float(c)))
+                   for a, b, c in zip(t, u, y, strict=True)])
+
+
+def test_identify_writes_the_fit_and_prints_a_pasteable_plant(
+        bump: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "fit"
+    assert main(["identify", str(bump), "--model", "fopdt", "--input", "valve",
+                 "--output", "level", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    data = json.loads((out / "identification.json").read_text())
+    plant = get_plant(data["plant"])  # the expression is valid --plant input
+    assert plant.delay == pytest.approx(TRUE["fopdt"]["theta"], rel=1e-6)
+    assert np.allclose(plant.den, true_plant("fopdt").den, rtol=1e-6)
+    assert data["plant"] in text and "--delay-range" in text
+    assert {p.name for p in out.iterdir()} == {"identification.json", "identification.csv",
+                                               "identification.png", "identification.svg"}
+
+
+@pytest.mark.parametrize("content, options, fragment", [
+    ("a,b\n1,2\n", [], "need time, input and output columns; the columns are ['a', 'b']"),
+    ("t,u,y\n0,1,2\n", ["--input", "valve"], "no column named 'valve' for the input; the "
+                                             "columns are ['t', 'u', 'y']"),
+    ("t,u,y\n0,1,x\n", [], "'x' is not a number"),
+    ("t,u,y\n" + "".join(f"{k},1,{k}\n" for k in range(30)), [], "the input is constant"),
+    ("t,u,y\n" + "".join(f"{k},{k % 2},{'nan' if k == 7 else k}\n" for k in range(30)), [],
+     "NaN or infinite value(s), the first at sample 8"),
+    ("t,u,y\n" + "".join(f"{k * k},{k % 2},{k}\n" for k in range(30)), [], "not uniform"),
+    ("", [], "empty"),
+    ("t,u,y\n0,1,2\n", ["--holdout", "0.9"], "holdout"),
+])
+def test_bad_files_exit_2_with_one_line_and_write_nothing(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], content: str,
+        options: list[str], fragment: str) -> None:
+    data = tmp_path / "data.csv"
+    data.write_text(content)
+    out = tmp_path / "out"
+    assert main(["identify", str(data), "--out", str(out), *options]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and fragment in err, err
+    assert not out.exists() or not any(out.iterdir())
+
+
+def test_a_missing_file_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["identify", str(tmp_path / "none.csv")]) == 2
+    assert "no such file" in capsys.readouterr().err

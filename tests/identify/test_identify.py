@@ -1,0 +1,120 @@
+"""Identification recovers known plants from records built independently of its simulator."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from deadtime import DeadtimeError, Plant
+from deadtime.identify import identify
+from deadtime.simulate.forced import forced_response
+from tests.identify.records import DT, SAMPLES, TRUE, exact_output, record
+
+
+@pytest.mark.parametrize("plant", [
+    Plant((2.0, 1.0), (4.0, 1.2, 1.0), 4.537),  # a zero, complex poles
+    Plant((0.3,), (2.0, 1.0, 0.0), 1.55),  # integrating
+    Plant((1.0,), (1.0, 3.0, 3.0, 1.0), 4.987),  # third order
+    Plant((1.0,), (1.0, -1.0), 0.5),  # unstable
+    Plant((1.0,), (1.0, 1.0), 0.7),  # the delay an exact multiple of dt
+])
+def test_forced_response_is_exact_for_held_inputs(plant: Plant) -> None:
+    t = np.arange(2000) * 0.05
+    u = np.repeat(np.random.default_rng(0).choice([-1.0, 1.0], size=40), 50)
+    reference = exact_output(plant, t, u)
+    error = np.abs(forced_response(plant, u, 0.05) - reference).max()
+    assert error <= 1e-11 * np.abs(reference).max()
+
+
+def _relative_error(found: dict[str, float], true: dict[str, float]) -> float:
+    return max(abs(found[k] - v) / abs(v) for k, v in true.items())
+
+
+@pytest.mark.parametrize("kind", ["step", "prbs", "closed-loop"])
+@pytest.mark.parametrize("model", list(TRUE))
+def test_noise_free_records_give_back_the_true_parameters(model: str, kind: str) -> None:
+    t, u, y = record(model, kind)
+    fit = identify(t, u, y, model=model)
+    assert _relative_error(fit.parameters, TRUE[model]) <= 1e-6
+    assert abs(fit.parameters["y0"] - 3.0) <= 1e-6
+    assert fit.fit_percent > 99.9999
+
+
+@pytest.mark.parametrize("model, kind", [("fopdt", "prbs"), ("sopdt", "step"),
+                                         ("sopdt-zero", "prbs"), ("integrating", "step")])
+def test_auto_picks_the_true_model_and_says_why(model: str, kind: str) -> None:
+    t, u, y = record(model, kind)
+    fit = identify(t, u, y, model="auto")
+    assert fit.model.name == model, fit.reason
+    assert fit.model.name in fit.reason and len(fit.alternatives) == 4
+    assert _relative_error(fit.parameters, TRUE[model]) <= 1e-6
+
+
+def test_an_integrating_record_may_start_ramping() -> None:
+    # The process sat at an input above its balance point: y ramps from the start.
+    t = np.arange(SAMPLES) * DT
+    u = np.where(t >= 20.0, -1.0, 0.0)
+    plant = Plant((0.3,), (2.0, 1.0, 0.0), 1.55)
+    y = 3.0 + 0.02 * t + exact_output(plant, t, u)
+    fit = identify(t, u + 40.0, y, model="integrating")
+    assert abs(fit.parameters["slope"] - 0.02) <= 1e-8
+    assert _relative_error(fit.parameters, TRUE["integrating"]) <= 1e-6
+
+
+def test_given_offsets_are_used_not_estimated() -> None:
+    t, u, y = record("fopdt", "prbs")
+    fit = identify(t, u, y, model="fopdt", y0=3.0)
+    assert "y0" not in fit.parameters
+    assert _relative_error(fit.parameters, TRUE["fopdt"]) <= 1e-6
+    wrong = identify(t, u, y, model="fopdt", y0=2.5)  # a wrong y0 shows in the fit
+    assert wrong.fit_percent < 99.0
+
+
+def test_noisy_fit_reports_intervals_and_white_residuals() -> None:
+    t, u, y = record("sopdt", "prbs", noise_db=20.0, seed=3)
+    fit = identify(t, u, y, model="sopdt")
+    for name, value in TRUE["sopdt"].items():
+        lo, hi = fit.ci95[name]
+        assert lo < fit.parameters[name] < hi and hi - lo < 0.2 * abs(value)
+    assert fit.whiteness.white and 80.0 < fit.fit_percent < 99.5
+    assert fit.holdout_fit_percent is not None and fit.holdout_fit_percent > 80.0
+    # a model too simple for the data leaves structure in the residuals
+    assert not identify(t, u, y, model="fopdt").whiteness.white
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("model", list(TRUE))
+def test_95_percent_intervals_cover_the_truth_in_at_least_90_percent_of_50_records(
+        model: str) -> None:
+    inside = {name: 0 for name in TRUE[model]}
+    for seed in range(50):
+        t, u, y = record(model, "prbs", noise_db=20.0, seed=1000 + seed)
+        fit = identify(t, u, y, model=model)
+        for name, value in TRUE[model].items():
+            lo, hi = fit.ci95[name]
+            inside[name] += lo <= value <= hi
+    assert min(inside.values()) >= 45, inside
+
+
+@pytest.mark.parametrize("change, fragment", [
+    (lambda t, u, y: (t, u, np.r_[y[:10], np.nan, y[11:]]), "NaN or infinite"),
+    (lambda t, u, y: (t, np.r_[u[:10], np.inf, u[11:]], y), "NaN or infinite"),
+    (lambda t, u, y: (np.r_[t[:10], t[9], t[11:]], u, y), "repeated"),
+    (lambda t, u, y: (np.r_[t[:10], t[12], t[11], t[12:]], u, y), "not increasing"),
+    (lambda t, u, y: (np.r_[t[:10], t[10:] + 0.03], u, y), "not uniform"),
+    (lambda t, u, y: (t, np.full_like(u, 2.0), y), "constant"),
+    (lambda t, u, y: (t[:10], u[:10], y[:10]), "at least"),
+    (lambda t, u, y: (t, np.where(t >= 140.0, 1.0, 0.0), y), "does not move"),
+])
+def test_bad_records_name_the_problem(change, fragment: str) -> None:
+    t, u, y = record("fopdt", "step")
+    with pytest.raises(DeadtimeError, match=fragment):
+        identify(*change(t, u, y), model="fopdt")
+
+
+def test_too_few_samples_after_the_delay_is_an_error() -> None:
+    t = np.arange(120) * DT
+    u = np.where(t >= 1.0, 1.0, 0.0)
+    y = exact_output(Plant((1.0,), (1.0, 1.0), 10.6), t, u)  # 4 samples respond
+    with pytest.raises(DeadtimeError, match="too few samples after the delay"):
+        identify(t, u, y, model="fopdt", holdout=0.0, theta_max=11.0)
