@@ -1,0 +1,168 @@
+"""A tuned controller as C99 (``deadtime export --format c``): a header and a source.
+
+A state struct with fixed-size buffers (the model's delay line sized here, at
+generation: no malloc), ``init`` and ``step``; nothing beyond ``math.h``. Compile
+without fast-math: fused multiply-adds (``-ffp-contract=fast`` on a target with
+FMA) change the last bits; ``-ffp-contract=off`` gives the simulator's numbers.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+
+from deadtime.codegen.law import DiscreteLaw
+from deadtime.errors import DeadtimeError
+
+
+def _number(x: float) -> str:
+    """A double literal that reads back to the same bits."""
+    if math.isinf(x):
+        return "INFINITY" if x > 0 else "-INFINITY"
+    text = repr(float(x))
+    return text if any(c in text for c in ".eE") else text + ".0"
+
+
+def _array(values: tuple[float, ...]) -> str:
+    return "{" + ", ".join(_number(v) for v in values) + "}"
+
+
+def check_name(name: str) -> str:
+    if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]{0,40}", name):
+        raise DeadtimeError(f"--name must be a C identifier (letters, digits, _), got {name!r}")
+    return name
+
+
+def render_c(law: DiscreteLaw, name: str = "deadtime_ctrl") -> tuple[str, str]:
+    """(header, source) for the controller ``name``: ``name_state``, ``name_init``,
+    ``name_step``."""
+    name = check_name(name)
+    guard = name.upper() + "_H"
+    n = law.model_order
+    comment = "\n".join(f" * {line}" for line in law.header_lines())
+    k = law.law
+    state_model = (f"    double xm[{n}];   /* the model's delay-free states */\n"
+                   f"    double xmd[{n}];  /* its delayed copy */\n"
+                   f"    double line[{law.delay_line}];  /* model input u1e[k-M-1] .. u1e[k] */\n"
+                   "    int write;        /* the slot u1e[k] goes to */\n") if n else ""
+    header = f"""/*
+{comment}
+ *
+ * {name}_init(&s, u0, y0) starts at rest at the steady state (u0, y0); then call
+ * u = {name}_step(&s, r, y) once per sample, every {name.upper()}_DT seconds.
+ */
+#ifndef {guard}
+#define {guard}
+
+#define {name.upper()}_DT {_number(law.dt)}
+
+typedef struct {{
+    double u0, y0;    /* the operating point the law runs around */
+    double integ;     /* the integrator */
+    double xf;        /* the derivative filter */
+{state_model}}} {name}_state;
+
+void {name}_init({name}_state *s, double u0, double y0);
+double {name}_step({name}_state *s, double r, double y);
+
+#endif
+"""
+    if n:
+        rows = ", ".join(_array(law.model_phi[i * n:(i + 1) * n]) for i in range(n))
+        model_consts = f"""#define M {law.model_m}
+#define LINE {law.delay_line}
+static const double PHI[{n}][{n}] = {{{rows}}};
+static const double GAMMA[{n}] = {_array(law.model_gamma)};
+static const double GAMMA0[{n}] = {_array(law.model_gamma0)};
+static const double GAMMA1[{n}] = {_array(law.model_gamma1)};
+static const double C[{n}] = {_array(law.model_c)};
+"""
+        init_model = """    for (int a = 0; a < N; a++) { s->xm[a] = 0.0; s->xmd[a] = 0.0; }
+    for (int j = 0; j < LINE; j++) s->line[j] = 0.0;
+    s->write = 0;
+"""
+        outputs = """    for (int a = 0; a < N; a++) {
+        ym += C[a] * s->xm[a];
+        ymd += C[a] * s->xmd[a];
+    }
+"""
+        advance = """    {
+        double w0 = (M == 0) ? u1e : s->line[(s->write + 2) % LINE];
+        double w1 = s->line[(s->write + 1) % LINE];
+        double new_m[N], new_d[N];
+        for (int a = 0; a < N; a++) {
+            double sm = GAMMA[a] * u1e;
+            double sd = GAMMA0[a] * w0 + GAMMA1[a] * w1;
+            for (int b = 0; b < N; b++) {
+                sm += PHI[a][b] * s->xm[b];
+                sd += PHI[a][b] * s->xmd[b];
+            }
+            new_m[a] = sm;
+            new_d[a] = sd;
+        }
+        for (int a = 0; a < N; a++) { s->xm[a] = new_m[a]; s->xmd[a] = new_d[a]; }
+        s->line[s->write] = u1e;
+        s->write = (s->write + 1) % LINE;
+    }
+"""
+    else:
+        model_consts = init_model = outputs = advance = ""
+    model_input = ("    double u1e = u1 - excess;  /* what drives the plant, for the model */\n"
+                   if n else "")
+    source = f"""/*
+{comment}
+ *
+ * The law is the simulator's (deadtime, docs/structures.md, "One law for every
+ * structure"), operation for operation. Compile without fast-math and with
+ * -ffp-contract=off to get its numbers to the last bit.
+ */
+#include <math.h>
+#include "{name}.h"
+
+#define DT {name.upper()}_DT
+#define N {n}
+static const double FILTER_N = {_number(law.filter_n)};
+static const double U_MIN = {_number(law.u_min)};
+static const double U_MAX = {_number(law.u_max)};
+static const double KPR = {_number(k["kpr"])};
+static const double KPY = {_number(k["kpy"])};
+static const double KI = {_number(k["ki"])};
+static const double KD = {_number(k["kd"])};
+static const double KC1 = {_number(k["kc1"])};
+static const double KC2 = {_number(k["kc2"])};
+static const double CW = {_number(k["cw"])};
+static const double PRED = {1.0 if law.predictor else 0.0!r};
+{model_consts}
+void {name}_init({name}_state *s, double u0, double y0)
+{{
+    s->u0 = u0;
+    s->y0 = y0;
+    s->integ = 0.0;
+    s->xf = 0.0;
+{init_model}}}
+
+double {name}_step({name}_state *s, double r, double y)
+{{
+    const double ndt = FILTER_N * DT;
+    double ym = 0.0, ymd = 0.0;
+    r = r - s->y0;
+    y = y - s->y0;
+{outputs}    double yf = y + ym - ymd;
+    double e = r - yf;
+    double e2 = PRED * (y - ymd);
+    double base = KPR * r - KPY * yf + KI * s->integ - KC1 * ym;
+    double z = CW * r - yf;
+    double xf = (s->xf + ndt * z) / (1.0 + ndt);
+    s->xf = xf;
+    double u1 = base + KD * FILTER_N * (z - xf);
+    double v = u1 - KC2 * e2;
+    double lo = U_MIN - s->u0, hi = U_MAX - s->u0;
+    double u = (lo > v) ? lo : v;
+    u = (hi < u) ? hi : u;
+    double excess = v - u;
+{model_input}    int clamp = (excess != 0.0) && (KI * e * excess > 0.0);
+    s->integ = s->integ + (clamp ? 0.0 : DT * e);
+{advance}    return s->u0 + u;
+}}
+"""
+    return header, source

@@ -1,0 +1,129 @@
+"""A tuned controller as a dependency-free Python module (``deadtime export --format python``)."""
+
+from __future__ import annotations
+
+import math
+
+from deadtime.codegen.law import DiscreteLaw
+
+
+def _number(x: float) -> str:
+    """A float literal that reads back to the same bits (infinities as math.inf)."""
+    if math.isinf(x):
+        return "math.inf" if x > 0 else "-math.inf"
+    return repr(float(x))
+
+
+def _vector(values: tuple[float, ...]) -> str:
+    return "(" + ", ".join(_number(v) for v in values) + ("," if len(values) == 1 else "") + ")"
+
+
+def render_python(law: DiscreteLaw) -> str:
+    n = law.model_order
+    rows = tuple(law.model_phi[i * n:(i + 1) * n] for i in range(n))
+    phi = "(" + ", ".join(_vector(r) for r in rows) + ("," if n == 1 else "") + ")"
+    header = "\n".join(law.header_lines())
+    k = law.law
+    return f'''"""{header}
+
+Usage (one call per sample, every DT seconds):
+
+    controller = Controller()            # at rest; reset(u0, y0) starts at an operating point
+    u = controller.step(r, y)            # reference r, measured y -> actuator command u
+
+The law is the simulator's (deadtime, docs/structures.md, "One law for every
+structure"), operation for operation: fed the simulated measurement it returns
+the simulated u to the last bit. reset(u0, y0) runs it in deviations from a
+steady state (u0, y0), so the first step(y0, y0) returns u0: bumpless.
+"""
+
+import math
+
+DT = {_number(law.dt)}
+FILTER_N = {_number(law.filter_n)}
+U_MIN = {_number(law.u_min)}
+U_MAX = {_number(law.u_max)}
+# law coefficients: u1 = KPR*r - KPY*yf + KI*I - KC1*ym + KD*D[CW*r - yf], v = u1 - KC2*e2
+KPR = {_number(k["kpr"])}
+KPY = {_number(k["kpy"])}
+KI = {_number(k["ki"])}
+KD = {_number(k["kd"])}
+KC1 = {_number(k["kc1"])}
+KC2 = {_number(k["kc2"])}
+CW = {_number(k["cw"])}
+PRED = {1.0 if law.predictor else 0.0!r}
+# predictor model, exact for the held input: xm+ = PHI xm + GAMMA u1e,
+# xmd+ = PHI xmd + GAMMA0 u1e[k-M] + GAMMA1 u1e[k-M-1], ym = C xm, ymd = C xmd
+N = {n}
+PHI = {phi}
+GAMMA = {_vector(law.model_gamma)}
+GAMMA0 = {_vector(law.model_gamma0)}
+GAMMA1 = {_vector(law.model_gamma1)}
+C = {_vector(law.model_c)}
+M = {law.model_m}
+LINE = M + 2  # the model input's delay line: u1e[k-M-1] .. u1e[k]
+NDT = FILTER_N * DT
+
+
+class Controller:
+    """{law.title}, sampled every DT seconds."""
+
+    def __init__(self, dt: float = DT) -> None:
+        if dt != DT:
+            raise ValueError(f"this controller was generated for dt = {{DT}} s, not {{dt}}; "
+                             "regenerate it with deadtime export --dt")
+        self.reset()
+
+    def reset(self, u0: float = 0.0, y0: float = 0.0) -> None:
+        """Start at rest at the steady state (u0, y0): while r = y = y0, u = u0."""
+        self.u0 = float(u0)
+        self.y0 = float(y0)
+        self.integ = 0.0
+        self.xf = 0.0
+        self.xm = [0.0] * N
+        self.xmd = [0.0] * N
+        self.line = [0.0] * LINE
+        self.write = 0
+
+    def step(self, r: float, y: float) -> float:
+        """One sample: the command to hold until the next call."""
+        r = r - self.y0
+        y = y - self.y0
+        xm, xmd = self.xm, self.xmd
+        ym = 0.0
+        ymd = 0.0
+        for a in range(N):
+            ym += C[a] * xm[a]
+            ymd += C[a] * xmd[a]
+        yf = y + ym - ymd
+        e = r - yf
+        e2 = PRED * (y - ymd)
+        base = KPR * r - KPY * yf + KI * self.integ - KC1 * ym
+        z = CW * r - yf
+        xf = (self.xf + NDT * z) / (1.0 + NDT)
+        self.xf = xf
+        u1 = base + KD * FILTER_N * (z - xf)
+        v = u1 - KC2 * e2
+        u = min(max(v, U_MIN - self.u0), U_MAX - self.u0)
+        excess = v - u
+        u1e = u1 - excess  # what the plant is driven by, for the model
+        clamp = (excess != 0.0) and (KI * e * excess > 0.0)
+        self.integ = self.integ + (0.0 if clamp else DT * e)
+        if N:
+            w0 = u1e if M == 0 else self.line[(self.write + 2) % LINE]
+            w1 = self.line[(self.write + 1) % LINE]
+            new_m = [0.0] * N
+            new_d = [0.0] * N
+            for a in range(N):
+                sm = GAMMA[a] * u1e
+                sd = GAMMA0[a] * w0 + GAMMA1[a] * w1
+                for b in range(N):
+                    sm += PHI[a][b] * xm[b]
+                    sd += PHI[a][b] * xmd[b]
+                new_m[a] = sm
+                new_d[a] = sd
+            self.xm, self.xmd = new_m, new_d
+            self.line[self.write] = u1e
+            self.write = (self.write + 1) % LINE
+        return self.u0 + u
+'''
