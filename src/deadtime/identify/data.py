@@ -71,8 +71,8 @@ def check_record(t: ArrayLike, u: ArrayLike, y: ArrayLike, *, where: str = "data
     if off.any():
         k = int(np.flatnonzero(off)[0])
         raise DeadtimeError(f"{where}: sampling is not uniform: the interval before sample "
-                            f"{k + 2} is {steps[k]:g} s, the typical one {typical:g} s (resample the "
-                            "record to a fixed sample time first)")
+                            f"{k + 2} is {steps[k]:g} s, the typical one {typical:g} s "
+                            "(resample the record to a fixed sample time first)")
     if np.ptp(u_a) == 0.0:
         raise DeadtimeError(f"{where}: the input is constant ({u_a[0]:g}): a record without an "
                             "input change has nothing to identify")
