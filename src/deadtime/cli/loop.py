@@ -188,7 +188,7 @@ def tune(args: argparse.Namespace) -> int:
 
     robust = loop_robustness(plant, structure, result.gains)
     paths = write_tune_outputs(result, scenario, out, seed=args.seed, robustness=robust,
-                               delay_range=robustness)
+                               delay_range=robustness, weights={"iae": w1, "iau": w2})
     gains = ", ".join(f"{k} = {v:.5g}" for k, v in result.gains.items())
     print(f"{structure.describe()} on {plant}, {optimizer.name}: F = {result.fun:.6g}"
           + (f" (worst case over {robustness.describe()})" if robustness else ""))

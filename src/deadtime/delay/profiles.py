@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -266,3 +268,21 @@ def parse_profile(text: str, nominal: float | None = None) -> DelayProfile:
         return profile
     except TypeError as exc:
         raise DeadtimeError(f"{kind}: missing parameters ({exc})") from None
+
+
+def profile_from_content(content: Mapping[str, object]) -> DelayProfile:
+    """The inverse of a profile's content (``campaign.keys.profile_content``): the
+    ``kind`` and every field by its public name, as stored in result.json."""
+    kind = content.get("kind")
+    if kind not in _KINDS:
+        raise DeadtimeError(f"unknown delay profile {kind!r}; choose one of {', '.join(_KINDS)}")
+    cls = _KINDS[str(kind)]
+    values: dict[str, Any] = {}
+    for f in fields(cls):
+        name = f.metadata.get("name", f.name)
+        if name not in content:
+            raise DeadtimeError(f"{kind} delay profile: missing {name!r}")
+        value = content[name]
+        values[f.name] = tuple(value) if isinstance(value, list) else value
+    profile: DelayProfile = cls(**values)
+    return profile

@@ -18,7 +18,8 @@ from deadtime.tuning.tune import TuneResult
 
 def write_tune_outputs(result: TuneResult, scenario: Scenario, out: Path,
                        seed: int | None = None, *, robustness: LoopRobustness | None = None,
-                       delay_range: DelayRobustness | None = None) -> list[Path]:
+                       delay_range: DelayRobustness | None = None,
+                       weights: dict[str, float] | None = None) -> list[Path]:
     """result.json, history.csv, response.{png,svg}, convergence.{png,svg} under ``out``."""
     out.mkdir(parents=True, exist_ok=True)
     opt = result.optimization
@@ -35,6 +36,7 @@ def write_tune_outputs(result: TuneResult, scenario: Scenario, out: Path,
         "optimizer": opt.optimizer,
         "seed": seed,
         "scenario": scenario_content(scenario),
+        "weights": weights,
         "delay_range": None if delay_range is None else {
             "range": delay_range.describe(),
             "seconds": list(delay_range.bounds(result.plant.delay)),
