@@ -91,7 +91,7 @@ def test_reset_starts_bumpless_at_an_operating_point(key: str) -> None:
 
 def test_a_controller_refuses_another_sample_time() -> None:
     module = python_controller(law("pid"))
-    with pytest.raises(ValueError, match="dt = 0.01"):
+    with pytest.raises(ValueError, match=r"dt = 0\.01"):
         module.Controller(0.02)
 
 
