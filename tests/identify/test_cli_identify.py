@@ -68,3 +68,12 @@ def test_bad_files_exit_2_with_one_line_and_write_nothing(
 def test_a_missing_file_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["identify", str(tmp_path / "none.csv")]) == 2
     assert "no such file" in capsys.readouterr().err
+
+
+def test_the_proposed_delay_range_is_the_interval_widened_to_ten_percent() -> None:
+    from deadtime.cli.workflow import delay_range_hint
+
+    assert delay_range_hint((4.36, 4.45), 4.42) == pytest.approx((0.9 * 4.42, 1.1 * 4.42))
+    assert delay_range_hint((2.0, 7.0), 4.0) == (2.0, 7.0)  # a wide interval is kept
+    lo, hi = delay_range_hint((0.0, 0.5), 0.2)
+    assert 0.0 < lo < 0.18 and hi == 0.5  # a delay range stays above 0

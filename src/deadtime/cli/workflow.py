@@ -48,6 +48,16 @@ def register(sub: Any) -> None:
     register_export(sub)
 
 
+def delay_range_hint(interval: tuple[float, float], theta: float) -> tuple[float, float]:
+    """The delay range to tune over: θ's 95 % interval and at least θ ± 10 % (the
+    interval is the fit's statistical uncertainty, often far narrower than the
+    delay's variation in operation, above all when the model family is wrong)."""
+    lo, hi = min(interval[0], 0.9 * theta), max(interval[1], 1.1 * theta)
+    if hi <= 0.0:  # no delay: a token range above 0 (a delay range must stay above 0)
+        return 1e-3, 1e-2
+    return (lo if lo > 0.0 else hi / 100.0), hi
+
+
 def identify(args: argparse.Namespace) -> int:
     from deadtime.identify import identify_record, load_csv
     from deadtime.identify.fit import check_holdout
@@ -63,11 +73,10 @@ def identify(args: argparse.Namespace) -> int:
     fit = identify_record(record, args.model, holdout=args.holdout, u0=args.u0, y0=args.y0,
                           theta_max=args.theta_max)
     print(fit.summary())
-    lo, hi = fit.theta_interval
-    lo = lo if lo > 0.0 else hi / 100.0  # a delay range must stay above 0
+    lo, hi = delay_range_hint(fit.theta_interval, fit.parameters["theta"])
     print(f"next: deadtime tune --plant \"{fit.expression}\" --structure msp-pipd "
-          f"--optimizer hbo --delay-range {lo:.4g}:{hi:.4g} --out tuned   "
-          "(the delay's 95 % interval as the range to be robust over)")
+          f"--optimizer hbo --delay-range {lo:.4g}:{hi:.4g} --out tuned   (θ's 95 % interval, "
+          "widened to at least ±10 %: it measures the fit, not how the delay varies)")
     if out is not None:
         from deadtime.report.identify import write_identification
 
