@@ -126,7 +126,8 @@ class LawCheck:
     def summary(self) -> str:
         lo, hi = self.interval
         text = (f"F = {self.exported_f:.6g} as exported vs {self.tuned_f:.6g} as tuned at "
-                f"the nominal delay ({100 * self.change:+.2f} %); stable for delays in [{lo:.4g}, {hi:.4g}] s")
+                f"the nominal delay ({100 * self.change:+.2f} %); stable for delays in "
+                f"[{lo:.4g}, {hi:.4g}] s")
         if self.delay_range is not None:
             a, b = self.delay_range
             text += f"; tuned range [{a:.4g}, {b:.4g}] s " + (
