@@ -11,7 +11,7 @@ import sys
 from collections.abc import Sequence
 
 from deadtime import __version__
-from deadtime.cli import loop, studies, workflow
+from deadtime.cli import app, loop, studies, workflow
 from deadtime.cli.options import Parser, UsageError
 from deadtime.errors import DeadtimeError, WorkerDied
 
@@ -25,6 +25,7 @@ def build_parser() -> argparse.ArgumentParser:
     loop.register(sub)
     studies.register(sub)
     workflow.register(sub)
+    app.register(sub)
     return parser
 
 

@@ -16,16 +16,15 @@ from deadtime.simulate.scenario import Scenario
 from deadtime.tuning.tune import TuneResult
 
 
-def write_tune_outputs(result: TuneResult, scenario: Scenario, out: Path,
-                       seed: int | None = None, *, robustness: LoopRobustness | None = None,
-                       delay_range: DelayRobustness | None = None,
-                       weights: dict[str, float] | None = None) -> list[Path]:
-    """result.json, history.csv, response.{png,svg}, convergence.{png,svg} under ``out``."""
-    out.mkdir(parents=True, exist_ok=True)
+def tune_result_content(result: TuneResult, scenario: Scenario, seed: int | None = None, *,
+                        robustness: LoopRobustness | None = None,
+                        delay_range: DelayRobustness | None = None,
+                        weights: dict[str, float] | None = None) -> dict[str, object]:
+    """What result.json holds (``deadtime tune``, the app, ``deadtime export`` reads it)."""
     opt = result.optimization
     history = opt.history
     structure = result.structure
-    write_json(out / "result.json", {
+    return {
         "plant": str(result.plant),
         "structure": structure.key,
         "fixed": dict(structure.fixed),
@@ -52,7 +51,19 @@ def write_tune_outputs(result: TuneResult, scenario: Scenario, out: Path,
         "message": opt.message,
         "history": {"nit": history.nit.tolist(), "nfev": history.nfev.tolist(),
                     "best": history.best.tolist()},
-    })
+    }
+
+
+def write_tune_outputs(result: TuneResult, scenario: Scenario, out: Path,
+                       seed: int | None = None, *, robustness: LoopRobustness | None = None,
+                       delay_range: DelayRobustness | None = None,
+                       weights: dict[str, float] | None = None) -> list[Path]:
+    """result.json, history.csv, response.{png,svg}, convergence.{png,svg} under ``out``."""
+    out.mkdir(parents=True, exist_ok=True)
+    history = result.optimization.history
+    write_json(out / "result.json", tune_result_content(
+        result, scenario, seed, robustness=robustness, delay_range=delay_range,
+        weights=weights))
     write_csv(out / "history.csv", [
         {"nit": int(i), "nfev": int(n), "best_F": float(b)}
         for i, n, b in zip(history.nit, history.nfev, history.best, strict=True)
@@ -69,7 +80,7 @@ def write_tune_outputs(result: TuneResult, scenario: Scenario, out: Path,
     ax.set_yscale("log")
     ax.set_xlabel("evaluations")
     ax.set_ylabel("best F so far")
-    ax.set_title(f"{opt.optimizer['name']} convergence")
+    ax.set_title(f"{result.optimization.optimizer['name']} convergence")
     ax.grid(True, alpha=0.3)
     paths += save(fig, out, "convergence")
     return [out / "result.json", out / "history.csv", *paths]

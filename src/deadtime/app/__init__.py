@@ -1,0 +1,1 @@
+"""deadtime app: an interactive tuner in the browser (``docs/app.md``)."""

@@ -1,0 +1,172 @@
+"""A tuning run of one page, in its own process.
+
+The kernel holds the GIL, so a tuning run in a thread would stall every other
+tab's redraws; a process does not, and it can be stopped whatever it is doing.
+Progress comes back through a queue after every iteration; cancelling sets an
+event the optimizer's callback checks (a clean stop at the next iteration), and a
+process that does not stop within ``GRACE`` seconds is terminated. The process
+is started with ``spawn`` (never ``fork``: the server runs threads and an event
+loop, and numba does not survive a fork safely).
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing as mp
+import queue
+import time
+from dataclasses import dataclass
+from typing import Any
+
+#: Seconds a cancelled run gets to stop by itself before it is terminated.
+GRACE = 3.0
+
+
+@dataclass(frozen=True)
+class TuneRequest:
+    """What the page asks for: its loop, an optimizer and a budget, and robustness."""
+
+    page: dict[str, Any]
+    optimizer: str = "hbo"
+    iterations: int = 30
+    pop_size: int = 25
+    seed: int = 0
+    delay_range: str = ""
+
+
+def check_request(data: dict[str, Any]) -> TuneRequest:
+    """The page's tuning fields, checked (``FieldError`` names a bad one)."""
+    from deadtime.app.loop import FieldError, LoopConfig
+    from deadtime.optimize import optimizer_names
+
+    config = LoopConfig.from_page(data.get("page") or {})
+    name = str(data.get("optimizer", "hbo"))
+    if name not in optimizer_names():
+        raise FieldError("optimizer", f"unknown optimizer {name!r}")
+    values = {}
+    for key, low, high in (("iterations", 1, 2000), ("pop_size", 4, 500), ("seed", 0, 2**31)):
+        try:
+            values[key] = int(data.get(key, {"iterations": 30, "pop_size": 25,
+                                             "seed": 0}[key]))
+        except (TypeError, ValueError):
+            raise FieldError(key, f"{key} must be a whole number") from None
+        if not low <= values[key] <= high:
+            raise FieldError(key, f"{key} must be in [{low}, {high}]")
+    request = TuneRequest(page=dict(data.get("page") or {}), optimizer=name,
+                          delay_range=str(data.get("delay_range") or "").strip(), **values)
+    _robustness(request, config.plant)  # a bad range is named now, not in the process
+    return request
+
+
+def _robustness(request: TuneRequest, plant: Any) -> Any:
+    from deadtime.app.loop import FieldError
+    from deadtime.cost.delay_range import DelayRobustness
+    from deadtime.errors import DeadtimeError
+
+    if not request.delay_range:
+        return None
+    try:
+        robustness = DelayRobustness.parse(request.delay_range)
+        low, _ = robustness.bounds(plant.delay)
+    except DeadtimeError as exc:
+        raise FieldError("delay_range", str(exc)) from None
+    if low <= 0.0:
+        raise FieldError("delay_range", f"{request.delay_range} reaches a delay <= 0 for "
+                                        f"θ = {plant.delay:g} s")
+    return robustness
+
+
+def run_tuning(request: TuneRequest, progress: Any = None,
+               stop: Any = None) -> dict[str, Any]:
+    """Tune as ``deadtime tune`` does; returns the gains, F and result.json's content."""
+    from deadtime.analysis import loop_robustness
+    from deadtime.app.loop import LoopConfig
+    from deadtime.cost import Objective
+    from deadtime.optimize import make_optimizer
+    from deadtime.report.tune import tune_result_content
+    from deadtime.tuning import tune
+
+    config = LoopConfig.from_page(request.page)
+    robustness = _robustness(request, config.plant)
+    objective = Objective(config.weights, robustness)
+    optimizer = make_optimizer(request.optimizer, pop_size=request.pop_size)
+
+    def callback(info: Any) -> bool:
+        if progress is not None:
+            progress({"nit": info.nit, "nfev": info.nfev, "best": float(info.fun),
+                      "total": request.iterations})
+        return bool(stop is not None and stop())
+
+    result = tune(config.plant, config.structure, optimizer, scenario=config.scenario,
+                  objective=objective, max_iter=request.iterations, seed=request.seed,
+                  callback=callback)
+    robust = loop_robustness(config.plant, config.structure, result.gains)
+    content = tune_result_content(result, config.scenario, request.seed, robustness=robust,
+                                  delay_range=robustness, weights=config.weights)
+    return {"gains": result.gains, "F": result.fun, "result": content,
+            "message": result.optimization.message}
+
+
+def _worker(request: TuneRequest, out: Any, cancel: Any) -> None:
+    from deadtime.app.loop import FieldError
+    from deadtime.errors import DeadtimeError
+
+    try:
+        done = run_tuning(request, progress=lambda p: out.put(("progress", p)),
+                          stop=cancel.is_set)
+        out.put(("cancelled", {}) if cancel.is_set() else ("done", done))
+    except FieldError as exc:
+        out.put(("error", {"field": exc.field, "message": str(exc)}))
+    except DeadtimeError as exc:
+        out.put(("error", {"field": "tuning", "message": str(exc)}))
+    except Exception as exc:  # a bug: say so on the page rather than hang it
+        out.put(("error", {"field": "tuning", "message": f"internal error: {exc!r}"}))
+
+
+class TuningJob:
+    """One tuning run in a spawned process; ``poll`` drains its messages."""
+
+    def __init__(self, request: TuneRequest) -> None:
+        context = mp.get_context("spawn")
+        self._queue = context.Queue()
+        self._cancel = context.Event()
+        self._process = context.Process(target=_worker, args=(request, self._queue,
+                                                              self._cancel), daemon=True)
+        self._process.start()
+        self.finished = False
+        self._cancelled_at = math.inf
+
+    def poll(self) -> list[tuple[str, dict[str, Any]]]:
+        """Messages since the last poll: ("progress" | "done" | "error" | "cancelled", data)."""
+        messages = []
+        while True:
+            try:
+                messages.append(self._queue.get_nowait())
+            except queue.Empty:
+                break
+        if any(kind != "progress" for kind, _ in messages):
+            self.finished = True
+            self._process.join(timeout=GRACE)
+        elif not self._process.is_alive() and not self.finished:
+            self.finished = True
+            messages.append(("cancelled", {}) if self._cancel.is_set() else (
+                "error", {"field": "tuning", "message": "the tuning process ended "
+                          f"unexpectedly (exit code {self._process.exitcode})"}))
+        elif time.monotonic() - self._cancelled_at > GRACE and self._process.is_alive():
+            self._process.terminate()
+        return messages
+
+    def cancel(self) -> None:
+        """Ask the run to stop; it is terminated if it has not after ``GRACE`` seconds."""
+        self._cancel.set()
+        self._cancelled_at = min(self._cancelled_at, time.monotonic())
+
+    def kill(self) -> None:
+        """Stop now (the page is gone)."""
+        self._cancel.set()
+        if self._process.is_alive():
+            self._process.join(timeout=0.5)
+        if self._process.is_alive():
+            self._process.terminate()
+            self._process.join(timeout=GRACE)
+        self.finished = True

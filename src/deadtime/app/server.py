@@ -1,0 +1,294 @@
+"""The app's server: one page, its assets served locally, and a WebSocket per tab.
+
+Each tab opens one WebSocket and is one session with its own loop, results and
+tuning run; nothing is shared between tabs. Messages from the page:
+
+* ``evaluate`` {seq, page}: recompute the loop (only the newest pending request
+  is computed: a slider dragged faster than the server redraws skips the stale
+  ones); answered by ``evaluated`` {seq, ...} or ``invalid`` {seq, field, message};
+* ``tune`` {page, optimizer, iterations, pop_size, seed, delay_range}: start a
+  tuning run in its own process; ``progress``, then ``tuned`` or ``tune_error``
+  or ``cancelled``;
+* ``cancel``: stop the run; ``identify`` {csv, model}: fit a model to a record,
+  answered by ``identified`` or ``invalid``.
+
+Downloads (``/download/{session}/{name}``) are made from the session's current
+loop and last tuning. Closing the tab closes the socket, which kills its run.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import io
+import json
+import secrets
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from fastapi import FastAPI, HTTPException, WebSocket, WebSocketDisconnect
+from fastapi.responses import FileResponse, HTMLResponse, Response
+from fastapi.staticfiles import StaticFiles
+
+from deadtime.app.jobs import TuningJob, check_request
+from deadtime.app.loop import FieldError, LoopConfig, evaluate, starting_gains, structure_info
+from deadtime.errors import DeadtimeError
+
+STATIC = Path(__file__).parent / "static"
+
+
+def plotly_bundle() -> Path:
+    """Plotly.js as the ``plotly`` package ships it (served locally: no CDN)."""
+    import plotly
+
+    return Path(plotly.__file__).parent / "package_data" / "plotly.min.js"
+
+
+class Session:
+    """One tab: its last valid loop, its last tuning result and its running job."""
+
+    def __init__(self) -> None:
+        self.id = secrets.token_urlsafe(12)
+        self.config: LoopConfig | None = None
+        self.page: dict[str, Any] | None = None
+        self.tuned: dict[str, Any] | None = None
+        self.job: TuningJob | None = None
+
+
+SESSIONS: dict[str, Session] = {}
+
+
+def _invalid(exc: DeadtimeError, seq: Any = None) -> dict[str, Any]:
+    field = exc.field if isinstance(exc, FieldError) else "page"
+    return {"type": "invalid", "seq": seq, "field": field, "message": str(exc)}
+
+
+def _evaluate_page(session: Session, page: dict[str, Any]) -> dict[str, Any]:
+    config = LoopConfig.from_page(page)
+    data = evaluate(config)
+    session.config, session.page = config, page
+    return data
+
+
+def _identify(text: str, model: str) -> dict[str, Any]:
+    from deadtime.cli.workflow import delay_range_hint
+    from deadtime.identify import identify_record, load_csv
+
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "record.csv"
+        path.write_text(text, encoding="utf-8")
+        try:
+            record = load_csv(path)
+        except DeadtimeError as exc:
+            raise FieldError("csv", str(exc).replace(str(path), "the file")) from None
+    try:
+        fit = identify_record(record, model or "auto")
+    except DeadtimeError as exc:
+        raise FieldError("csv", str(exc)) from None
+    lo, hi = delay_range_hint(fit.theta_interval, fit.parameters["theta"])
+    return {"type": "identified", "plant": fit.expression, "summary": fit.summary(),
+            "delay_range": f"{lo:.4g}:{hi:.4g}"}
+
+
+def create_app(plant: str = "G2", structure: str = "msp-pipd") -> FastAPI:
+    """The FastAPI application; ``plant`` and ``structure`` are the page's start."""
+    from deadtime.optimize import optimizer_names
+    from deadtime.plant import get_plant
+
+    start_plant = get_plant(plant)
+    start = {"plant": plant, "structure": structure,
+             "gains": starting_gains(start_plant, structure)}
+    app = FastAPI(title="deadtime", docs_url=None, redoc_url=None, openapi_url=None)
+    app.mount("/static", StaticFiles(directory=STATIC), name="static")
+
+    @app.get("/")
+    def index() -> HTMLResponse:
+        html = (STATIC / "index.html").read_text(encoding="utf-8")
+        return HTMLResponse(html.replace("__START__", json.dumps(start).replace("<", "\\u003c")))
+
+    @app.get("/vendor/plotly.min.js")
+    def plotly_js() -> FileResponse:
+        return FileResponse(plotly_bundle(), media_type="text/javascript")
+
+    @app.get("/favicon.ico")
+    def favicon() -> Response:
+        return Response(status_code=204)
+
+    @app.get("/download/{sid}/{name}")
+    def download(sid: str, name: str) -> Response:
+        session = SESSIONS.get(sid)
+        if session is None or session.config is None:
+            raise HTTPException(404, "no such session (reload the page)")
+        try:
+            body, media = _download(session, name)
+        except DeadtimeError as exc:
+            raise HTTPException(400, str(exc)) from None
+        return Response(body, media_type=media,
+                        headers={"Content-Disposition": f'attachment; filename="{name}"'})
+
+    @app.websocket("/ws")
+    async def socket(ws: WebSocket) -> None:
+        await ws.accept()
+        session = Session()
+        SESSIONS[session.id] = session
+        lock = asyncio.Lock()
+        pending: dict[str, Any] = {}
+        wake = asyncio.Event()
+
+        async def send(message: dict[str, Any]) -> None:
+            from deadtime.files import json_text
+
+            async with lock:
+                await ws.send_text(json_text(message))
+
+        async def evaluator() -> None:
+            while True:
+                await wake.wait()
+                wake.clear()
+                message = pending.pop("evaluate", None)
+                if message is None:
+                    continue
+                seq = message.get("seq")
+                try:
+                    data = await asyncio.to_thread(_evaluate_page, session,
+                                                   dict(message.get("page") or {}))
+                    await send({"type": "evaluated", "seq": seq, **data})
+                except DeadtimeError as exc:
+                    await send(_invalid(exc, seq))
+
+        async def watch_job() -> None:
+            while True:
+                await asyncio.sleep(0.1)
+                job = session.job
+                if job is None or job.finished:
+                    continue
+                for kind, data in job.poll():
+                    if kind == "progress":
+                        await send({"type": "progress", **data})
+                    elif kind == "done":
+                        session.tuned = data["result"]
+                        await send({"type": "tuned", "gains": data["gains"], "F": data["F"],
+                                    "message": data["message"]})
+                    elif kind == "cancelled":
+                        await send({"type": "cancelled"})
+                    else:
+                        await send({"type": "tune_error", **data})
+
+        tasks = [asyncio.create_task(evaluator()), asyncio.create_task(watch_job())]
+        await send({"type": "hello", "session": session.id, "structures": structure_info(),
+                    "optimizers": list(optimizer_names())})
+        try:
+            while True:
+                text = await ws.receive_text()
+                try:
+                    message = json.loads(text)
+                    kind = message["type"]
+                except (ValueError, KeyError, TypeError):
+                    await send({"type": "invalid", "field": "page",
+                                "message": "not a message this server understands"})
+                    continue
+                if kind == "evaluate":
+                    pending["evaluate"] = message
+                    wake.set()
+                elif kind == "tune":
+                    await _start_tuning(session, message, send)
+                elif kind == "cancel":
+                    if session.job is not None and not session.job.finished:
+                        session.job.cancel()
+                elif kind == "identify":
+                    try:
+                        await send(await asyncio.to_thread(
+                            _identify, str(message.get("csv", "")),
+                            str(message.get("model", "auto"))))
+                    except DeadtimeError as exc:
+                        await send(_invalid(exc))
+                elif kind == "start":
+                    page = dict(message.get("page") or {})
+                    try:
+                        gains = starting_gains(get_plant(str(page.get("plant") or "G2")),
+                                               str(page.get("structure")))
+                        await send({"type": "start", "gains": gains})
+                    except DeadtimeError as exc:
+                        await send(_invalid(FieldError("plant", str(exc))))
+        except WebSocketDisconnect:
+            pass
+        finally:
+            for task in tasks:
+                task.cancel()
+            for task in tasks:
+                with contextlib.suppress(asyncio.CancelledError, Exception):
+                    await task
+            if session.job is not None:
+                await asyncio.to_thread(session.job.kill)
+            SESSIONS.pop(session.id, None)
+
+    return app
+
+
+async def _start_tuning(session: Session, message: dict[str, Any], send: Any) -> None:
+    if session.job is not None and not session.job.finished:
+        await send({"type": "tune_error", "field": "tuning",
+                    "message": "a tuning run is already going; cancel it first"})
+        return
+    try:
+        request = check_request(message)
+    except DeadtimeError as exc:
+        await send({**_invalid(exc), "type": "tune_error"})
+        return
+    session.job = await asyncio.to_thread(TuningJob, request)
+    await send({"type": "tuning", "total": request.iterations})
+
+
+def _download(session: Session, name: str) -> tuple[bytes, str]:
+    """The file ``name`` of the session's loop (``DeadtimeError`` if it cannot be made)."""
+    from deadtime.files import json_text
+
+    config = session.config
+    assert config is not None
+    if name == "result.json":
+        if session.tuned is None:
+            raise DeadtimeError("nothing tuned yet in this page: run a tuning first")
+        return (json_text(session.tuned, indent=1) + "\n").encode(), "application/json"
+    if name == "response.csv":
+        from deadtime.simulate import simulate
+
+        response = simulate(config.plant, config.structure, config.gains, config.scenario)
+        columns = response.to_columns(0)
+        lines = [",".join(columns)]
+        lines += [",".join(repr(float(v)) for v in row)
+                  for row in zip(*columns.values(), strict=True)]
+        return ("\n".join(lines) + "\n").encode(), "text/csv"
+    if name == "response.png":
+        from matplotlib.figure import Figure
+
+        from deadtime.report.figures import SIZE
+        from deadtime.simulate import simulate
+
+        response = simulate(config.plant, config.structure, config.gains, config.scenario)
+        fig = Figure(figsize=SIZE)
+        response.plot(fig.subplots(2, 1, sharex=True), labels=[config.structure.title])
+        fig.suptitle(f"{config.structure.describe()} on {config.plant}")
+        buffer = io.BytesIO()
+        fig.savefig(buffer, format="png", dpi=120)
+        return buffer.getvalue(), "image/png"
+    if name in ("controller.py", "controller.h", "controller.c"):
+        import dataclasses
+
+        from deadtime.codegen.export import render
+        from deadtime.codegen.law import discrete_law
+
+        structure = dataclasses.replace(config.structure, derivative="filtered")
+        law = discrete_law(config.plant, structure, config.gains, dt=config.scenario.dt,
+                           u_min=config.scenario.u_min, u_max=config.scenario.u_max)
+        files = render(law, "python" if name.endswith(".py") else "c", "controller")
+        return files[name].encode(), "text/plain"
+    raise DeadtimeError(f"no download named {name!r}")
+
+
+def serve(host: str = "127.0.0.1", port: int = 8050, plant: str = "G2",
+          structure: str = "msp-pipd") -> None:
+    """Run the app until interrupted (``deadtime app``)."""
+    import uvicorn
+
+    uvicorn.run(create_app(plant, structure), host=host, port=port, log_level="warning")

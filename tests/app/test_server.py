@@ -1,0 +1,175 @@
+"""The app without a browser: the page's fields checked one by one, the numbers it
+shows against ``deadtime simulate``, and the WebSocket protocol per session."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("fastapi")
+
+from fastapi.testclient import TestClient
+
+from deadtime.app.loop import FieldError, LoopConfig, evaluate, starting_gains
+from deadtime.app.server import create_app
+from deadtime.cli import main
+from deadtime.plant import get_plant
+from deadtime.structures import STRUCTURE_NAMES
+
+MSP = {"Kp1": 1.2, "Ki": 0.2, "Kd": 0.8, "Kp2": 0.1, "Kc1": 0.3, "Kc2": 0.05}
+
+
+def _page(**changes: object) -> dict[str, object]:
+    page: dict[str, object] = {"plant": "G2", "structure": "msp-pipd", "gains": dict(MSP),
+                               "scenario": {"u_max": "1.6", "disturbance": "0.2"},
+                               "w1": "10", "w2": "1"}
+    page.update(changes)
+    return page
+
+
+def _simulate_f(capsys: pytest.CaptureFixture[str], *args: str) -> float:
+    assert main(["simulate", *args, "--json"]) == 0
+    return float(json.loads(capsys.readouterr().out)["F"])
+
+
+def test_the_page_shows_the_f_that_deadtime_simulate_gives(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    data = evaluate(LoopConfig.from_page(_page()))
+    gains = ",".join(f"{k}={v}" for k, v in MSP.items())
+    expected = _simulate_f(capsys, "--plant", "G2", "--structure", "msp-pipd", "--gains", gains,
+                           "--u-max", "1.6", "--disturbance", "0.2@50", "--weights", "10,1")
+    assert data["F"] == pytest.approx(expected, rel=1e-12)
+    iv = data["robustness"]["interval"]
+    assert iv is not None and iv[0] < 5.0 < iv[1]
+    assert len(data["response"]["t"]) <= 2001 and data["response"]["t"][-1] == 100.0
+
+
+@pytest.mark.parametrize(("change", "field"), [
+    ({"plant": "exp(-5s)/(s+1"}, "plant"),
+    ({"plant": "exp(+5s)/(s+1)"}, "plant"),
+    ({"model": "1/(s+"}, "model"),
+    ({"model_delay": "-1"}, "model_delay"),
+    ({"gains": {**MSP, "Ki": "abc"}}, "gain:Ki"),
+    ({"gains": {k: v for k, v in MSP.items() if k != "Kd"}}, "gain:Kd"),
+    ({"scenario": {"dt": "0.03"}}, "t_final"),
+    ({"scenario": {"t_final": "1e6"}}, "t_final"),
+    ({"scenario": {"delay_profile": "sine:mean=5,amplitude=9,period=3"}}, "delay_profile"),
+    ({"w1": "0", "w2": "0"}, "weights"),
+    ({"structure": "nope"}, "structure"),
+])
+def test_a_bad_field_is_named(change: dict[str, object], field: str) -> None:
+    with pytest.raises(FieldError) as caught:
+        LoopConfig.from_page(_page(**change))
+    assert caught.value.field == field and str(caught.value)
+
+
+@pytest.mark.parametrize("plant", ["G1", "G2", "G3"])
+@pytest.mark.parametrize("key", STRUCTURE_NAMES)
+def test_the_page_starts_every_structure_stable(plant: str, key: str) -> None:
+    gains = starting_gains(get_plant(plant), key)
+    data = evaluate(LoopConfig.from_page(_page(plant=plant, structure=key, gains=gains,
+                                               scenario={})))
+    assert not data["diverged"] and math.isfinite(data["F"])
+    if key != "open-loop":
+        assert data["robustness"]["nominal_stable"] is True
+
+
+def _receive(ws: object, kind: str, limit: int = 400) -> dict[str, object]:
+    for _ in range(limit):
+        message: dict[str, object] = ws.receive_json()  # type: ignore[attr-defined]
+        if message["type"] == kind:
+            return message
+    raise AssertionError(f"no {kind!r} message")
+
+
+def test_a_session_evaluates_reports_errors_and_keeps_answering() -> None:
+    client = TestClient(create_app())
+    with client.websocket_connect("/ws") as ws:
+        hello = _receive(ws, "hello")
+        assert "msp-pipd" in hello["structures"] and "hbo" in hello["optimizers"]
+        ws.send_json({"type": "evaluate", "seq": 1, "page": _page(plant="exp(-5s)/(s+1")})
+        bad = _receive(ws, "invalid")
+        assert bad["seq"] == 1 and bad["field"] == "plant" and "position" in bad["message"]
+        ws.send_text("not json")
+        assert _receive(ws, "invalid")["field"] == "page"
+        ws.send_json({"type": "evaluate", "seq": 2, "page": _page()})
+        good = _receive(ws, "evaluated")
+        assert good["seq"] == 2 and good["F"] == pytest.approx(
+            evaluate(LoopConfig.from_page(_page()))["F"], rel=1e-12)
+        sid = hello["session"]
+        csv = client.get(f"/download/{sid}/response.csv")
+        assert csv.status_code == 200 and csv.text.startswith("t,")
+        code = client.get(f"/download/{sid}/controller.c")
+        assert code.status_code == 200 and "controller_step" in code.text
+        missing = client.get(f"/download/{sid}/result.json")
+        assert missing.status_code == 400 and "nothing tuned" in missing.text
+    assert client.get(f"/download/{sid}/response.csv").status_code == 404  # session gone
+
+
+def test_a_tuning_reports_progress_and_its_result_json_loads(tmp_path: Path) -> None:
+    from deadtime.codegen.export import load_tuned
+
+    client = TestClient(create_app())
+    with client.websocket_connect("/ws") as ws:
+        sid = _receive(ws, "hello")["session"]
+        ws.send_json({"type": "evaluate", "seq": 1, "page": _page()})
+        _receive(ws, "evaluated")
+        ws.send_json({"type": "tune", "page": _page(), "optimizer": "pso", "iterations": 4,
+                      "pop_size": 8, "seed": 3, "delay_range": "-10%:10%"})
+        assert _receive(ws, "tuning")["total"] == 4
+        nits = []
+        while (message := ws.receive_json())["type"] == "progress":
+            nits.append(message["nit"])
+            assert message["total"] == 4
+        tuned = message
+        assert tuned["type"] == "tuned", tuned
+        assert nits == sorted(nits) and nits[-1] == 4
+        assert set(tuned["gains"]) == set(MSP)
+        body = client.get(f"/download/{sid}/result.json")
+        assert body.status_code == 200
+        (tmp_path / "result.json").write_bytes(body.content)
+        loaded = load_tuned(tmp_path / "result.json")
+        assert loaded.gains == tuned["gains"] and loaded.delay_range == (4.5, 5.5)
+        assert loaded.weights == {"iae": 10.0, "iau": 1.0}
+
+
+def test_a_bad_tuning_request_is_an_error_not_a_crash() -> None:
+    client = TestClient(create_app())
+    with client.websocket_connect("/ws") as ws:
+        _receive(ws, "hello")
+        ws.send_json({"type": "tune", "page": _page(), "optimizer": "hbo", "iterations": 0})
+        assert _receive(ws, "tune_error")["field"] == "iterations"
+        ws.send_json({"type": "tune", "page": _page(), "delay_range": "-120%:10%"})
+        assert _receive(ws, "tune_error")["field"] == "delay_range"
+        ws.send_json({"type": "evaluate", "seq": 5, "page": _page()})
+        assert _receive(ws, "evaluated")["seq"] == 5
+
+
+def test_cancelling_a_tuning_stops_it() -> None:
+    client = TestClient(create_app())
+    with client.websocket_connect("/ws") as ws:
+        _receive(ws, "hello")
+        ws.send_json({"type": "tune", "page": _page(), "optimizer": "hbo", "iterations": 500,
+                      "pop_size": 30})
+        _receive(ws, "progress")
+        ws.send_json({"type": "cancel"})
+        assert _receive(ws, "cancelled")["type"] == "cancelled"
+
+
+def test_identify_fills_the_plant_from_a_csv(tmp_path: Path) -> None:
+    from tests.identify.records import record
+
+    t, u, y = record("fopdt", "step")
+    text = "t,u,y\n" + "\n".join(f"{a!r},{b!r},{c!r}" for a, b, c in
+                                 zip(t.tolist(), u.tolist(), y.tolist(), strict=True))
+    client = TestClient(create_app())
+    with client.websocket_connect("/ws") as ws:
+        _receive(ws, "hello")
+        ws.send_json({"type": "identify", "csv": text, "model": "fopdt"})
+        done = _receive(ws, "identified")
+        assert get_plant(str(done["plant"])).delay == pytest.approx(3.37, rel=1e-6)
+        ws.send_json({"type": "identify", "csv": "t,u,y\n1,2\n", "model": "auto"})
+        assert _receive(ws, "invalid")["field"] == "csv"
