@@ -24,6 +24,7 @@ import io
 import json
 import secrets
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -284,6 +285,39 @@ def _download(session: Session, name: str) -> tuple[bytes, str]:
         files = render(law, "python" if name.endswith(".py") else "c", "controller")
         return files[name].encode(), "text/plain"
     raise DeadtimeError(f"no download named {name!r}")
+
+
+@contextlib.contextmanager
+def background_server(plant: str = "G2", structure: str = "msp-pipd",
+                      port: int = 0) -> Iterator[str]:
+    """The app on a local port (a free one by default) in a thread; yields its URL.
+
+    For tests, benchmarks and notebooks; ``deadtime app`` runs it in the foreground.
+    """
+    import socket
+    import threading
+    import time
+
+    import uvicorn
+
+    if port == 0:
+        with socket.socket() as s:
+            s.bind(("127.0.0.1", 0))
+            port = int(s.getsockname()[1])
+    server = uvicorn.Server(uvicorn.Config(create_app(plant, structure), host="127.0.0.1",
+                                           port=port, log_level="warning"))
+    thread = threading.Thread(target=server.run, daemon=True)
+    thread.start()
+    deadline = time.monotonic() + 20.0
+    while not server.started:
+        if time.monotonic() > deadline or not thread.is_alive():
+            raise DeadtimeError(f"the app server did not start on port {port}")
+        time.sleep(0.05)
+    try:
+        yield f"http://127.0.0.1:{port}/"
+    finally:
+        server.should_exit = True
+        thread.join(timeout=10.0)
 
 
 def serve(host: str = "127.0.0.1", port: int = 8050, plant: str = "G2",

@@ -246,7 +246,9 @@ function onMessage(event) {
       drawConvergence();
       break;
     case "tuned":
-      tuningEnded(`tuned: F = ${fmt(msg.F, 8)} (${msg.message})`);
+      tuningEnded(`tuned: F = ${fmt(msg.F, 8)}` + ($("delay_range").value.trim()
+        ? " (the worst case over the delay range; the cards show the nominal delay)" : "")
+        + ` — ${msg.message}`);
       setGains(msg.gains);
       $("dl-result").classList.remove("disabled");
       changed();

@@ -1,0 +1,172 @@
+"""The app in a real browser (Playwright + Debian's Chromium): the numbers it shows,
+inline errors, tuning with progress, downloads, two tabs at once, no console errors.
+Screenshots of the main states go to docs/app/ (linked from the README)."""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+pytest.importorskip("fastapi")
+pytest.importorskip("uvicorn")
+playwright = pytest.importorskip("playwright.sync_api")
+
+from deadtime.app.server import background_server  # noqa: E402
+from tests.app.browser import chromium, open_page, settle  # noqa: E402
+
+SHOTS = Path(__file__).resolve().parents[2] / "docs" / "app"
+
+pytestmark = pytest.mark.skipif(chromium() is None,
+                                reason="no Chromium on this machine (apt-get install chromium)")
+
+
+@pytest.fixture(scope="module")
+def url() -> Iterator[str]:
+    with background_server() as address:
+        yield address
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[Any]:
+    with playwright.sync_playwright() as p:
+        b = p.chromium.launch(executable_path=chromium(), args=["--no-sandbox"])
+        yield b
+        b.close()
+
+
+def _gains(page: Any) -> dict[str, float]:
+    names = page.evaluate("window.deadtime.structures[document.getElementById('structure')"
+                          ".value].gains")
+    return {n: float(page.input_value(f"#gain-{n}")) for n in names}
+
+
+def _simulated_f(capsys: pytest.CaptureFixture[str], plant: str, gains: dict[str, float]) -> float:
+    from deadtime.cli import main
+
+    text = ",".join(f"{k}={v!r}" for k, v in gains.items())
+    assert main(["simulate", "--plant", plant, "--structure", "msp-pipd", "--gains", text,
+                 "--weights", "10,1", "--json"]) == 0
+    return float(json.loads(capsys.readouterr().out)["F"])
+
+
+def test_a_gain_change_redraws_the_response_and_shows_the_f_of_deadtime_simulate(
+        browser: Any, url: str, capsys: pytest.CaptureFixture[str]) -> None:
+    page, console = open_page(browser, url)
+    SHOTS.mkdir(parents=True, exist_ok=True)
+    page.screenshot(path=str(SHOTS / "start.png"), full_page=True)
+    before = page.evaluate("document.getElementById('plot-y').data[1].y")
+    f_before = float(page.get_attribute("#F", "data-value"))
+    page.fill("#gain-Kp1", "0.45")
+    page.fill("#gain-Kd", "1.5")
+    settle(page)
+    after = page.evaluate("document.getElementById('plot-y').data[1].y")
+    shown = float(page.get_attribute("#F", "data-value"))
+    assert after != before and shown != f_before
+    expected = _simulated_f(capsys, "G2", _gains(page))
+    assert shown == pytest.approx(expected, rel=1e-6)
+    assert page.inner_text("#interval").startswith("[")
+    assert console.errors == []
+    page.close()
+
+
+def test_a_bad_plant_is_shown_inline_and_the_server_keeps_answering(
+        browser: Any, url: str, capsys: pytest.CaptureFixture[str]) -> None:
+    page, console = open_page(browser, url)
+    page.fill("#plant", "exp(-5s)/(s+1")
+    settle(page)
+    assert "cannot parse plant" in page.inner_text("#plant-error")
+    assert "invalid" in (page.get_attribute("#plant", "class") or "")
+    page.screenshot(path=str(SHOTS / "error.png"), full_page=True)
+    page.fill("#plant", "G1")
+    settle(page)
+    assert page.inner_text("#plant-error") == ""
+    from deadtime.cli import main
+
+    text = ",".join(f"{k}={v!r}" for k, v in _gains(page).items())
+    assert main(["simulate", "--plant", "G1", "--structure", "msp-pipd", "--gains", text,
+                 "--weights", "10,1", "--json"]) == 0
+    expected = float(json.loads(capsys.readouterr().out)["F"])
+    assert float(page.get_attribute("#F", "data-value")) == pytest.approx(expected, rel=1e-6)
+    assert [e for e in console.errors] == []
+    page.close()
+
+
+def _tune(page: Any, iterations: int = 6, pop: int = 10) -> None:
+    page.fill("#iterations", str(iterations))
+    page.fill("#pop_size", str(pop))
+    page.click("#tune")
+
+
+def _wait_tuned(page: Any, timeout: float = 120_000) -> None:
+    page.wait_for_function("document.getElementById('tune-status').textContent"
+                           ".startsWith('tuned')", timeout=timeout)
+
+
+def test_a_tuning_advances_its_progress_bar_and_loads_its_result(
+        browser: Any, url: str, tmp_path: Path) -> None:
+    from deadtime.codegen.export import load_tuned
+
+    page, console = open_page(browser, url)
+    page.fill("#delay_range", "-10%:10%")
+    _tune(page, iterations=12)
+    seen = set()
+    for _ in range(600):
+        seen.add(int(page.evaluate("document.getElementById('progress').value")))
+        if page.inner_text("#tune-status").startswith("tuned"):
+            break
+        page.wait_for_timeout(50)
+    _wait_tuned(page)
+    settle(page)
+    assert len(seen - {0}) >= 2  # the bar moved through intermediate values
+    assert page.evaluate("window.deadtime.convergence.length") >= 10
+    with page.expect_download() as info:
+        page.click("#dl-result")
+    path = tmp_path / "result.json"
+    info.value.save_as(str(path))
+    tuned = load_tuned(path)
+    assert tuned.gains == pytest.approx(_gains(page), rel=1e-12)
+    assert tuned.delay_range == pytest.approx((4.5, 5.5))
+    page.screenshot(path=str(SHOTS / "tuned.png"), full_page=True)
+    assert console.errors == []
+    page.close()
+
+
+def test_two_pages_tune_at_once_and_both_finish(browser: Any, url: str) -> None:
+    one, c1 = open_page(browser, url)
+    two, c2 = open_page(browser, url)
+    two.fill("#plant", "G3")
+    settle(two)
+    _tune(one, iterations=10)
+    _tune(two, iterations=10)
+    # the other page still redraws while both tune
+    one.fill("#gain-Kc2", "0.01")
+    settle(one)
+    _wait_tuned(one)
+    _wait_tuned(two)
+    assert one.evaluate("window.deadtime.session") != two.evaluate("window.deadtime.session")
+    assert two.input_value("#plant") == "G3" and one.input_value("#plant") == "G2"
+    assert c1.errors == [] and c2.errors == []
+    one.close()
+    two.close()
+
+
+def test_closing_a_tab_stops_its_tuning(browser: Any, url: str) -> None:
+    from deadtime.app import server
+
+    page, _ = open_page(browser, url)
+    sid = page.evaluate("window.deadtime.session")
+    _tune(page, iterations=2000, pop=30)
+    page.wait_for_function("document.getElementById('progress').value >= 1", timeout=60_000)
+    job = server.SESSIONS[sid].job
+    assert job is not None and not job.finished
+    page.close()
+    for _ in range(200):
+        if sid not in server.SESSIONS and job.finished:
+            break
+        time.sleep(0.05)
+    assert sid not in server.SESSIONS and job.finished
