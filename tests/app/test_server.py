@@ -173,3 +173,15 @@ def test_identify_fills_the_plant_from_a_csv(tmp_path: Path) -> None:
         assert get_plant(str(done["plant"])).delay == pytest.approx(3.37, rel=1e-6)
         ws.send_json({"type": "identify", "csv": "t,u,y\n1,2\n", "model": "auto"})
         assert _receive(ws, "invalid")["field"] == "csv"
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["--port", "0"], "--port"),
+    (["--port", "70000"], "--port"),
+    (["--plant", "exp(-s)/(s+"], "cannot parse plant"),
+])
+def test_deadtime_app_refuses_bad_options_before_serving(
+        args: list[str], message: str, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["app", *args]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("deadtime: error:") and message in err and err.count("\n") == 0
