@@ -113,17 +113,14 @@ def test_a_tuning_advances_its_progress_bar_and_loads_its_result(
 
     page, console = open_page(browser, url)
     page.fill("#delay_range", "-10%:10%")
-    _tune(page, iterations=12)
-    seen = set()
-    for _ in range(600):
-        seen.add(int(page.evaluate("document.getElementById('progress').value")))
-        if page.inner_text("#tune-status").startswith("tuned"):
-            break
-        page.wait_for_timeout(50)
+    _tune(page, iterations=40, pop=25)
     _wait_tuned(page)
     settle(page)
-    assert len(seen - {0}) >= 2  # the bar moved through intermediate values
-    assert page.evaluate("window.deadtime.convergence.length") >= 10
+    shown = page.evaluate("window.deadtime.progressShown")
+    # the bar was set to each iteration in turn as its progress arrived
+    assert shown == sorted(shown) and shown[-1] == 40 and len(set(shown) - {0, 40}) >= 30
+    assert page.evaluate("document.getElementById('progress').value") == 40
+    assert page.evaluate("window.deadtime.convergence.length") >= 30
     with page.expect_download() as info:
         page.click("#dl-result")
     path = tmp_path / "result.json"

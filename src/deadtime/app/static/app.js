@@ -8,6 +8,7 @@ const $ = (id) => document.getElementById(id);
 const state = {
   ws: null, session: null, structures: {}, seq: 0, shown: 0, sentAt: {},
   latencies: [], pins: [], last: null, convergence: [], tuning: false, errors: [],
+  progressShown: [],
 };
 window.deadtime = state;
 
@@ -234,6 +235,7 @@ function onMessage(event) {
     case "tuning":
       state.tuning = true;
       state.convergence = [];
+      state.progressShown = [];
       $("progress").max = msg.total; $("progress").value = 0;
       $("tune").disabled = true; $("cancel").disabled = false;
       $("tune-status").textContent = "tuning…";
@@ -241,6 +243,7 @@ function onMessage(event) {
       break;
     case "progress":
       $("progress").value = msg.nit;
+      state.progressShown.push(msg.nit);
       state.convergence.push(msg);
       $("tune-status").textContent = `iteration ${msg.nit} of ${msg.total}: best F ${fmt(msg.best, 6)} after ${msg.nfev} evaluations`;
       drawConvergence();
