@@ -123,16 +123,59 @@ def _worker(request: TuneRequest, out: Any, cancel: Any) -> None:
         out.put(("error", {"field": "tuning", "message": f"internal error: {exc!r}"}))
 
 
-class TuningJob:
-    """One tuning run in a spawned process; ``poll`` drains its messages."""
+def _standby(inbox: Any, out: Any, cancel: Any) -> None:
+    """Import and warm up, then wait for the one request this process will run."""
+    from deadtime.app.loop import LoopConfig, evaluate, starting_gains
+    from deadtime.plant import get_plant
+    from deadtime.report import tune as _report  # noqa: F401  (result.json's code)
 
-    def __init__(self, request: TuneRequest) -> None:
+    try:  # load the default loop's compiled kernels from numba's cache
+        evaluate(LoopConfig.from_page({"plant": "G2", "structure": "msp-pipd", "gains":
+                                       starting_gains(get_plant("G2"), "msp-pipd")}))
+    except Exception:  # a warm-up only; the run reports its own errors
+        pass
+    request = inbox.get()
+    if request is not None:
+        _worker(request, out, cancel)
+
+
+class Standby:
+    """A spawned process that has already imported the project and waits for a request,
+    so that a tuning starts at once instead of after ~2 s of imports."""
+
+    def __init__(self) -> None:
         context = mp.get_context("spawn")
-        self._queue = context.Queue()
-        self._cancel = context.Event()
-        self._process = context.Process(target=_worker, args=(request, self._queue,
-                                                              self._cancel), daemon=True)
-        self._process.start()
+        self.inbox = context.Queue()
+        self.out = context.Queue()
+        self.cancel = context.Event()
+        self.process = context.Process(target=_standby, args=(self.inbox, self.out,
+                                                              self.cancel), daemon=True)
+        self.process.start()
+
+    def close(self) -> None:
+        """Let the waiting process go (it exits without running anything)."""
+        if self.process.is_alive():
+            self.inbox.put(None)
+            self.process.join(timeout=1.0)
+        if self.process.is_alive():
+            self.process.terminate()
+            self.process.join(timeout=GRACE)
+
+
+class TuningJob:
+    """One tuning run in its own process (a ``Standby`` when given one); ``poll``
+    drains its messages."""
+
+    def __init__(self, request: TuneRequest, standby: Standby | None = None) -> None:
+        if standby is None or not standby.process.is_alive():
+            standby = Standby()
+        # Hold the whole standby: its queues' semaphores are named, and a child still
+        # starting up cannot open them once the parent's objects are collected.
+        self._standby = standby
+        self._queue = standby.out
+        self._cancel = standby.cancel
+        self._process = standby.process
+        standby.inbox.put(request)
         self.finished = False
         self._cancelled_at = math.inf
 

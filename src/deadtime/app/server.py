@@ -32,7 +32,7 @@ from fastapi import FastAPI, HTTPException, WebSocket, WebSocketDisconnect
 from fastapi.responses import FileResponse, HTMLResponse, Response
 from fastapi.staticfiles import StaticFiles
 
-from deadtime.app.jobs import TuningJob, check_request
+from deadtime.app.jobs import Standby, TuningJob, check_request
 from deadtime.app.loop import FieldError, LoopConfig, evaluate, starting_gains, structure_info
 from deadtime.errors import DeadtimeError
 
@@ -55,6 +55,7 @@ class Session:
         self.page: dict[str, Any] | None = None
         self.tuned: dict[str, Any] | None = None
         self.job: TuningJob | None = None
+        self.standby: Standby | None = None  # the next run's process, already warm
 
 
 SESSIONS: dict[str, Session] = {}
@@ -177,6 +178,7 @@ def create_app(plant: str = "G2", structure: str = "msp-pipd") -> FastAPI:
                         await send({"type": "tune_error", **data})
 
         tasks = [asyncio.create_task(evaluator()), asyncio.create_task(watch_job())]
+        session.standby = await asyncio.to_thread(Standby)
         await send({"type": "hello", "session": session.id, "structures": structure_info(),
                     "optimizers": list(optimizer_names())})
         try:
@@ -215,6 +217,7 @@ def create_app(plant: str = "G2", structure: str = "msp-pipd") -> FastAPI:
         except WebSocketDisconnect:
             pass
         finally:
+            SESSIONS.pop(session.id, None)
             for task in tasks:
                 task.cancel()
             for task in tasks:
@@ -222,7 +225,8 @@ def create_app(plant: str = "G2", structure: str = "msp-pipd") -> FastAPI:
                     await task
             if session.job is not None:
                 await asyncio.to_thread(session.job.kill)
-            SESSIONS.pop(session.id, None)
+            if session.standby is not None:
+                await asyncio.to_thread(session.standby.close)
 
     return app
 
@@ -237,8 +241,9 @@ async def _start_tuning(session: Session, message: dict[str, Any], send: Any) ->
     except DeadtimeError as exc:
         await send({**_invalid(exc), "type": "tune_error"})
         return
-    session.job = await asyncio.to_thread(TuningJob, request)
+    session.job = await asyncio.to_thread(TuningJob, request, session.standby)
     await send({"type": "tuning", "total": request.iterations})
+    session.standby = await asyncio.to_thread(Standby)
 
 
 def _download(session: Session, name: str) -> tuple[bytes, str]:
