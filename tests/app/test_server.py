@@ -185,3 +185,28 @@ def test_deadtime_app_refuses_bad_options_before_serving(
     assert main(["app", *args]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("deadtime: error:") and message in err and err.count("\n") == 0
+
+
+@pytest.mark.parametrize("change", [
+    {"gains": [1, 2]}, {"scenario": "x"}, {"fixed": {"Kp1": "a"}}, {"fixed": [1]},
+    {"scenario": {"dt": "-1"}}, {"scenario": {"t_final": "inf"}}, {"filter_n": "-3"},
+])
+def test_malformed_fields_are_named_not_crashes(change: dict[str, object]) -> None:
+    with pytest.raises(FieldError):
+        LoopConfig.from_page(_page(**change))
+
+
+def test_malformed_messages_leave_the_session_answering() -> None:
+    client = TestClient(create_app())
+    with client.websocket_connect("/ws") as ws:
+        _receive(ws, "hello")
+        for bad in ([1, 2], "text", {"no": "type"}, {"type": "dance"},
+                    {"type": "evaluate", "seq": 1, "page": "abc"},
+                    {"type": "start", "page": 5}, {"type": "tune", "page": None},
+                    {"type": "identify", "csv": 7}):
+            ws.send_text(json.dumps(bad))
+            reply = ws.receive_json()
+            assert reply["type"] in ("invalid", "tune_error", "start"), (bad, reply)
+            assert "internal error" not in str(reply.get("message", "")), (bad, reply)
+        ws.send_json({"type": "evaluate", "seq": 9, "page": _page()})
+        assert _receive(ws, "evaluated")["seq"] == 9

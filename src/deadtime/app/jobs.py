@@ -39,7 +39,7 @@ def check_request(data: dict[str, Any]) -> TuneRequest:
     from deadtime.app.loop import FieldError, LoopConfig
     from deadtime.optimize import optimizer_names
 
-    config = LoopConfig.from_page(data.get("page") or {})
+    config = LoopConfig.from_page(data.get("page"))
     name = str(data.get("optimizer", "hbo"))
     if name not in optimizer_names():
         raise FieldError("optimizer", f"unknown optimizer {name!r}")
@@ -52,7 +52,7 @@ def check_request(data: dict[str, Any]) -> TuneRequest:
             raise FieldError(key, f"{key} must be a whole number") from None
         if not low <= values[key] <= high:
             raise FieldError(key, f"{key} must be in [{low}, {high}]")
-    request = TuneRequest(page=dict(data.get("page") or {}), optimizer=name,
+    request = TuneRequest(page=dict(data["page"]), optimizer=name,
                           delay_range=str(data.get("delay_range") or "").strip(), **values)
     _robustness(request, config.plant)  # a bad range is named now, not in the process
     return request

@@ -48,6 +48,15 @@ def _number(data: Mapping[str, Any], key: str, default: float, field: str) -> fl
     return x
 
 
+def _mapping(data: Mapping[str, Any], key: str, field: str) -> dict[str, Any]:
+    value = data.get(key)
+    if value is None or value == "":
+        return {}
+    if not isinstance(value, Mapping):
+        raise FieldError(field, f"{key}: expected names with values, got {type(value).__name__}")
+    return dict(value)
+
+
 @dataclass(frozen=True)
 class LoopConfig:
     """A plant, a structure with gains, a scenario and the cost weights."""
@@ -59,8 +68,10 @@ class LoopConfig:
     weights: dict[str, float]
 
     @classmethod
-    def from_page(cls, data: Mapping[str, Any]) -> LoopConfig:
+    def from_page(cls, data: Any) -> LoopConfig:
         """Check the page's state field by field (``FieldError`` names the first bad one)."""
+        if not isinstance(data, Mapping):
+            raise FieldError("page", "the page's state must be names with values")
         from deadtime.delay import parse_profile
         from deadtime.plant import get_plant
         from deadtime.structures import make_structure
@@ -85,7 +96,8 @@ class LoopConfig:
                 raise FieldError("model_delay", f"model delay must be finite and >= 0, got "
                                                 f"{theta_m:g}")
             model = (model or plant).with_delay(theta_m)
-        fixed = {name: float(v) for name, v in (data.get("fixed") or {}).items()}
+        fixed_raw = _mapping(data, "fixed", "gains")
+        fixed = {str(name): _number(fixed_raw, name, 0.0, f"gain:{name}") for name in fixed_raw}
         options: dict[str, Any] = {"model_plant": model, "fixed": fixed or None}
         if data.get("derivative") in ("ideal", "filtered"):
             options["derivative"] = data["derivative"]
@@ -94,8 +106,9 @@ class LoopConfig:
         try:
             structure = make_structure(key, **options)
         except DeadtimeError as exc:
-            raise FieldError("structure", str(exc)) from None
-        raw = dict(data.get("gains") or {})
+            raise FieldError("filter_n" if "filter_n" in str(exc) else "structure",
+                             str(exc)) from None
+        raw = _mapping(data, "gains", "gains")
         gains: dict[str, float] = {}
         for name in structure.gain_names:
             if name in fixed:
@@ -106,7 +119,7 @@ class LoopConfig:
             gains[name] = _number(raw, name, 0.0, f"gain:{name}")
             if not math.isfinite(gains[name]):
                 raise FieldError(f"gain:{name}", f"{name} must be finite")
-        s = dict(data.get("scenario") or {})
+        s = _mapping(data, "scenario", "scenario")
         profile = None
         text = str(s.get("delay_profile") or "").strip()
         if text:
@@ -125,7 +138,10 @@ class LoopConfig:
             "u_max": _number(s, "u_max", math.inf, "u_max"),
             "noise_std": _number(s, "noise_std", 0.0, "noise_std"),
         }
-        if values["t_final"] / max(values["dt"], 1e-12) > 200_000:
+        for name in ("t_final", "dt"):
+            if not (math.isfinite(values[name]) and values[name] > 0.0):
+                raise FieldError(name, f"{name} must be finite and > 0, got {values[name]:g}")
+        if values["t_final"] / values["dt"] > 200_000:
             raise FieldError("t_final", "more than 200,000 samples: raise dt or shorten the "
                                         "horizon (the page redraws on every change)")
         try:

@@ -66,7 +66,7 @@ def _invalid(exc: DeadtimeError, seq: Any = None) -> dict[str, Any]:
     return {"type": "invalid", "seq": seq, "field": field, "message": str(exc)}
 
 
-def _evaluate_page(session: Session, page: dict[str, Any]) -> dict[str, Any]:
+def _evaluate_page(session: Session, page: Any) -> dict[str, Any]:
     config = LoopConfig.from_page(page)
     data = evaluate(config)
     session.config, session.page = config, page
@@ -154,10 +154,13 @@ def create_app(plant: str = "G2", structure: str = "msp-pipd") -> FastAPI:
                 seq = message.get("seq")
                 try:
                     data = await asyncio.to_thread(_evaluate_page, session,
-                                                   dict(message.get("page") or {}))
+                                                   message.get("page"))
                     await send({"type": "evaluated", "seq": seq, **data})
                 except DeadtimeError as exc:
                     await send(_invalid(exc, seq))
+                except Exception as exc:  # a bug: say so, and keep the session alive
+                    await send({"type": "invalid", "seq": seq, "field": "page",
+                                "message": f"internal error: {exc!r}"})
 
         async def watch_job() -> None:
             while True:
@@ -177,6 +180,35 @@ def create_app(plant: str = "G2", structure: str = "msp-pipd") -> FastAPI:
                     else:
                         await send({"type": "tune_error", **data})
 
+        async def dispatch(kind: str, message: dict[str, Any]) -> None:
+            if kind == "evaluate":
+                pending["evaluate"] = message
+                wake.set()
+            elif kind == "tune":
+                await _start_tuning(session, message, send)
+            elif kind == "cancel":
+                if session.job is not None and not session.job.finished:
+                    session.job.cancel()
+            elif kind == "identify":
+                try:
+                    await send(await asyncio.to_thread(
+                        _identify, str(message.get("csv", "")),
+                        str(message.get("model", "auto"))))
+                except DeadtimeError as exc:
+                    await send(_invalid(exc))
+            elif kind == "start":
+                page = message.get("page")
+                page = page if isinstance(page, dict) else {}
+                try:
+                    gains = starting_gains(get_plant(str(page.get("plant") or "G2")),
+                                           str(page.get("structure")))
+                    await send({"type": "start", "gains": gains})
+                except DeadtimeError as exc:
+                    await send(_invalid(FieldError("plant", str(exc))))
+            else:
+                await send({"type": "invalid", "field": "page",
+                            "message": f"unknown message type {kind!r}"})
+
         tasks = [asyncio.create_task(evaluator()), asyncio.create_task(watch_job())]
         session.standby = await asyncio.to_thread(Standby)
         await send({"type": "hello", "session": session.id, "structures": structure_info(),
@@ -187,33 +219,17 @@ def create_app(plant: str = "G2", structure: str = "msp-pipd") -> FastAPI:
                 try:
                     message = json.loads(text)
                     kind = message["type"]
+                    if not isinstance(message, dict):
+                        raise TypeError
                 except (ValueError, KeyError, TypeError):
                     await send({"type": "invalid", "field": "page",
                                 "message": "not a message this server understands"})
                     continue
-                if kind == "evaluate":
-                    pending["evaluate"] = message
-                    wake.set()
-                elif kind == "tune":
-                    await _start_tuning(session, message, send)
-                elif kind == "cancel":
-                    if session.job is not None and not session.job.finished:
-                        session.job.cancel()
-                elif kind == "identify":
-                    try:
-                        await send(await asyncio.to_thread(
-                            _identify, str(message.get("csv", "")),
-                            str(message.get("model", "auto"))))
-                    except DeadtimeError as exc:
-                        await send(_invalid(exc))
-                elif kind == "start":
-                    page = dict(message.get("page") or {})
-                    try:
-                        gains = starting_gains(get_plant(str(page.get("plant") or "G2")),
-                                               str(page.get("structure")))
-                        await send({"type": "start", "gains": gains})
-                    except DeadtimeError as exc:
-                        await send(_invalid(FieldError("plant", str(exc))))
+                try:
+                    await dispatch(kind, message)
+                except Exception as exc:  # a bug: say so, and keep the session alive
+                    await send({"type": "invalid", "field": "page",
+                                "message": f"internal error: {exc!r}"})
         except WebSocketDisconnect:
             pass
         finally:
