@@ -204,7 +204,8 @@ def create_app(plant: str = "G2", structure: str = "msp-pipd") -> FastAPI:
                                            str(page.get("structure")))
                     await send({"type": "start", "gains": gains})
                 except DeadtimeError as exc:
-                    await send(_invalid(FieldError("plant", str(exc))))
+                    field = "structure" if "structure" in str(exc) else "plant"
+                    await send(_invalid(FieldError(field, str(exc))))
             else:
                 await send({"type": "invalid", "field": "page",
                             "message": f"unknown message type {kind!r}"})
