@@ -126,6 +126,8 @@ def _bad_result(tmp_path: Path, name: str, text: str) -> str:
     (["@list"], "expected a JSON object"),
     (["@nogains"], "no 'gains'"),
     (["@result", "--name", "1st"], "C identifier"),
+    (["@badgain"], "malformed result.json"),
+    (["@badscenario"], "malformed result.json"),
     (["@result", "--plant", "G1"], "not both"),
     (["--plant", "G1", "--structure", "pid"], "--gains"),
     (["--plant", "G1", "--structure", "pid", "--gains", "Kp=1,Kx=2"], "no gain Kx"),
@@ -139,6 +141,11 @@ def test_bad_input_exits_2_with_one_line_and_writes_nothing(
              "@list": _bad_result(tmp_path, "b.json", "[1, 2]"),
              "@nogains": _bad_result(tmp_path, "c.json", json.dumps(
                  {k: v for k, v in json.loads(tuned.read_text()).items() if k != "gains"})),
+             "@badgain": _bad_result(tmp_path, "d.json", json.dumps(
+                 {**json.loads(tuned.read_text()), "gains": {
+                     k: "big" for k in json.loads(tuned.read_text())["gains"]}})),
+             "@badscenario": _bad_result(tmp_path, "e.json", json.dumps(
+                 {**json.loads(tuned.read_text()), "scenario": ["dt", 0.01]})),
              "@result": str(tuned)}
     args = [files.get(a, str(tmp_path / a) if a.endswith(".json") else a) for a in args]
     out = tmp_path / "out"

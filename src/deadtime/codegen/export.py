@@ -52,6 +52,16 @@ def _field(data: Mapping[str, Any], key: str, source: str) -> Any:
 
 def load_tuned(path: Path) -> TunedController:
     """Read a ``result.json`` written by ``deadtime tune``; clear errors otherwise."""
+    try:
+        return _load_tuned(path)
+    except DeadtimeError:
+        raise
+    except (TypeError, ValueError, AttributeError, KeyError, IndexError) as exc:
+        raise DeadtimeError(f"{path}: a malformed result.json ({type(exc).__name__}: {exc}); "
+                            "write it again with deadtime tune") from None
+
+
+def _load_tuned(path: Path) -> TunedController:
     from deadtime.delay.profiles import profile_from_content
     from deadtime.plant import get_plant
     from deadtime.structures import make_structure
