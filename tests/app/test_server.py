@@ -210,3 +210,11 @@ def test_malformed_messages_leave_the_session_answering() -> None:
             assert "internal error" not in str(reply.get("message", "")), (bad, reply)
         ws.send_json({"type": "evaluate", "seq": 9, "page": _page()})
         assert _receive(ws, "evaluated")["seq"] == 9
+
+
+def test_deadtime_app_without_its_extras_says_how_to_get_them(
+        monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    monkeypatch.setitem(__import__("sys").modules, "uvicorn", None)
+    assert main(["app"]) == 2
+    err = capsys.readouterr().err
+    assert 'pip install -e ".[app]"' in err and "uvicorn" in err
