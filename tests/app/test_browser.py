@@ -81,10 +81,13 @@ def test_a_bad_plant_is_shown_inline_and_the_server_keeps_answering(
     settle(page)
     assert "cannot parse plant" in page.inner_text("#plant-error")
     assert "invalid" in (page.get_attribute("#plant", "class") or "")
+    assert "stale" in (page.get_attribute("#results", "class") or "")  # last valid loop
+    assert page.is_visible("text=what is shown is the last valid loop")
     page.screenshot(path=str(SHOTS / "error.png"), full_page=True)
     page.fill("#plant", "G1")
     settle(page)
     assert page.inner_text("#plant-error") == ""
+    assert "stale" not in (page.get_attribute("#results", "class") or "")
     from deadtime.cli import main
 
     text = ",".join(f"{k}={v!r}" for k, v in _gains(page).items())

@@ -204,6 +204,7 @@ function onMessage(event) {
       if (msg.seq < state.shown) break;
       state.shown = msg.seq;
       clearErrors();
+      $("results").classList.remove("stale");
       const sent = state.sentAt[msg.seq];
       showResult(msg).then(() => {
         if (sent !== undefined) state.latencies.push(performance.now() - sent);
@@ -217,6 +218,7 @@ function onMessage(event) {
         if (msg.seq < state.shown) break;
         state.shown = msg.seq;
         clearErrors();
+        $("results").classList.add("stale");  // what is drawn is the last valid loop
         document.body.dataset.shown = String(msg.seq);
       }
       showError(msg.field, msg.message);
