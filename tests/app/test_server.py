@@ -117,8 +117,8 @@ def test_a_tuning_reports_progress_and_its_result_json_loads(tmp_path: Path) -> 
         sid = _receive(ws, "hello")["session"]
         ws.send_json({"type": "evaluate", "seq": 1, "page": _page()})
         _receive(ws, "evaluated")
-        ws.send_json({"type": "tune", "page": _page(), "optimizer": "pso", "iterations": 4,
-                      "pop_size": 8, "seed": 3, "delay_range": "-10%:10%"})
+        ws.send_json({"type": "tune", "page": _page(fixed={"Kc2": 0.05}), "optimizer": "pso",
+                      "iterations": 4, "pop_size": 8, "seed": 3, "delay_range": "-10%:10%"})
         assert _receive(ws, "tuning")["total"] == 4
         nits = []
         while (message := ws.receive_json())["type"] == "progress":
@@ -127,13 +127,14 @@ def test_a_tuning_reports_progress_and_its_result_json_loads(tmp_path: Path) -> 
         tuned = message
         assert tuned["type"] == "tuned", tuned
         assert nits == sorted(nits) and nits[-1] == 4
-        assert set(tuned["gains"]) == set(MSP)
+        assert set(tuned["gains"]) == set(MSP) and tuned["gains"]["Kc2"] == 0.05  # held
         body = client.get(f"/download/{sid}/result.json")
         assert body.status_code == 200
         (tmp_path / "result.json").write_bytes(body.content)
         loaded = load_tuned(tmp_path / "result.json")
         assert loaded.gains == tuned["gains"] and loaded.delay_range == (4.5, 5.5)
         assert loaded.weights == {"iae": 10.0, "iau": 1.0}
+        assert loaded.structure.fixed == {"Kc2": 0.05}
 
 
 def test_a_bad_tuning_request_is_an_error_not_a_crash() -> None:
