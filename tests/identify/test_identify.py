@@ -100,6 +100,28 @@ def test_95_percent_intervals_cover_the_truth_in_at_least_90_percent_of_100_reco
     assert min(inside.values()) >= 90, inside
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", ["step", "closed-loop"])
+@pytest.mark.parametrize("model", list(TRUE))
+def test_intervals_from_a_noisy_step_or_closed_loop_record_hold_their_level(
+        model: str, kind: str) -> None:
+    """A single step or a PI loop's record at 20 dB, 50 records (seeds 5000–5049): all
+    of a model's 95 % intervals together contain the truth at least 90 % of the time,
+    and none of them less than 80 % (over seeds 5000–5039 the pooled coverage was 95 %
+    for steps and 93 % for closed-loop records, single parameters 35–40 of 40). A
+    closed-loop record here has its noise added after the loop, so the input does not
+    carry it: on real closed-loop data output error is biased (docs/identification.md)."""
+    inside = {name: 0 for name in TRUE[model]}
+    for seed in range(50):
+        t, u, y = record(model, kind, noise_db=20.0, seed=5000 + seed)
+        fit = identify(t, u, y, model=model)
+        for name, value in TRUE[model].items():
+            lo, hi = fit.ci95[name]
+            inside[name] += lo <= value <= hi
+    assert sum(inside.values()) >= 0.9 * 50 * len(inside), inside
+    assert min(inside.values()) >= 40, inside
+
+
 @pytest.mark.parametrize("change, fragment", [
     (lambda t, u, y: (t, u, np.r_[y[:10], np.nan, y[11:]]), "NaN or infinite"),
     (lambda t, u, y: (t, np.r_[u[:10], np.inf, u[11:]], y), "NaN or infinite"),
