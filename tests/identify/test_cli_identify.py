@@ -77,3 +77,18 @@ def test_the_proposed_delay_range_is_the_interval_widened_to_ten_percent() -> No
     assert delay_range_hint((2.0, 7.0), 4.0) == (2.0, 7.0)  # a wide interval is kept
     lo, hi = delay_range_hint((0.0, 0.5), 0.2)
     assert 0.0 < lo < 0.18 and hi == 0.5  # a delay range stays above 0
+
+
+def test_identify_estimates_the_initial_state_when_asked(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from tests.identify.test_identify import _mid_transient
+
+    t, u, y = _mid_transient("fopdt")
+    path = _write(tmp_path / "mid.csv", "t,u,y", [(repr(float(a)), repr(float(b)),
+                                                    repr(float(c))) for a, b, c in
+                                                   zip(t, u, y, strict=True)])
+    assert main(["identify", str(path), "--model", "fopdt", "--initial", "estimate"]) == 0
+    text = capsys.readouterr().out
+    plant = get_plant(text.split("plant: ")[1].splitlines()[0])
+    assert plant.delay == pytest.approx(TRUE["fopdt"]["theta"], rel=1e-6)
+    assert "x0_1" in text

@@ -8,7 +8,7 @@ import pytest
 from deadtime import DeadtimeError, Plant
 from deadtime.identify import identify
 from deadtime.simulate.forced import forced_response
-from tests.identify.records import DT, SAMPLES, TRUE, exact_output, record
+from tests.identify.records import DT, SAMPLES, TRUE, exact_output, record, true_plant
 
 
 @pytest.mark.parametrize("plant", [
@@ -144,3 +144,50 @@ def test_too_few_samples_after_the_delay_is_an_error() -> None:
     y = exact_output(Plant((1.0,), (1.0, 1.0), 10.6), t, u)  # 4 samples respond
     with pytest.raises(DeadtimeError, match="too few samples after the delay"):
         identify(t, u, y, model="fopdt", holdout=0.0, theta_max=11.0)
+
+
+def _mid_transient(model: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A PRBS record that starts 25 s after a step, before the process has settled."""
+    plant = true_plant(model)
+    t_all = np.arange(-300, SAMPLES) * DT
+    u_all = np.where(t_all >= -25.0, 1.0, 0.0)
+    prbs = np.repeat(np.random.default_rng(1).choice([-1.0, 1.0], size=40), 40)[:SAMPLES]
+    u_all[300:] = 1.0 + 0.5 * prbs
+    u_all[300:320] = 1.0
+    y_all = exact_output(plant, t_all - t_all[0], u_all)
+    return t_all[300:] - t_all[300], u_all[300:], y_all[300:]
+
+
+@pytest.mark.parametrize("model", list(TRUE))
+def test_a_record_that_starts_in_a_transient_needs_its_initial_state_estimated(
+        model: str) -> None:
+    t, u, y = _mid_transient(model)
+    fit = identify(t, u, y, model=model, initial="estimate")
+    for name, value in TRUE[model].items():
+        assert fit.parameters[name] == pytest.approx(value, rel=1e-6), name
+    assert any(name.startswith("x0_") for name in fit.parameters)
+    if model != "integrating":  # its transient is over before the record starts
+        steady = identify(t, u, y, model=model)
+        assert max(abs(steady.parameters[n] / v - 1) for n, v in TRUE[model].items()) > 1e-3
+
+
+def test_estimating_the_initial_state_of_a_record_at_rest_finds_none() -> None:
+    t, u, y = record("sopdt", "prbs")
+    fit = identify(t, u, y, model="sopdt", initial="estimate")
+    assert fit.parameters["theta"] == pytest.approx(TRUE["sopdt"]["theta"], rel=1e-6)
+    assert abs(fit.parameters["x0_1"]) < 1e-8 and abs(fit.parameters["x0_2"]) < 1e-8
+    with pytest.raises(DeadtimeError, match="initial must be one of"):
+        identify(t, u, y, model="sopdt", initial="guess")
+
+
+def test_free_responses_are_the_solutions_of_the_homogeneous_equation() -> None:
+    """(D + 1)(D + 2) w = 0: w(0) = 0, w'(0) = 1 gives e^{−t} − e^{−2t}; w(0) = 1,
+    w'(0) = 0 gives 2e^{−t} − e^{−2t}; complex poles give a damped sine."""
+    from deadtime.simulate.forced import free_responses
+
+    t = np.arange(400) * 0.05
+    basis = free_responses(np.array([1.0, 3.0, 2.0]), 0.05, t.size)
+    assert np.max(np.abs(basis[:, 0] - (np.exp(-t) - np.exp(-2 * t)))) < 1e-12
+    assert np.max(np.abs(basis[:, 1] - (2 * np.exp(-t) - np.exp(-2 * t)))) < 1e-12
+    damped = free_responses(np.array([1.0, 0.4, 4.04]), 0.05, t.size)  # poles −0.2 ± 2j
+    assert np.max(np.abs(damped[:, 0] - np.exp(-0.2 * t) * np.sin(2 * t) / 2)) < 1e-12

@@ -11,10 +11,13 @@ loop, and numba does not survive a fork safely).
 
 from __future__ import annotations
 
+import atexit
+import contextlib
 import math
 import multiprocessing as mp
 import queue
 import time
+import weakref
 from dataclasses import dataclass
 from typing import Any
 
@@ -139,6 +142,19 @@ def _standby(inbox: Any, out: Any, cancel: Any) -> None:
         _worker(request, out, cancel)
 
 
+# Standby processes not yet closed: at exit they are stopped before multiprocessing
+# removes the named semaphores of their queues, which a child still starting up
+# would otherwise fail to open (a harmless but noisy traceback).
+_STARTED: weakref.WeakSet[Standby] = weakref.WeakSet()
+
+
+@atexit.register
+def _stop_standbys() -> None:
+    for standby in list(_STARTED):
+        with contextlib.suppress(Exception):
+            standby.close()
+
+
 class Standby:
     """A spawned process that has already imported the project and waits for a request,
     so that a tuning starts at once instead of after ~2 s of imports."""
@@ -151,15 +167,13 @@ class Standby:
         self.process = context.Process(target=_standby, args=(self.inbox, self.out,
                                                               self.cancel), daemon=True)
         self.process.start()
+        _STARTED.add(self)
 
     def close(self) -> None:
-        """Let the waiting process go (it exits without running anything)."""
-        if self.process.is_alive():
-            self.inbox.put(None)
-            self.process.join(timeout=1.0)
+        """Stop the waiting process (it holds nothing: terminating it loses nothing)."""
         if self.process.is_alive():
             self.process.terminate()
-            self.process.join(timeout=GRACE)
+        self.process.join(timeout=GRACE)
 
 
 class TuningJob:

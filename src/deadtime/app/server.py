@@ -243,7 +243,7 @@ def create_app(plant: str = "G2", structure: str = "msp-pipd") -> FastAPI:
             if session.job is not None:
                 await asyncio.to_thread(session.job.kill)
             if session.standby is not None:
-                await asyncio.to_thread(session.standby.close)
+                session.standby.close()  # terminates an idle process: immediate
 
     return app
 

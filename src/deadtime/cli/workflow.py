@@ -39,6 +39,10 @@ def register(sub: Any) -> None:
                           "sample)")
     ide.add_argument("--y0", type=finite_float, default=None,
                      help="the output's steady value before the record (default: estimated)")
+    ide.add_argument("--initial", choices=("steady", "estimate"), default="steady",
+                     help="steady: the process sat at (u0, y0) before the record (default); "
+                          "estimate: the record may start in a transient, whose state is "
+                          "fitted too")
     ide.add_argument("--theta-max", type=positive_float, default=None, metavar="SECONDS",
                      help="largest delay searched (default: half the fitted part)")
     ide.add_argument("--out", default=None, metavar="DIR",
@@ -71,7 +75,7 @@ def identify(args: argparse.Namespace) -> int:
         raise UsageError(f"{path}: no such file")
     record = load_csv(path, time=args.time, input=args.input, output=args.output)
     fit = identify_record(record, args.model, holdout=args.holdout, u0=args.u0, y0=args.y0,
-                          theta_max=args.theta_max)
+                          theta_max=args.theta_max, initial=args.initial)
     print(fit.summary())
     lo, hi = delay_range_hint(fit.theta_interval, fit.parameters["theta"])
     print(f"next: deadtime tune --plant \"{fit.expression}\" --structure msp-pipd "

@@ -7,9 +7,13 @@ state with the input at u0 (the first sample's unless given), so
     y_k = y0 + b·(t_k − t_0) + K·(g ∗ (u − u0))_k   (integrating: the start may ramp)
 
 g the unit-gain dynamics with e^{−θs}, simulated exactly for the held input
-(``deadtime.simulate.forced``). K, y0 (and b) enter linearly and are solved for
-by least squares at every trial of the dynamic parameters and θ (variable
-projection), which ``scipy.optimize.least_squares`` searches within bounds.
+(``deadtime.simulate.forced``). With ``initial="estimate"`` the record may start
+in a transient: the free motions of the model's state (the modes of its
+denominator) are added, with coefficients x0_i fitted like K.
+
+K, y0 (and b, x0_i) enter linearly and are solved for by least squares at every
+trial of the dynamic parameters and θ (variable projection), which
+``scipy.optimize.least_squares`` searches within bounds.
 The search over θ is global: a profile over a grid of θ (each point fitted
 from several starts), then the best points refined with θ free. The record's
 last ``holdout`` share is not fitted: it scores the model on data it has not
@@ -31,7 +35,7 @@ from deadtime.errors import DeadtimeError
 from deadtime.identify.data import Record, check_record
 from deadtime.identify.models import MODELS, ProcessModel, get_model
 from deadtime.plant.model import Plant
-from deadtime.simulate.forced import forced_response_tf
+from deadtime.simulate.forced import forced_response_tf, free_responses
 
 FloatArray = NDArray[np.float64]
 
@@ -41,6 +45,8 @@ WHITENESS_LAGS = 25
 # Residuals below this share of the output's range count as an exact fit (noise-free
 # data): such fits tie, and the criterion's penalty picks the simpler model.
 EXACT_FIT = 1e-9
+# How the record starts: from a steady state, or in a transient whose state is estimated.
+INITIAL_CONDITIONS = ("steady", "estimate")
 
 
 @dataclass(frozen=True)
@@ -160,8 +166,9 @@ class _Problem:
     """One model on one record: the linear solve inside every residual."""
 
     def __init__(self, model: ProcessModel, record: Record, u0: float, y0: float | None,
-                 n_fit: int, theta_max: float) -> None:
+                 n_fit: int, theta_max: float, initial: str = "steady") -> None:
         self.model, self.record, self.n_fit, self.u0 = model, record, n_fit, u0
+        self.initial = initial
         self.v = record.u - u0
         self.elapsed = record.t - record.t[0]
         self.dt = record.dt
@@ -198,14 +205,26 @@ class _Problem:
         num, den = self.model.unit_tf(dynamic)
         return forced_response_tf(np.asarray(num), np.asarray(den), theta, self.v, self.dt)
 
+    def free(self, dynamic: tuple[float, ...]) -> FloatArray:
+        """The free motions the record's initial state may add (``initial="estimate"``):
+        the modes of the model's denominator, but for an integrator's constant one when
+        y0 is estimated (the offset is that mode already)."""
+        if self.initial != "estimate":
+            return np.zeros((self.record.size, 0))
+        den = np.asarray(self.model.unit_tf(dynamic)[1], dtype=float)
+        if self.model.integrating and self.y0_given is None:
+            den = den[:-1]  # T s² + s → T s + 1: the constant mode is y0
+        return free_responses(den, self.dt, self.record.size)
+
     def regressors(self, z: FloatArray, theta: float) -> FloatArray:
-        response = self.response(self.dynamic(z), theta)
+        dynamic = self.dynamic(z)
+        response = self.response(dynamic, theta)
         columns = [response]
         if self.y0_given is None:
             columns.append(np.ones_like(response))
         if self.model.integrating:
             columns.append(self.elapsed)
-        return np.column_stack(columns)
+        return np.column_stack([*columns, self.free(dynamic)])
 
     def solve(self, z: FloatArray, theta: float) -> tuple[FloatArray, FloatArray]:
         """(linear coefficients, model output over the whole record)."""
@@ -325,8 +344,8 @@ def _criterion(residuals: FloatArray, parameters: int, span: float) -> float:
 
 
 def _fit_model(model: ProcessModel, record: Record, u0: float, y0: float | None,
-               n_fit: int, theta_max: float) -> Identification:
-    problem = _Problem(model, record, u0, y0, n_fit, theta_max)
+               n_fit: int, theta_max: float, initial: str = "steady") -> Identification:
+    problem = _Problem(model, record, u0, y0, n_fit, theta_max, initial)
     grid = np.linspace(0.0, theta_max, THETA_GRID + 1)
     profile = []
     starts = problem.starts()
@@ -354,6 +373,9 @@ def _linear_names(problem: _Problem) -> list[str]:
         names.append("y0")
     if problem.model.integrating:
         names.append("slope")
+    if problem.initial == "estimate":
+        width = problem.free(problem.dynamic(np.zeros(len(problem.model.dynamic)))).shape[1]
+        names += [f"x0_{i + 1}" for i in range(width)]
     return names
 
 
@@ -375,6 +397,9 @@ def _statistics(problem: _Problem, z: FloatArray, theta: float, beta: FloatArray
         y = y + params.get("y0", problem.y0_given or 0.0)
         if model.integrating:
             y = y + params["slope"] * problem.elapsed
+        free = problem.free(tuple(params[n] for n in model.dynamic))
+        for i in range(free.shape[1]):
+            y = y + params[f"x0_{i + 1}"] * free[:, i]
         return np.asarray(y[:n_fit])
 
     # Jacobian of the full model (every parameter) by central differences
@@ -418,11 +443,11 @@ def _statistics(problem: _Problem, z: FloatArray, theta: float, beta: FloatArray
 
 def identify(t: ArrayLike, u: ArrayLike, y: ArrayLike, model: str = "auto", *,
              holdout: float = 0.25, u0: float | None = None, y0: float | None = None,
-             theta_max: float | None = None) -> Identification:
+             theta_max: float | None = None, initial: str = "steady") -> Identification:
     """Fit a process model with an exact delay to a record of input u and output y
     (``identify_record`` with the arrays checked first; see there)."""
     return identify_record(check_record(t, u, y), model, holdout=holdout, u0=u0, y0=y0,
-                           theta_max=theta_max)
+                           theta_max=theta_max, initial=initial)
 
 
 def check_holdout(holdout: float) -> None:
@@ -432,23 +457,31 @@ def check_holdout(holdout: float) -> None:
 
 def identify_record(record: Record, model: str = "auto", *, holdout: float = 0.25,
                     u0: float | None = None, y0: float | None = None,
-                    theta_max: float | None = None) -> Identification:
+                    theta_max: float | None = None,
+                    initial: str = "steady") -> Identification:
     """Fit a process model with an exact delay to a record of input u and output y.
 
     Args:
         t, u, y: uniformly sampled time, process input (held between samples) and
-            output, starting from a steady state.
+            output, starting from a steady state unless ``initial="estimate"``.
         model: ``fopdt``, ``sopdt``, ``sopdt-zero``, ``integrating`` or ``auto``
             (all four, the lowest information criterion on the held-out tail).
         holdout: the record's last share not fitted, to score the model on (0: none).
         u0: the input's steady value before the record (default: its first sample).
         y0: the output's (default: estimated).
         theta_max: the largest delay searched (default: half the fitted part).
+        initial: ``"steady"`` (the process sat at (u0, y0) before the record) or
+            ``"estimate"``: the record may start in a transient; the model's initial
+            state is estimated too (its free motions as extra linear parameters
+            ``x0_1`` …; the input before the record is still taken as u0).
 
     Raises:
         DeadtimeError: bad data, or too few samples after the delay to fit.
     """
     check_holdout(holdout)
+    if initial not in INITIAL_CONDITIONS:
+        raise DeadtimeError(f"initial must be one of {', '.join(INITIAL_CONDITIONS)}, got "
+                            f"{initial!r}")
     n_fit = record.size - round(holdout * record.size)
     if u0 is None:
         u0 = float(record.u[0])
@@ -461,7 +494,8 @@ def identify_record(record: Record, model: str = "auto", *, holdout: float = 0.2
     if not (math.isfinite(theta_max) and theta_max > 0.0):
         raise DeadtimeError(f"theta_max must be a finite delay > 0, got {theta_max!r}")
     names = list(MODELS) if model == "auto" else [get_model(model).name]
-    fits = [_fit_model(MODELS[name], record, u0, y0, n_fit, theta_max) for name in names]
+    fits = [_fit_model(MODELS[name], record, u0, y0, n_fit, theta_max, initial)
+            for name in names]
     for fit in fits:
         _check_enough_after_delay(fit, int(moves[0]))
     if len(fits) == 1:

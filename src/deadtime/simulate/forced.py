@@ -140,3 +140,35 @@ def forced_response_tf(num: FloatArray, den: FloatArray, delay: float, v: ArrayL
     m, tau = split_delay(delay, dt)
     return _respond(np.ascontiguousarray(num / den[0]),  # type: ignore[no-any-return]
                     np.ascontiguousarray(den / den[0]), m, tau, float(dt), u)
+
+
+@njit(cache=True)
+def _free(den, dt, samples):  # type: ignore[no-untyped-def]
+    """The n free responses w_i(t_k) of den(d/dt) w = 0 from the unit initial states."""
+    n = den.shape[0] - 1
+    a = np.zeros((n, n))
+    for j in range(n):
+        a[0, j] = -den[j + 1]
+    for i in range(1, n):
+        a[i, i - 1] = 1.0
+    phi = _expm(a * dt)
+    x = np.eye(n)
+    out = np.empty((samples, n))
+    for k in range(samples):
+        for i in range(n):
+            out[k, i] = x[n - 1, i]  # w is the last state; the others its derivatives
+        x = _matmul(phi, x)
+    return out
+
+
+def free_responses(den: FloatArray, dt: float, samples: int) -> FloatArray:
+    """A basis (samples, n) of the output's free motion for a denominator of degree n.
+
+    Whatever the numerator, the output of num/den from an initial state (with the
+    input held at its steady value) is a combination of these n columns: the
+    solutions of den(d/dt) w = 0, sampled every dt.
+    """
+    den = np.trim_zeros(np.asarray(den, dtype=np.float64), "f")
+    if den.size < 2:
+        raise DeadtimeError("a free response needs a denominator of degree >= 1")
+    return _free(np.ascontiguousarray(den / den[0]), float(dt), int(samples))  # type: ignore[no-any-return]
