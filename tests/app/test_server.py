@@ -174,6 +174,17 @@ def test_identify_fills_the_plant_from_a_csv(tmp_path: Path) -> None:
         assert get_plant(str(done["plant"])).delay == pytest.approx(3.37, rel=1e-6)
         ws.send_json({"type": "identify", "csv": "t,u,y\n1,2\n", "model": "auto"})
         assert _receive(ws, "invalid")["field"] == "csv"
+        from tests.identify.test_identify import _mid_transient
+
+        t, u, y = _mid_transient("fopdt")
+        text = "t,u,y\n" + "\n".join(f"{a!r},{b!r},{c!r}" for a, b, c in
+                                     zip(t.tolist(), u.tolist(), y.tolist(), strict=True))
+        ws.send_json({"type": "identify", "csv": text, "model": "fopdt",
+                      "initial": "estimate"})
+        done = _receive(ws, "identified")
+        assert get_plant(str(done["plant"])).delay == pytest.approx(3.37, rel=1e-6)
+        ws.send_json({"type": "identify", "csv": text, "model": "fopdt", "initial": "x"})
+        assert "initial must be one of" in str(_receive(ws, "invalid")["message"])
 
 
 @pytest.mark.parametrize(("args", "message"), [

@@ -73,7 +73,7 @@ def _evaluate_page(session: Session, page: Any) -> dict[str, Any]:
     return data
 
 
-def _identify(text: str, model: str) -> dict[str, Any]:
+def _identify(text: str, model: str, initial: str = "steady") -> dict[str, Any]:
     from deadtime.cli.workflow import delay_range_hint
     from deadtime.identify import identify_record, load_csv
 
@@ -85,7 +85,7 @@ def _identify(text: str, model: str) -> dict[str, Any]:
         except DeadtimeError as exc:
             raise FieldError("csv", str(exc).replace(str(path), "the file")) from None
     try:
-        fit = identify_record(record, model or "auto")
+        fit = identify_record(record, model or "auto", initial=initial)
     except DeadtimeError as exc:
         raise FieldError("csv", str(exc)) from None
     lo, hi = delay_range_hint(fit.theta_interval, fit.parameters["theta"])
@@ -193,7 +193,8 @@ def create_app(plant: str = "G2", structure: str = "msp-pipd") -> FastAPI:
                 try:
                     await send(await asyncio.to_thread(
                         _identify, str(message.get("csv", "")),
-                        str(message.get("model", "auto"))))
+                        str(message.get("model", "auto")),
+                        str(message.get("initial", "steady"))))
                 except DeadtimeError as exc:
                     await send(_invalid(exc))
             elif kind == "start":

@@ -317,7 +317,8 @@ $("unpin").addEventListener("click", () => { state.pins = []; if (state.last) dr
 $("identify").addEventListener("click", async () => {
   const file = $("csv").files[0];
   if (!file) { showError("csv", "choose a CSV file first"); return; }
-  send({ type: "identify", csv: await file.text(), model: $("id-model").value });
+  send({ type: "identify", csv: await file.text(), model: $("id-model").value,
+         initial: $("id-transient").checked ? "estimate" : "steady" });
 });
 document.querySelectorAll(".downloads a").forEach((a) => {
   a.addEventListener("click", (event) => {
