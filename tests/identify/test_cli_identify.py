@@ -71,7 +71,7 @@ def test_a_missing_file_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixtur
 
 
 def test_the_proposed_delay_range_is_the_interval_widened_to_ten_percent() -> None:
-    from deadtime.cli.workflow import delay_range_hint
+    from deadtime.identify import delay_range_hint
 
     assert delay_range_hint((4.36, 4.45), 4.42) == pytest.approx((0.9 * 4.42, 1.1 * 4.42))
     assert delay_range_hint((2.0, 7.0), 4.0) == (2.0, 7.0)  # a wide interval is kept

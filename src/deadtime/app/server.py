@@ -74,8 +74,7 @@ def _evaluate_page(session: Session, page: Any) -> dict[str, Any]:
 
 
 def _identify(text: str, model: str, initial: str = "steady") -> dict[str, Any]:
-    from deadtime.cli.workflow import delay_range_hint
-    from deadtime.identify import identify_record, load_csv
+    from deadtime.identify import delay_range_hint, identify_record, load_csv
 
     with tempfile.TemporaryDirectory() as folder:
         path = Path(folder) / "record.csv"

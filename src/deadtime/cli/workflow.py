@@ -52,18 +52,8 @@ def register(sub: Any) -> None:
     register_export(sub)
 
 
-def delay_range_hint(interval: tuple[float, float], theta: float) -> tuple[float, float]:
-    """The delay range to tune over: θ's 95 % interval and at least θ ± 10 % (the
-    interval is the fit's statistical uncertainty, often far narrower than the
-    delay's variation in operation, above all when the model family is wrong)."""
-    lo, hi = min(interval[0], 0.9 * theta), max(interval[1], 1.1 * theta)
-    if hi <= 0.0:  # no delay: a token range above 0 (a delay range must stay above 0)
-        return 1e-3, 1e-2
-    return (lo if lo > 0.0 else hi / 100.0), hi
-
-
 def identify(args: argparse.Namespace) -> int:
-    from deadtime.identify import identify_record, load_csv
+    from deadtime.identify import delay_range_hint, identify_record, load_csv
     from deadtime.identify.fit import check_holdout
 
     check_holdout(args.holdout)

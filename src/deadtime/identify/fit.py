@@ -450,6 +450,16 @@ def identify(t: ArrayLike, u: ArrayLike, y: ArrayLike, model: str = "auto", *,
                            theta_max=theta_max, initial=initial)
 
 
+def delay_range_hint(interval: tuple[float, float], theta: float) -> tuple[float, float]:
+    """The delay range to tune over: θ's 95 % interval and at least θ ± 10 % (the
+    interval is the fit's statistical uncertainty, often far narrower than the
+    delay's variation in operation, above all when the model family is wrong)."""
+    lo, hi = min(interval[0], 0.9 * theta), max(interval[1], 1.1 * theta)
+    if hi <= 0.0:  # no delay: a token range above 0 (a delay range must stay above 0)
+        return 1e-3, 1e-2
+    return (lo if lo > 0.0 else hi / 100.0), hi
+
+
 def check_holdout(holdout: float) -> None:
     if not (isinstance(holdout, float | int) and 0.0 <= holdout <= 0.5):
         raise DeadtimeError(f"holdout must be a share in [0, 0.5], got {holdout!r}")
