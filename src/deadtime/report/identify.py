@@ -29,7 +29,12 @@ def identification_figure(fit: Identification) -> Figure:
                   color="0.4")
     held = ("" if fit.holdout_fit_percent is None
             else f", held out {fit.holdout_fit_percent:.1f} %")
-    ax_y.set_title(f"{fit.model.form}: fit {fit.fit_percent:.1f} %{held}", fontsize=10)
+    shown = {n: v for n, v in fit.parameters.items() if n in fit.model.parameters}
+    values = ", ".join(f"{'θ' if n == 'theta' else n} = {v:.4g}"
+                       + (" s" if n in ("T", "theta", "Tz") else "") for n, v in shown.items())
+    lo, hi = fit.theta_interval
+    ax_y.set_title(f"{fit.model.form}: {values} (θ 95 % [{lo:.4g}, {hi:.4g}] s)\n"
+                   f"fit {fit.fit_percent:.1f} %{held}", fontsize=10)
     ax_y.set_ylabel("y")
     ax_u.set_ylabel("u")
     ax_e.set_ylabel("residual")
