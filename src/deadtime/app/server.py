@@ -277,32 +277,23 @@ def _download(session: Session, name: str) -> tuple[bytes, str]:
         from deadtime.simulate import simulate
 
         response = simulate(config.plant, config.structure, config.gains, config.scenario)
-        columns = response.to_columns(0)
-        lines = [",".join(columns)]
-        lines += [",".join(repr(float(v)) for v in row)
-                  for row in zip(*columns.values(), strict=True)]
-        return ("\n".join(lines) + "\n").encode(), "text/csv"
+        return response.to_csv(0).encode(), "text/csv"
     if name == "response.png":
-        from matplotlib.figure import Figure
-
-        from deadtime.report.figures import SIZE
+        from deadtime.report.tune import response_figure
         from deadtime.simulate import simulate
 
         response = simulate(config.plant, config.structure, config.gains, config.scenario)
-        fig = Figure(figsize=SIZE)
-        response.plot(fig.subplots(2, 1, sharex=True), labels=[config.structure.title])
-        fig.suptitle(f"{config.structure.describe()} on {config.plant}")
+        fig = response_figure(response, f"{config.structure.describe()} on {config.plant}",
+                              config.structure.title)
         buffer = io.BytesIO()
         fig.savefig(buffer, format="png", dpi=120)
         return buffer.getvalue(), "image/png"
     if name in ("controller.py", "controller.h", "controller.c"):
-        import dataclasses
-
-        from deadtime.codegen.export import render
+        from deadtime.codegen.export import filtered, render
         from deadtime.codegen.law import discrete_law
 
-        structure = dataclasses.replace(config.structure, derivative="filtered")
-        law = discrete_law(config.plant, structure, config.gains, dt=config.scenario.dt,
+        law = discrete_law(config.plant, filtered(config.structure), config.gains,
+                           dt=config.scenario.dt,
                            u_min=config.scenario.u_min, u_max=config.scenario.u_max)
         files = render(law, "python" if name.endswith(".py") else "c", "controller")
         return files[name].encode(), "text/plain"

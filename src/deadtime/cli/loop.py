@@ -109,11 +109,7 @@ def simulate(args: argparse.Namespace) -> int:
 
         if Path(args.out).is_dir():
             raise UsageError(f"--out {args.out} is a folder; give a file name such as run.csv")
-        columns = response.to_columns(0)
-        lines = [",".join(columns)]
-        rows = zip(*columns.values(), strict=True)
-        lines += [",".join(repr(float(v)) for v in row) for row in rows]
-        write_text_atomic(Path(args.out), "\n".join(lines) + "\n")
+        write_text_atomic(Path(args.out), response.to_csv(0))
     summary: dict[str, Any] = {
         "plant": str(plant),
         "structure": structure.key,

@@ -11,9 +11,17 @@ from deadtime.campaign.keys import scenario_content
 from deadtime.cost.delay_range import DelayRobustness
 from deadtime.files import write_csv, write_json
 from deadtime.report.figures import SIZE, save
-from deadtime.simulate import simulate
+from deadtime.simulate import Response, simulate
 from deadtime.simulate.scenario import Scenario
 from deadtime.tuning.tune import TuneResult
+
+
+def response_figure(response: Response, title: str, label: str) -> Figure:
+    """One controller's output and control signal (``deadtime tune``, the app)."""
+    fig = Figure(figsize=SIZE)
+    response.plot(fig.subplots(2, 1, sharex=True), labels=[label])
+    fig.suptitle(title)
+    return fig
 
 
 def tune_result_content(result: TuneResult, scenario: Scenario, seed: int | None = None, *,
@@ -69,10 +77,8 @@ def write_tune_outputs(result: TuneResult, scenario: Scenario, out: Path,
         for i, n, b in zip(history.nit, history.nfev, history.best, strict=True)
     ])
     response = simulate(result.plant, result.structure, result.gains, scenario)
-    fig = Figure(figsize=SIZE)
-    response.plot(fig.subplots(2, 1, sharex=True),
-                  labels=[f"{result.structure.title}, F = {result.fun:.5g}"])
-    fig.suptitle(f"{result.structure.describe()} on {result.plant}")
+    fig = response_figure(response, f"{result.structure.describe()} on {result.plant}",
+                          f"{result.structure.title}, F = {result.fun:.5g}")
     paths = save(fig, out, "response")
     fig = Figure(figsize=SIZE)
     ax = fig.subplots()

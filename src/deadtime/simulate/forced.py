@@ -63,6 +63,19 @@ def _expm(m):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True)
+def _companion(den):  # type: ignore[no-untyped-def]
+    """A of the controllable canonical form of a monic den: x0' = −Σ a_j x_j, x_i' = x_{i−1}
+    (x_{n−1} is the lowest derivative, the others its derivatives up to n − 1)."""
+    n = den.shape[0] - 1
+    a = np.zeros((n, n))
+    for j in range(n):
+        a[0, j] = -den[j + 1]
+    for i in range(1, n):
+        a[i, i - 1] = 1.0
+    return a
+
+
+@njit(cache=True)
 def _zoh(a, b, h):  # type: ignore[no-untyped-def]
     """(e^{Ah}, ∫_0^h e^{As} ds B)."""
     n = a.shape[0]
@@ -77,11 +90,7 @@ def _zoh(a, b, h):  # type: ignore[no-untyped-def]
 def _respond(num, den, m, tau, dt, v):  # type: ignore[no-untyped-def]
     """num, den: descending coefficients, den monic of degree n > deg num."""
     n = den.shape[0] - 1
-    a = np.zeros((n, n))
-    for j in range(n):
-        a[0, j] = -den[j + 1]
-    for i in range(1, n):
-        a[i, i - 1] = 1.0
+    a = _companion(den)
     b = np.zeros(n)
     b[0] = 1.0
     c = np.zeros(n)
@@ -146,12 +155,7 @@ def forced_response_tf(num: FloatArray, den: FloatArray, delay: float, v: ArrayL
 def _free(den, dt, samples):  # type: ignore[no-untyped-def]
     """The n free responses w_i(t_k) of den(d/dt) w = 0 from the unit initial states."""
     n = den.shape[0] - 1
-    a = np.zeros((n, n))
-    for j in range(n):
-        a[0, j] = -den[j + 1]
-    for i in range(1, n):
-        a[i, i - 1] = 1.0
-    phi = _expm(a * dt)
+    phi = _expm(_companion(den) * dt)
     x = np.eye(n)
     out = np.empty((samples, n))
     for k in range(samples):

@@ -77,6 +77,14 @@ class Response:
         """The columns t, r, y, u of one candidate, for CSV output."""
         return {"t": self.t, "r": self.r, "y": self.y[index], "u": self.u[index]}
 
+    def to_csv(self, index: int = 0) -> str:
+        """One candidate's t, r, y, u as CSV text, every value to full precision."""
+        columns = self.to_columns(index)
+        lines = [",".join(columns)]
+        lines += [",".join(repr(float(v)) for v in row)
+                  for row in zip(*columns.values(), strict=True)]
+        return "\n".join(lines) + "\n"
+
     def plot(self, axes: Any = None, labels: list[str] | None = None) -> Any:
         """Output (with reference) above, control signal below; returns the figure."""
         import matplotlib.pyplot as plt
