@@ -129,6 +129,7 @@ def _bad_result(tmp_path: Path, name: str, text: str) -> str:
     (["@badgain"], "malformed result.json"),
     (["@badscenario"], "malformed result.json"),
     (["@result", "--plant", "G1"], "not both"),
+    (["@result", "--u-max", "2"], "not both"),
     (["--plant", "G1", "--structure", "pid"], "--gains"),
     (["--plant", "G1", "--structure", "pid", "--gains", "Kp=1,Kx=2"], "no gain Kx"),
     (["--plant", "G1", "--structure", "pid", "--gains", "Kp=40,Ki=5,Kd=0"], "unstable"),

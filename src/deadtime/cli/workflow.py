@@ -145,10 +145,11 @@ def export(args: argparse.Namespace) -> int:
     prepare_out_dir(out, args.force)
     direct = (args.plant, args.structure, args.gains, args.model, args.model_delay,
               args.filter_n)
-    if args.result is not None and any(v is not None for v in direct):
-        raise UsageError("give RESULT.json or --plant/--structure/--gains, not both")
-    if args.result is None and (math.isfinite(args.u_min) or math.isfinite(args.u_max)) \
-            and args.plant is None:
+    limits = math.isfinite(args.u_min) or math.isfinite(args.u_max)
+    if args.result is not None and (limits or any(v is not None for v in direct)):
+        raise UsageError("give RESULT.json or --plant/--structure/--gains, not both (a "
+                         "tuned result brings its own model, filter and actuator limits)")
+    if args.result is None and limits and args.plant is None:
         raise UsageError("--u-min/--u-max go with --plant/--structure/--gains")
     if args.result is not None:
         tuned = load_tuned(Path(args.result))
