@@ -202,6 +202,7 @@ def test_deadtime_app_refuses_bad_options_before_serving(
 @pytest.mark.parametrize("change", [
     {"gains": [1, 2]}, {"scenario": "x"}, {"fixed": {"Kp1": "a"}}, {"fixed": [1]},
     {"scenario": {"dt": "-1"}}, {"scenario": {"t_final": "inf"}}, {"filter_n": "-3"},
+    {"scenario": {"noise_seed": "inf"}}, {"scenario": {"noise_seed": "1.5"}},
 ])
 def test_malformed_fields_are_named_not_crashes(change: dict[str, object]) -> None:
     with pytest.raises(FieldError):

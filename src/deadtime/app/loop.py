@@ -144,9 +144,11 @@ class LoopConfig:
         if values["t_final"] / values["dt"] > 200_000:
             raise FieldError("t_final", "more than 200,000 samples: raise dt or shorten the "
                                         "horizon (the page redraws on every change)")
+        seed = _number(s, "noise_seed", 0, "noise")
+        if not (math.isfinite(seed) and seed == int(seed) and seed >= 0):
+            raise FieldError("noise", f"noise_seed must be a whole number >= 0, got {seed:g}")
         try:
-            scenario = Scenario(**values, noise_seed=int(_number(s, "noise_seed", 0, "noise")),
-                                plant_delay=profile)
+            scenario = Scenario(**values, noise_seed=int(seed), plant_delay=profile)
         except DeadtimeError as exc:
             raise FieldError(_scenario_field(str(exc)), str(exc)) from None
         w1 = _number(data, "w1", 1.0, "weights")
