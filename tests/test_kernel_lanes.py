@@ -13,12 +13,22 @@ import pytest
 
 from deadtime import G2, ModifiedSmithPredictor, Plant, Scenario, make_structure
 from deadtime.delay.profiles import SineDelay
-from deadtime.simulate.kernel import SCALAR_TAIL, VECTOR_LANES
-from deadtime.simulate.simulator import Simulator
+from deadtime.simulate.kernel import MID_LANES, SCALAR_TAIL, VECTOR_LANES, blocks
+from deadtime.simulate.simulator import Abandon, DelayLanes, Simulator
 
-SIZES = sorted({1, SCALAR_TAIL, SCALAR_TAIL + 1, VECTOR_LANES - 1, VECTOR_LANES,
-                VECTOR_LANES + 1, VECTOR_LANES + SCALAR_TAIL, VECTOR_LANES + SCALAR_TAIL + 1,
+SIZES = sorted({1, SCALAR_TAIL, SCALAR_TAIL + 1, MID_LANES, MID_LANES + 1, VECTOR_LANES - 1,
+                VECTOR_LANES, VECTOR_LANES + 1, VECTOR_LANES + SCALAR_TAIL,
+                VECTOR_LANES + SCALAR_TAIL + 1, VECTOR_LANES + MID_LANES,
                 2 * VECTOR_LANES + 3})
+
+
+def test_the_sizes_reach_every_kind_of_block() -> None:
+    kinds = {(lanes, count == lanes) for n in SIZES for lanes, _, count in blocks(n)}
+    assert kinds >= {(1, True), (MID_LANES, True), (MID_LANES, False), (VECTOR_LANES, True),
+                     (VECTOR_LANES, False)}
+    for n in SIZES:  # every candidate in exactly one block
+        covered = [i for _, first, count in blocks(n) for i in range(first, first + count)]
+        assert covered == list(range(n))
 
 
 def _cases() -> list[tuple[str, Simulator]]:
@@ -67,8 +77,8 @@ def test_a_study_warms_one_job_per_kernel_specialization() -> None:
         "plants": ["G1", "G2"], "structures": ["pipd", "msp-pipd"], "seeds": 2,
         "optimizers": [{"name": "hbo"}, {"name": "pso"}]}})
     jobs = _warm_jobs(spec.runs())
-    # G1 is second order, G2 third; with and without the predictor; 1 and 8 lanes
-    assert len(jobs) == 2 * 2 * 2
+    # G1 is second order, G2 third; with and without the predictor; 1, 4 and 8 lanes
+    assert len(jobs) == 2 * 2 * 3
     plant, structure, n = next(j for j in jobs if j[0].order == 2 and j[1].uses_predictor
                                and j[2] == 1)
     # In a full test run this specialization is compiled already: forget it first, so
@@ -76,3 +86,53 @@ def test_a_study_warms_one_job_per_kernel_specialization() -> None:
     kernel._ENTRY_POINTS.pop((2, 2, 1, True), None)
     warm_kernels((plant, structure, n))
     assert (2, 2, 1, True) in kernel._ENTRY_POINTS  # orders, lanes, predictor
+
+
+def test_lanes_that_differ_in_the_delay_give_each_delay_s_own_results() -> None:
+    # A robust cost runs a candidate's delays side by side (DelayLanes): every row
+    # must equal its own simulator's run to the last bit, early abandoning and
+    # divergence included, for constant delays on and off the sample grid, zero
+    # delay, and a time-varying delay in the same blocks.
+    from dataclasses import replace
+
+    from deadtime.delay.profiles import ConstantDelay
+
+    structure = make_structure("msp-pipd")
+    base = Scenario(t_final=15.0, dt=0.02, disturbance_time=8.0)
+    delays = [ConstantDelay(d) for d in (4.0, 4.51, 5.0, 6.013, 0.0)]
+    delays.append(SineDelay(mean=5.0, amplitude=0.4, period=6.0))
+    sims = [Simulator(G2, structure, replace(base, plant_delay=p)) for p in delays]
+    lanes = DelayLanes(tuple(sims))
+    rng = np.random.default_rng(11)
+    low, high = np.array(structure.bounds).T
+    n = 2 * VECTOR_LANES + 3
+    full = structure.expand(low + (high - low) * rng.random((n, len(low))))
+    full[1] = structure.expand((high * 50.0)[None, :])[0]  # diverges at once
+    which = rng.integers(0, len(sims), n)
+    which[:len(sims)] = np.arange(len(sims))
+    columns, weights = np.array([0, 4]), np.array([10.0, 1.0])
+    full_cost = lanes.run(full, which).acc[:, columns] @ weights
+    for threshold in (None, float(np.median(full_cost))):  # about half of them stop
+        abandon = None if threshold is None else Abandon(np.full(n, threshold), columns,
+                                                         weights)
+        out = lanes.run(full, which, abandon)
+        for i in range(n):
+            alone = sims[which[i]].run(full[i:i + 1], abandon=None if abandon is None else
+                                       Abandon(np.full(1, threshold), columns, weights))
+            np.testing.assert_array_equal(out.acc[i], alone.acc[0], err_msg=f"row {i}")
+            assert out.div_step[i] == alone.div_step[0]
+            assert out.stop_step[i] == alone.stop_step[0]
+        if threshold is None:
+            assert np.any(out.div_step >= 0)
+        else:
+            assert np.any(out.stop_step >= 0) and np.any(out.stop_step < 0)
+
+
+def test_delay_lanes_refuse_simulators_that_differ_in_more_than_the_delay() -> None:
+    from deadtime import DeadtimeError
+
+    a = Simulator(G2, make_structure("msp-pipd"), Scenario(t_final=5.0))
+    b = Simulator(G2, make_structure("msp-pipd"), Scenario(t_final=6.0))
+    assert not DelayLanes.fit([a, b])
+    with pytest.raises(DeadtimeError, match="differ only in the plant's delay"):
+        DelayLanes((a, b))

@@ -20,6 +20,7 @@ from deadtime import (
 from deadtime.cost import BatchCost
 from deadtime.cost.delay_range import DelayRobustness
 from deadtime.cost.robust import GuaranteedRobustCost, delay_set_cost
+from deadtime.delay import parse_profile
 from deadtime.optimize import minimize, minimize_many
 
 OPTIMIZERS = [HBO(pop_size=8), HBO(pop_size=8, preset="paper"),
@@ -86,6 +87,32 @@ def test_robust_costs_abandon_without_changing_results() -> None:
                          max_iter=3)
     for a, b in zip(fast, plain, strict=True):
         _same(a, b)
+
+
+def test_a_robust_cost_s_scenarios_side_by_side_equal_one_call_each() -> None:
+    # RobustCost runs a candidate's delays as lanes of one kernel call; each member's
+    # own call is the reference: exact values equal to the last bit, abandoned ones
+    # above their threshold, for the worst case and the mean.
+    profile = ("sine:mean=100%,amplitude=10%,period=20",)
+    rng = np.random.default_rng(5)
+    structure = make_structure("msp-pipd")
+    low, high = np.array(structure.bounds).T
+    x = low + (high - low) * rng.random((11, len(low))) ** 2
+    for aggregate in ("max", "mean"):
+        cost = delay_set_cost(G2, structure, SHORT, Objective.paper(10, 1),
+                              deltas=(-0.2, 0.0, 0.13), aggregate=aggregate,
+                              profiles=[parse_profile(profile[0], G2.delay)])
+        assert cost._lanes is not None
+        each = np.array([m(x) for m in cost.members])
+        np.testing.assert_array_equal(cost.each(x), each)
+        exact = each.max(axis=0) if aggregate == "max" else each.mean(axis=0)
+        thresholds = np.quantile(exact, 0.5) * np.ones(len(x))
+        values, stopped = cost.evaluate(x, thresholds, order=(2, 0, 3, 1))
+        assert np.array_equal(values[~stopped], exact[~stopped])
+        assert np.all(values[stopped] > thresholds[stopped])
+        assert np.all(values[stopped] <= exact[stopped])
+        assert stopped.any() and not stopped.all()
+        assert np.array_equal(stopped, exact > thresholds), aggregate
 
 
 def test_a_candidate_exactly_at_its_threshold_is_exact() -> None:

@@ -32,7 +32,7 @@ from deadtime.campaign.record import Convergence, RunRecord
 from deadtime.campaign.runs import Run
 from deadtime.campaign.spec import Campaign
 from deadtime.errors import DeadtimeError, WorkerDied
-from deadtime.simulate.kernel import VECTOR_LANES
+from deadtime.simulate.kernel import MID_LANES, VECTOR_LANES
 from deadtime.simulate.simulator import kernel_key, warm_kernels
 from deadtime.tuning.tune import tune_many
 
@@ -121,10 +121,10 @@ class Execution:
 
 
 def _warm_jobs(runs: Sequence[Run]) -> list[Any]:
-    """One warm-up job per kernel specialization the runs need (1 lane and a block)."""
+    """One warm-up job per kernel specialization the runs need (1 lane, blocks of 4, 8)."""
     jobs: dict[tuple[object, ...], Any] = {}
     for run in runs:
-        for n in (1, VECTOR_LANES):
+        for n in (1, MID_LANES, VECTOR_LANES):
             jobs.setdefault((*kernel_key(run.plant, run.structure), n),
                             (run.plant, run.structure, n))
     return list(jobs.values())

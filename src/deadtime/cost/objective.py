@@ -220,23 +220,34 @@ class BatchCost:
                  thresholds: ArrayLike | None = None) -> tuple[FloatArray, NDArray[np.bool_]]:
         """``__call__``, and which candidates were abandoned (their value a lower bound)."""
         full = self.structure.expand(np.atleast_2d(free))
-        abandon = None
-        if thresholds is not None:
-            columns, weights = self._abandoning
-            abandon = Abandon(np.asarray(thresholds, dtype=float), columns, weights)
-        out = self._sim.run(full, abandon=abandon)
+        abandon = self.abandon(thresholds)
+        return self.score(self._sim.run(full, abandon=abandon), abandon is not None)
+
+    def abandon(self, thresholds: ArrayLike | None) -> Abandon | None:
+        """The kernel's early-abandoning arguments for these thresholds (None: none)."""
+        if thresholds is None:
+            return None
+        columns, weights = self._abandoning
+        return Abandon(np.asarray(thresholds, dtype=float), columns, weights)
+
+    def score(self, out: KernelOutput,
+              abandoning: bool) -> tuple[FloatArray, NDArray[np.bool_]]:
+        """F of the candidates of a kernel run of this cost's loop, and which were
+        abandoned (run with thresholds): their value is the running cost, a lower
+        bound of F above the threshold."""
         if self.objective.uses_accumulators_only:
             value = self.objective.combine_accumulators(out, self.scenario, self._base)
         else:
             value = self.objective.combine(Metrics.from_kernel(out, self._sim), self.scenario,
                                            self._base)
-        stopped = np.zeros(len(full), dtype=bool)
-        if abandon is not None and out.stop_step is not None:
+        n = out.acc.shape[0]
+        stopped = np.zeros(n, dtype=bool)
+        if abandoning and out.stop_step is not None:
             stopped = out.stop_step >= 0
-            self.log.count(len(full), out.stop_step, self.scenario.steps + 1)
+            self.log.count(n, out.stop_step, self.scenario.steps + 1)
             if stopped.any():
                 columns, weights = self._abandoning
-                lower = np.zeros(len(full))
+                lower = np.zeros(n)
                 for c, w in zip(columns, weights, strict=True):
                     lower += w * out.acc[:, c]
                 value = np.where(stopped, lower, value)

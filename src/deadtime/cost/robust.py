@@ -23,6 +23,7 @@ from deadtime.delay.profiles import ConstantDelay, DelayProfile
 from deadtime.errors import DeadtimeError
 from deadtime.plant.model import Plant
 from deadtime.simulate.scenario import Scenario
+from deadtime.simulate.simulator import DelayLanes, KernelOutput
 from deadtime.structures.base import Structure
 
 FloatArray = NDArray[np.float64]
@@ -32,6 +33,10 @@ FloatArray = NDArray[np.float64]
 class RobustCost:
     """Aggregates the costs (n,) of several BatchCosts over the same free gains.
 
+    When the members differ only in the true plant's delay (as ``delay_set_cost``'s
+    and ``GuaranteedRobustCost``'s do), a candidate's scenarios run side by side in
+    one kernel call (``DelayLanes``), with the same results as one call each.
+
     Attributes:
         members: the scenario costs, all with the same structure (same gains).
         aggregate: "max" (worst case) or "mean".
@@ -39,6 +44,7 @@ class RobustCost:
 
     members: tuple[BatchCost, ...]
     aggregate: Aggregate = "max"
+    _lanes: DelayLanes | None = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if not self.members:
@@ -49,6 +55,10 @@ class RobustCost:
         if len(names) != 1:
             raise DeadtimeError("every scenario of a robust cost must tune the same gains")
         object.__setattr__(self, "members", tuple(self.members))
+        sims = [m._sim for m in self.members]
+        same_cost = all(m.objective == self.members[0].objective for m in self.members)
+        object.__setattr__(self, "_lanes", DelayLanes(tuple(sims))
+                           if same_cost and len(sims) > 1 and DelayLanes.fit(sims) else None)
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -66,18 +76,41 @@ class RobustCost:
 
     def each(self, free: ArrayLike) -> FloatArray:
         """Costs per scenario, shape (scenarios, n)."""
-        return np.array([m(free) for m in self.members])
+        x = np.atleast_2d(np.asarray(free, dtype=float))
+        return self._simulate(range(len(self.members)), x, None)[0]
 
     def __call__(self, free: ArrayLike, thresholds: ArrayLike | None = None) -> FloatArray:
         return self.evaluate(free, thresholds)[0]
+
+    def _simulate(self, which: Sequence[int], x: FloatArray,
+                  budgets: FloatArray | None) -> tuple[FloatArray, NDArray[np.bool_]]:
+        """F of every candidate of x under the members ``which`` and whether it was
+        abandoned there (budgets: the thresholds), (len(which), n) each."""
+        which = list(which)
+        if self._lanes is None or len(which) == 1:
+            runs = [self.members[m].evaluate(x, budgets) for m in which]
+            return np.array([r[0] for r in runs]), np.array([r[1] for r in runs])
+        n = x.shape[0]
+        first = self.members[0]
+        abandon = first.abandon(None if budgets is None else np.tile(budgets, len(which)))
+        out = self._lanes.run(np.tile(self.structure.expand(x), (len(which), 1)),
+                              np.repeat(which, n), abandon)
+        values, stopped = np.zeros((len(which), n)), np.zeros((len(which), n), dtype=bool)
+        for j, m in enumerate(which):
+            rows = slice(j * n, (j + 1) * n)
+            part = KernelOutput(out.acc[rows], out.div_step[rows], None, None,
+                                None if out.stop_step is None else out.stop_step[rows])
+            values[j], stopped[j] = self.members[m].score(part, abandon is not None)
+        return values, stopped
 
     def evaluate(self, free: ArrayLike, thresholds: ArrayLike | None = None,
                  order: Sequence[int] | None = None) -> tuple[FloatArray, NDArray[np.bool_]]:
         """The aggregate per candidate, and which were abandoned.
 
-        With thresholds, the scenarios are simulated in ``order`` (default: the
-        given one) and a candidate leaves as soon as it cannot beat its threshold
-        any more: one scenario above it (worst case), or a partial sum above
+        With thresholds, the first scenario of ``order`` (default: the given
+        order) runs first, alone, then the others together for the candidates
+        still in, and a candidate leaves as soon as it cannot beat its
+        threshold any more: one scenario above it (worst case), or a sum above
         k × it (mean). Its value is then a lower bound above the threshold; the
         others are exact, aggregated in the members' own order.
         """
@@ -88,22 +121,23 @@ class RobustCost:
             exact: FloatArray = per.max(axis=0) if self.aggregate == "max" else per.mean(axis=0)
             return exact, np.zeros(n, dtype=bool)
         thr = np.asarray(thresholds, dtype=float)
+        order = list(order) if order is not None else list(range(k))
         per = np.zeros((k, n))
         alive = np.ones(n, dtype=bool)
         total = np.zeros(n)  # partial max, or partial sum
-        for m in (order if order is not None else range(k)):
+        for stage in (order[:1], order[1:]):  # the likeliest loser alone, then the rest
             idx = np.flatnonzero(alive)
-            if idx.size == 0:
+            if idx.size == 0 or not stage:
                 break
             budget = thr[idx] if self.aggregate == "max" else k * thr[idx] - total[idx]
-            values, stopped = self.members[m].evaluate(x[idx], budget)
-            per[m, idx] = values
+            values, stopped = self._simulate(stage, x[idx], budget)
+            per[np.ix_(np.asarray(stage, dtype=np.intp), idx)] = values
             if self.aggregate == "max":
-                total[idx] = np.maximum(total[idx], values)
-                out_now = stopped | (values > thr[idx])
+                total[idx] = np.maximum(total[idx], values.max(axis=0))
+                out_now = stopped.any(axis=0) | (total[idx] > thr[idx])
             else:
-                total[idx] += values
-                out_now = stopped | (total[idx] / k > thr[idx])
+                total[idx] += values.sum(axis=0)
+                out_now = stopped.any(axis=0) | (total[idx] / k > thr[idx])
             alive[idx[out_now]] = False
         value = np.where(alive, per.max(axis=0) if self.aggregate == "max"
                          else per.mean(axis=0), total if self.aggregate == "max" else

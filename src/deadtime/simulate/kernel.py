@@ -33,7 +33,11 @@ a table ``S[row, lane]`` that holds every per-candidate quantity. The plant and
 model orders, the lane count and whether there is a predictor are compile-time
 constants (one specialization per combination, cached on disk), so the small
 matrix products unroll and the lane loop is the innermost loop, which the
-compiler vectorizes. Coefficients are tuples (values, not memory; Φ only up to
+compiler vectorizes. Each lane reads its plant delay (Γ0, Γ1, whole samples m)
+from its own rows of ``S``, so the lanes of one block may differ in the true
+delay (a robust cost's scenarios of one candidate, ``DelayLanes``); the rows are
+filled once per block, and per step only for lanes whose delay varies in time.
+Coefficients are tuples (values, not memory; Φ only up to
 order 9, see ``matrix_coefficients``) and every memory access in the lane loop
 is to ``S`` at a constant row, so nothing may alias and no run-time alias
 checks are needed; every load is unconditional and the derivative form is a
@@ -70,9 +74,12 @@ IAE, ISE, ITAE, ITSE, IAU, ISU, PEAK, T10, T90, T_OUT = range(len(ACC_COLUMNS))
 # small enough to stay in cache for long delays (10^4 samples: 640 kB) and costs
 # little over wider blocks (measured 8.6 vs 7.2 ns per candidate-step at 32, MSP on G2).
 VECTOR_LANES = 8
-# A remainder of up to this many candidates runs one lane at a time: a lone
-# candidate takes ~35 ns per step, a padded block of eight ~70 ns.
-SCALAR_TAIL = 2
+# The rest of a batch (n mod 8) runs in one block of four when it has 2–4
+# candidates, one lane at a time when it has one, else in a padded block of eight:
+# measured per step (MSP on G2, AVX-512 machine) ~37 ns for one lane, ~50 ns for a
+# block of four, ~86 ns for a block of eight.
+MID_LANES = 4
+SCALAR_TAIL = 1
 
 # The state update unrolls into the lane loop only within LLVM's unroll budget:
 # orders UNROLL_ORDER + 1 to TUPLE_MAX_ORDER (6–9) are compiled with a larger one
@@ -92,6 +99,11 @@ TUPLE_MAX_ORDER = 9
 (KPR, KPY, KI, KD, KC1, KC2, CW, INV_LAG, INV_NOW, INTEG, XF,
  S_IAE, S_ISE, S_ITAE, S_ITSE, S_IAU, S_ISU, PEAK_ROW, T10_ROW, T90_ROW, T_OUT_ROW,
  YN_PREV, ACTIVE, DIV, Y, U, V0, V1, W0, W1, V_NEW, W_NEW, STATES) = range(33)
+# ... and, after the states, each lane's plant delay at the step (so that lanes may
+# differ in it): a zero delay, CB where the input read now / at v_{k-m-1} / at v_{k-m}
+# enters dy/dt, m = 0 (the advance reads this step's input); then its Γ0 and Γ1
+D_NOW, D_CNOW, D_C1, D_C0, D_CUR = range(5)
+DELAY_ROWS = 5
 
 
 @njit(cache=True)
@@ -107,9 +119,11 @@ def _simulate(  # type: ignore[no-untyped-def]
     # ideal (True) or filtered derivative; the candidates law[first:first + count]
     ideal, first, count, law,
     # plant: Φ (row-major, see ``matrix_coefficients``), Γ0, Γ1, C, CA, CB, m, fractional;
-    # Γ0, Γ1, m, fractional per step (S = K + 1 rows for a time-varying delay) or
-    # constant (S = 1)
-    pphi, p_g0, p_g1, p_c, p_ca, p_cb, p_m, p_frac,
+    # Γ0, Γ1, m, fractional are tables of delays (rows), and candidate i reads row
+    # src_row[i] (+ k at step k when src_varying[i]: a time-varying delay, K + 1 rows);
+    # src_row of size 0: every candidate reads row 0, per step when the table has
+    # more than one row
+    pphi, p_g0, p_g1, p_c, p_ca, p_cb, p_m, p_frac, src_row, src_varying,
     # model: Φ (row-major), Γ (delay-free), Γ0, Γ1 (delayed), C, CA, CB, m, fractional
     mphi, m_g, m_g0, m_g1, m_c, m_ca, m_cb, m_m, m_frac,
     # controller and scenario
@@ -140,13 +154,20 @@ def _simulate(  # type: ignore[no-untyped-def]
     has_noise = noise.shape[0] > 0
     has_thr = thr.shape[0] > 0
     n_w = wcols.shape[0]
-    tv = p_m.shape[0] > 1  # time-varying plant delay: Γ0, Γ1, m change per step
+    shared = src_row.shape[0] == 0
+    shared_tv = p_m.shape[0] > 1
     # Ring buffers of length m + 2 hold v_{k-m-1} .. v_k; unwritten slots are zero
     # (the loop is at rest before t = 0).
     p_len = np.max(p_m) + 2
     m_len = m_m + 2
     # Allocated once: a table re-allocated per block loses its constant strides.
-    S = np.empty((NEW + nx + 2 * nm, lanes))
+    S = np.empty((NEW + nx + 2 * nm + DELAY_ROWS + 2 * nx, lanes))
+    DR = NEW + nx + 2 * nm  # each lane's delay: D_NOW.. rows, then Γ0 (nx), Γ1 (nx)
+    G0 = DR + DELAY_ROWS
+    G1 = G0 + nx
+    lane_row = np.zeros(lanes, dtype=np.int64)  # its delay table row at step 0
+    lane_tv = np.zeros(lanes, dtype=np.bool_)  # ... advancing one row per step
+    lane_m = np.zeros(lanes, dtype=np.int64)  # its whole samples of delay now
     vbuf = np.empty((p_len, lanes))  # plant input history v = u + d
     wbuf = np.empty((m_len, lanes))  # model input history u1
     m_now = (m_m == 0) and not m_frac
@@ -173,6 +194,12 @@ def _simulate(  # type: ignore[no-untyped-def]
                 S[c, j] = law[start + j, c]
             S[ACTIVE, j] = 1.0
             stop_step[start + j] = -1
+        block_tv = False
+        for j in range(lanes):  # padding lanes take the first candidate's delay
+            row = start + (j if j < nb else 0)
+            lane_row[j] = 0 if shared else src_row[row]
+            lane_tv[j] = shared_tv if shared else src_varying[row]
+            block_tv |= lane_tv[j]
         for j in range(lanes):
             S[PEAK_ROW, j] = -np.inf
             S[T10_ROW, j] = np.nan
@@ -195,29 +222,37 @@ def _simulate(  # type: ignore[no-untyped-def]
             nse = noise[k] if has_noise else 0.0
             w = 0.5 if (k == 0 or k == n_steps) else 1.0  # trapezoid weights
             wu = 0.0 if k == n_steps else 1.0  # the held input ends at t_K
-            g = k if tv else 0
-            pg0 = to_fixed_tuple(p_g0[g], nx)
-            pg1 = to_fixed_tuple(p_g1[g], nx)
-            m_k = p_m[g]
-            p_frac_k = p_frac[g]
-            p_now = m_k == 0 and not p_frac_k  # zero delay: the current input enters dy/dt
-            p_read0 = pw - m_k  # slot of v_{k-m}
-            if p_read0 < 0:
-                p_read0 += p_len
-            p_read1 = p_read0 - 1  # slot of v_{k-m-1}
-            if p_read1 < 0:
-                p_read1 += p_len
+            if k == 0 or block_tv:  # each lane's delay now, as rows of S
+                for j in range(lanes):
+                    if k > 0 and not lane_tv[j]:
+                        continue
+                    g = lane_row[j] + (k if lane_tv[j] else 0)
+                    m_k = p_m[g]
+                    p_frac_k = p_frac[g]
+                    p_now = m_k == 0 and not p_frac_k  # zero delay: u enters dy/dt now
+                    lane_m[j] = m_k
+                    S[DR + D_NOW, j] = 1.0 if p_now else 0.0
+                    S[DR + D_CNOW, j] = p_cb if p_now else 0.0
+                    S[DR + D_C1, j] = p_cb if p_frac_k else 0.0
+                    S[DR + D_C0, j] = p_cb if (not p_frac_k and not p_now) else 0.0
+                    # with m = 0 the advance reads this step's input, known only in the
+                    # lane loop
+                    S[DR + D_CUR, j] = 1.0 if m_k == 0 else 0.0
+                    for a in range(nx):
+                        S[G0 + a, j] = p_g0[g, a]
+                        S[G1 + a, j] = p_g1[g, a]
             m_read0 = _wrap(mw + 2, m_len)
             m_read1 = _wrap(mw + 1, m_len)
-            c_now = p_cb if p_now else 0.0
-            c1 = p_cb if p_frac_k else 0.0
-            c0 = p_cb if (not p_frac_k and not p_now) else 0.0
-            # with m = 0 the advance reads this step's input, known only inside the lane loop
-            p_cur = m_k == 0
             m_cur = m_m == 0
             in_window = r_abs > 0.0 and k_ref <= k < k_window_end
             at_ref = k == k_ref
             for j in range(lanes):
+                p_read0 = pw - lane_m[j]  # slot of v_{k-m}
+                if p_read0 < 0:
+                    p_read0 += p_len
+                p_read1 = p_read0 - 1  # slot of v_{k-m-1}
+                if p_read1 < 0:
+                    p_read1 += p_len
                 S[V0, j] = vbuf[p_read0, j]
                 S[V1, j] = vbuf[p_read1, j]
                 S[W0, j] = wbuf[m_read0, j]
@@ -239,6 +274,11 @@ def _simulate(  # type: ignore[no-untyped-def]
                 t10 = S[T10_ROW, j]
                 t90 = S[T90_ROW, j]
                 t_out = S[T_OUT_ROW, j]
+                p_now = S[DR + D_NOW, j] > 0.0
+                c_now = S[DR + D_CNOW, j]
+                c1 = S[DR + D_C1, j]
+                c0 = S[DR + D_C0, j]
+                p_cur = S[DR + D_CUR, j] > 0.0
                 # outputs of plant and models
                 y = 0.0
                 dq = 0.0
@@ -315,7 +355,7 @@ def _simulate(  # type: ignore[no-untyped-def]
                 w0 = u1e if m_cur else w0_held
                 w1 = S[W1, j]
                 for a in range(nx):
-                    sa = pg0[a] * v0 + pg1[a] * v1
+                    sa = S[G0 + a, j] * v0 + S[G1 + a, j] * v1
                     for b in range(nx):
                         sa += pphi[a * nx + b] * S[XP + b, j]
                     S[NEW + a, j] = sa
@@ -405,28 +445,41 @@ def _specialization(constants: tuple[Any, ...], args: tuple[Any, ...]) -> Callab
     return entry
 
 
+# "Every candidate reads the delay table's row 0 (or rows 0..K, one per step)".
+SHARED_DELAY = (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.bool_))
+
+
+def blocks(n: int) -> list[tuple[int, int, int]]:
+    """(lanes, first, count) of the blocks a batch of n candidates runs in."""
+    body = n - n % VECTOR_LANES
+    rest = n - body
+    if rest > MID_LANES:
+        return [(VECTOR_LANES, 0, n)]  # the last block of eight padded
+    parts = [(VECTOR_LANES, 0, body)] if body else []
+    if rest:
+        parts.append((MID_LANES if rest > SCALAR_TAIL else 1, body, rest))
+    return parts
+
+
 def run_batch(law: Any, loop: tuple[Any, ...], ideal: bool, options: tuple[Any, ...],
               abandon: tuple[Any, ...], acc: Any, div_step: Any, stop_step: Any,
-              trace_y: Any, trace_u: Any) -> None:
+              trace_y: Any, trace_u: Any, sources: tuple[Any, Any] = SHARED_DELAY) -> None:
     """Simulate every row of ``law`` (n, 7); fill acc (n, 10), div_step (n,),
     stop_step (n,) and the traces.
 
     ``loop`` holds the discretized plant, the predictor flag and the model (Φ
-    as ``matrix_coefficients``), ``options`` the filter and scenario arguments
-    (see ``Simulator``), ``abandon`` the early-abandoning arguments (thresholds,
-    accumulator columns and weights of the running cost, check interval).
+    as ``matrix_coefficients``; the plant's Γ0, Γ1, m and fractional as tables
+    of delays), ``options`` the filter and scenario arguments (see
+    ``Simulator``), ``abandon`` the early-abandoning arguments (thresholds,
+    accumulator columns and weights of the running cost, check interval), and
+    ``sources`` which delay table row each candidate starts at and whether it
+    moves one row per step (``SHARED_DELAY``: row 0 for all).
     """
     pphi, p_g0, p_g1, p_c, p_ca, p_cb, p_m, p_frac, predictor, *model = loop
     nx = p_c.shape[0]
     nm = model[4].shape[0]  # the model's C
-    plant = (pphi, p_g0, p_g1, p_c, p_ca, p_cb, p_m, p_frac)
-    n = law.shape[0]
-    tail = n % VECTOR_LANES
-    if tail > SCALAR_TAIL:
-        tail = 0  # a padded last block is cheaper than this many single lanes
-    for lanes, first, count in ((VECTOR_LANES, 0, n - tail), (1, n - tail, tail)):
-        if count == 0:
-            continue
+    plant = (pphi, p_g0, p_g1, p_c, p_ca, p_cb, p_m, p_frac, *sources)
+    for lanes, first, count in blocks(law.shape[0]):
         args = (bool(ideal), first, count, law, *plant, *model, *options, *abandon,
                 acc, div_step, stop_step, trace_y, trace_u)
         constants = (nx, nm, lanes, bool(predictor))

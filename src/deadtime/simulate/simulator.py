@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from dataclasses import dataclass, field
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -12,7 +12,12 @@ from numpy.typing import ArrayLike, NDArray
 from deadtime.errors import DeadtimeError
 from deadtime.plant.model import Plant
 from deadtime.simulate.discretize import DelayedZOH, discretize, discretize_varying
-from deadtime.simulate.kernel import VECTOR_LANES, matrix_coefficients, run_batch
+from deadtime.simulate.kernel import (
+    SHARED_DELAY,
+    VECTOR_LANES,
+    matrix_coefficients,
+    run_batch,
+)
 from deadtime.simulate.scenario import Scenario
 from deadtime.structures.base import CW, KD, Structure
 
@@ -210,6 +215,10 @@ class Simulator:
         With ``abandon`` a candidate stops as soon as its running cost exceeds its
         threshold (``stop_step`` says where); the others run exactly as without.
         """
+        return self._run(gains, trace, abandon, self._statics[0], SHARED_DELAY)
+
+    def _run(self, gains: ArrayLike, trace: bool, abandon: Abandon | None,
+             loop: tuple[Any, ...], sources: tuple[Any, Any]) -> KernelOutput:
         law = np.ascontiguousarray(self.structure.law(gains))
         if self.structure.derivative == "ideal" and (law[:, CW] != 0.0).any():
             raise DeadtimeError("a derivative set-point weight needs derivative='filtered'")
@@ -224,7 +233,7 @@ class Simulator:
         acc = np.empty((n, 10))  # the kernel writes every entry
         div = np.empty(n, dtype=np.int64)
         ty, tu = (np.zeros((n, steps + 1)), np.zeros((n, steps + 1))) if trace else _NO_TRACE
-        loop, options = self._statics
+        options = self._statics[1]
         ideal = self.structure.derivative == "ideal" and bool((law[:, KD] != 0.0).any())
         stop = np.empty(n, dtype=np.int64)
         if abandon is None:
@@ -235,7 +244,7 @@ class Simulator:
                                  f"{abandon.thresholds.shape}")
             args = (np.ascontiguousarray(abandon.thresholds, dtype=float), abandon.columns,
                     abandon.weights, ABANDON_CHECK)
-        run_batch(law, loop, ideal, options, args, acc, div, stop, ty, tu)
+        run_batch(law, loop, ideal, options, args, acc, div, stop, ty, tu, sources)
         if trace:
             for i in np.flatnonzero(div >= 0):
                 ty[i, div[i]:] = np.nan
@@ -249,6 +258,65 @@ class Simulator:
             return self.structure.gains_from_mapping(gains)
         arr = np.asarray(gains, dtype=float)
         return arr[None, :] if arr.ndim == 1 else arr
+
+
+@dataclass(frozen=True)
+class DelayLanes:
+    """Simulators that differ only in the true plant's delay, run as one batch.
+
+    ``run(gains, which)`` simulates row i of ``gains`` at simulator ``which[i]``'s
+    delay, every row a lane of the same kernel call (the delay tables stacked, each
+    lane reading its own): a candidate's scenarios of a robust cost fill one block
+    instead of running one lane each. Results are those of each simulator's own
+    ``run`` to the last bit.
+
+    Attributes:
+        simulators: the same plant, structure and scenario but for the scenario's
+            ``plant_delay``.
+    """
+
+    simulators: tuple[Simulator, ...]
+    _loop: tuple[Any, ...] = field(init=False, repr=False)
+    _rows: NDArray[np.int64] = field(init=False, repr=False)
+    _varying: NDArray[np.bool_] = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        sims = tuple(self.simulators)
+        if not self.fit(sims):
+            raise DeadtimeError("delay lanes need simulators that differ only in the "
+                                "plant's delay")
+        first = sims[0]
+        tables = [sim._plant_delay for sim in sims]
+        sizes = np.array([t[2].shape[0] for t in tables])
+        stacked = tuple(np.ascontiguousarray(np.concatenate([t[i] for t in tables]))
+                        for i in range(4))
+        loop = list(first._statics[0])
+        loop[1:3] = stacked[:2]
+        loop[6:8] = stacked[2:]
+        object.__setattr__(self, "simulators", sims)
+        object.__setattr__(self, "_loop", tuple(loop))
+        object.__setattr__(self, "_rows", np.concatenate(([0], np.cumsum(sizes)[:-1])))
+        object.__setattr__(self, "_varying", sizes > 1)
+
+    @staticmethod
+    def fit(simulators: Sequence[Simulator]) -> bool:
+        """Whether these simulators (at least one) differ only in the plant's delay."""
+        if not simulators:
+            return False
+        first = simulators[0]
+        bare = replace(first.scenario, plant_delay=None)
+        return all(sim.plant == first.plant and sim.structure == first.structure
+                   and replace(sim.scenario, plant_delay=None) == bare
+                   for sim in simulators[1:])
+
+    def run(self, gains: ArrayLike, which: ArrayLike,
+            abandon: Abandon | None = None) -> KernelOutput:
+        """Row i of gains (n, d) at the delay of ``simulators[which[i]]``."""
+        index = np.asarray(which, dtype=np.int64)
+        if index.ndim != 1 or np.any(index < 0) or np.any(index >= len(self.simulators)):
+            raise ValueError("which must be indices of the simulators, one per row")
+        return self.simulators[0]._run(gains, False, abandon, self._loop,
+                                       (self._rows[index], self._varying[index]))
 
 
 def kernel_key(plant: Plant, structure: Structure) -> tuple[int, int, bool]:
