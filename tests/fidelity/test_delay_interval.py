@@ -10,7 +10,7 @@ import pytest
 
 from deadtime import G1, G2, DeadtimeError, Plant, Scenario, get_plant, make_structure, simulate
 from deadtime.analysis import loop_response, margins, stability_interval, stable_fractions
-from deadtime.analysis.delay_stability import CharacteristicTerms
+from deadtime.analysis.delay_stability import CharacteristicTerms, stability_intervals
 
 TUNED_MSP = {"Kp1": 5.8106, "Ki": 2.0, "Kd": 4.7736, "Kp2": 0.0, "Kc1": 1.3278,
              "Kc2": 0.19726}  # deadtime tune --plant G2 --structure msp-pipd --weights 10,1
@@ -108,6 +108,74 @@ def test_root_counts_agree_with_polynomial_roots_without_delays() -> None:
                                     dict(zip(structure.gain_names, full[0], strict=True)))
             assert iv.unstable_roots == expected, (key, full)
     assert len(seen) >= 3  # several different counts were compared
+
+
+def _stepan_count(a0: np.ndarray, a1: np.ndarray, b0: np.ndarray, model_delay: float,
+                  delay: float) -> int | None:
+    """Reference: right-half-plane roots of A0 + A1·e^{−θm s} + B0·e^{−θ s} by Stépán's
+    formula N = deg A0/2 − Δ_{ω∈[0,∞)} arg F(jω)/π, the winding summed on a dense grid
+    up to a ω_K beyond which A0 dominates and the rest of A0's phase taken from its
+    roots (numpy); None when a root is too close to the axis to count."""
+    from numpy.polynomial import polynomial as P
+
+    a0 = np.trim_zeros(a0, "b")
+    roots = np.roots(a0[::-1])
+
+    def f(w: np.ndarray) -> np.ndarray:
+        s = 1j * w
+        return (P.polyval(s, a0) + P.polyval(s, a1) * np.exp(-s * model_delay)
+                + P.polyval(s, b0) * np.exp(-s * delay))
+
+    w_k = 2.0 * max(1.0, float(np.abs(roots).max()))
+    beyond = np.geomspace(1.0, 1e4, 400)
+    while np.any(np.abs(P.polyval(1j * w_k * beyond, np.abs(a1)) + P.polyval(
+            1j * w_k * beyond, np.abs(b0))) >= 0.5 * np.abs(P.polyval(1j * w_k * beyond, a0))):
+        w_k *= 2.0  # (magnitudes of the coefficient-wise bounds: |A1| + |B0| < |A0|/2)
+    step = min(math.pi / (16.0 * (model_delay + delay)), w_k / 20000.0)
+    w = np.unique(np.concatenate((np.geomspace(1e-9, w_k, 4000), np.arange(0.0, w_k, step),
+                                  [w_k])))
+    values = f(w)
+    size = sum(np.abs(P.polyval(1j * w, p)) for p in (a0, a1, b0))
+    if not np.all(np.abs(values) > 1e-6 * size):  # F nearly cancels: a root near the axis
+        return None
+    for _ in range(20):  # halve the steps that turn too far
+        turns = np.angle(values[1:] / values[:-1])
+        coarse = np.abs(turns) > math.pi / 4
+        if not coarse.any():
+            break
+        mids = 0.5 * (w[:-1][coarse] + w[1:][coarse])
+        w = np.concatenate((w, mids))
+        order = np.argsort(w)
+        w, values = w[order], np.concatenate((values, f(mids)))[order]
+    else:
+        return None
+    remainder = np.sum(math.pi / 2 - np.angle(1j * w_k - roots)) - np.angle(
+        values[-1] / P.polyval(1j * w_k, a0))
+    count = (a0.size - 1) / 2 - (turns.sum() + remainder) / math.pi
+    assert abs(count - round(count)) < 0.05
+    return round(float(count))
+
+
+def test_root_counts_agree_with_stepans_formula_on_the_exact_quasi_polynomial() -> None:
+    # The library counts at θ = 0 by algebra and walks the crossings to θ0; the
+    # argument principle on the exact-delay F at θ0 is an independent count.
+    rng = np.random.default_rng(8)
+    seen = set()
+    for plant in (G2, get_plant("exp(-0.5s)/((s-1)(s+2)(s+3))"),
+                  get_plant("exp(-2s)/(s(s+1)^2)")):
+        for key in ("pipd", "sp-pipd", "msp-pipd"):
+            structure = make_structure(key, derivative="filtered")
+            low, high = np.array(structure.bounds).T
+            full = structure.expand(low + (high - low) * rng.random((8, len(low))) ** 2)
+            terms = CharacteristicTerms(plant, structure, full)
+            for i, interval in enumerate(stability_intervals(plant, structure, full)):
+                expected = _stepan_count(terms.a0[i], terms.a1[i], terms.b0[i],
+                                         terms.model_delay, plant.delay)
+                if expected is None:
+                    continue
+                seen.add(expected)
+                assert interval.unstable_roots == expected, (plant, key, full[i])
+    assert 0 in seen and len(seen) >= 3  # stable loops and several unstable counts
 
 
 def test_stable_fractions_agree_with_the_interval() -> None:

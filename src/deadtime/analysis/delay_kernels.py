@@ -23,6 +23,8 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+from deadtime.analysis.polynomial_roots import real_polynomial_roots
+
 # The fixed log ladder, 1e-6 to 1e12 rad/s (ω_K above it is refused by the caller).
 LADDER = 10.0 ** (np.arange(-600, 1201) / 100.0)
 FINE_STEPS_PER_RIPPLE = 64  # a step of π/(32 θm): 64 points per period 2π/θm
@@ -326,6 +328,159 @@ def tail_frequency(radii, lead, bound, limit):  # type: ignore[no-untyped-def]
                     return w
             return top
     return -1.0
+
+
+@njit(cache=True)
+def _times_rows(p, c):  # type: ignore[no-untyped-def]
+    """Every row of p (n, L) times the polynomial c (ascending powers)."""
+    n, width = p.shape
+    out = np.zeros((n, width + c.shape[0] - 1))
+    for i in range(c.shape[0]):
+        if c[i] != 0.0:
+            for r in range(n):
+                for k in range(width):
+                    out[r, i + k] += c[i] * p[r, k]
+    return out
+
+
+@njit(cache=True)
+def _plus_rows(p, q):  # type: ignore[no-untyped-def]
+    out = np.zeros((p.shape[0], max(p.shape[1], q.shape[1])))
+    out[:, :p.shape[1]] += p
+    out[:, :q.shape[1]] += q
+    return out
+
+
+@njit(cache=True)
+def loop_polynomials(h, kc1, kc2, dh, mden, mnum, den, num):  # type: ignore[no-untyped-def]
+    """A0, A1, B0 and the model loop's E0, E1 (ascending coefficients, one row per
+    candidate) from the controller's numerators h (n, 3) over dH, the gains Kc1, Kc2
+    and the model and plant polynomials (``delay_stability.CharacteristicTerms``)."""
+    n = h.shape[0]
+    dh_rows = np.zeros((n, dh.shape[0]))
+    for r in range(n):
+        dh_rows[r] = dh
+    h_nm = _times_rows(h, mnum)
+    kc1_dh_nm = _times_rows(dh_rows, mnum)
+    for r in range(n):
+        kc1_dh_nm[r] *= kc1[r]
+    e0 = _plus_rows(_plus_rows(_times_rows(dh_rows, mden), h_nm), kc1_dh_nm)
+    kc2_e0 = e0.copy()
+    for r in range(n):
+        kc2_e0[r] *= kc2[r]
+    e1 = -h_nm
+    return (_times_rows(e0, den), _times_rows(e1, den),
+            _times_rows(_plus_rows(_times_rows(h, mden), kc2_e0), num), e0, e1)
+
+
+@njit(cache=True)
+def _degree_of(p):  # type: ignore[no-untyped-def]
+    """The degree of p (ascending; −1 for the zero polynomial)."""
+    for k in range(p.shape[0] - 1, -1, -1):
+        if p[k] != 0.0:
+            return k
+    return -1
+
+
+@njit(cache=True)
+def _plus(p, q):  # type: ignore[no-untyped-def]
+    out = np.zeros(max(p.shape[0], q.shape[0]))
+    out[:p.shape[0]] += p
+    out[:q.shape[0]] += q
+    return out
+
+
+@njit(cache=True)
+def _squared_magnitude(p):  # type: ignore[no-untyped-def]
+    """|p(jω)|² as a polynomial in x = ω² (ascending), p real (ascending)."""
+    width = p.shape[0]
+    product = np.zeros(2 * width - 1)
+    for k in range(width):
+        for i in range(width):
+            product[k + i] += p[k] * (p[i] * (-1.0) ** i)  # p(s)·p(−s): even powers only
+    even = np.zeros(width)
+    for i in range(width):
+        even[i] = product[2 * i] * (-1.0) ** i
+    return even
+
+
+@njit(cache=True)
+def pair_crossings(p, q):  # type: ignore[no-untyped-def]
+    """(ω, arg(−p/q), direction) where p(s) + q(s)·e^{−τs} has roots ±jω for some τ: the
+    positive roots x = ω² of |p(j√x)|² − |q(j√x)|², a polynomial, exactly."""
+    width = max(p.shape[0], q.shape[0])
+    pp, qq = np.zeros(width), np.zeros(width)
+    pp[:p.shape[0]] = p
+    qq[:q.shape[0]] = q
+    g = _squared_magnitude(pp) - _squared_magnitude(qq)
+    return single_delay_crossings(real_polynomial_roots(g), pp, qq, g)
+
+
+@njit(cache=True)
+def right_half_plane_roots(p):  # type: ignore[no-untyped-def]
+    """(roots of the polynomial p with Re > 0, whether one is on the imaginary axis)."""
+    if _degree_of(p) < 0:
+        return 0, True
+    roots = real_polynomial_roots(p)
+    scale = 1.0
+    for r in roots:
+        scale = max(scale, abs(r))
+    count = 0
+    on_axis = False
+    for r in roots:
+        count += 1 if r.real > 1e-9 * scale else 0
+        on_axis |= abs(r.real) <= 1e-9 * scale
+    return count, on_axis
+
+
+@njit(cache=True)
+def swept_count(p, q, delay, divide_by_s):  # type: ignore[no-untyped-def]
+    """Right-half-plane roots of p(s) + q(s)·e^{−delay·s} (of it over s when
+    ``divide_by_s``: its root at 0 by construction taken out), and whether one is on the
+    axis: the polynomial's count at delay 0 walked through the crossings in the delay."""
+    at_zero = _plus(p, q)
+    if divide_by_s:
+        at_zero = at_zero[1:]
+    count, on_axis = right_half_plane_roots(at_zero)
+    if on_axis or _degree_of(q) < 0 or delay == 0.0:
+        return count, on_axis
+    w, phase, direction = pair_crossings(p, q)
+    if w.shape[0] == 0:
+        return count, on_axis
+    return walk_to(count, w, phase, direction, delay)
+
+
+@njit(cache=True)
+def tail_start(principal, bound, limit):  # type: ignore[no-untyped-def]
+    """ω_K (see ``tail_frequency``) and the principal polynomial's roots."""
+    roots = real_polynomial_roots(principal)
+    radii = np.abs(roots)
+    return tail_frequency(radii, principal[max(_degree_of(principal), 0)], bound, limit), roots
+
+
+@njit(cache=True, error_model="numpy")
+def loop_coverage(a0, a1, b0, model_delay, predictor, ladder, margin,  # type: ignore[no-untyped-def]
+                  tail_limit, horizon, low, high):
+    """(stable share of [low, high], gap, roots at low; see ``coverage_of``) of one
+    candidate's F = A0 + A1·e^{−θm s} + B0·e^{−θ s}, everything in one compiled call;
+    share 0, gap inf and roots −1 when it is neutral, has a root on the axis at θ = 0
+    or needs a scan beyond the ladder."""
+    degree = _degree_of(a0)
+    if not (degree > _degree_of(a1) and degree > _degree_of(b0)):
+        return 0.0, np.inf, -1
+    count, on_axis = swept_count(_plus(a0, b0), a1, model_delay, False)
+    if on_axis:
+        return 0.0, np.inf, -1
+    if _degree_of(b0) < 0:
+        w, phase, direction = (np.zeros(0), np.zeros(0), np.zeros(0, dtype=np.int64))
+    elif predictor:
+        w_k = tail_start(a0, _plus(np.abs(a1), np.abs(b0)), tail_limit)[0]
+        if not (0.0 <= w_k < ladder[-1]):
+            return 0.0, np.inf, -1
+        w, phase, direction = scan_crossings(a0, a1, b0, model_delay, w_k, ladder, margin)
+    else:
+        w, phase, direction = pair_crossings(a0, b0)
+    return coverage_of(count, w, phase, direction, horizon, low, high)
 
 
 def predictor_crossings(a0: Any, a1: Any, b0: Any, model_delay: float, w_k: float,
