@@ -88,12 +88,43 @@ def _illinois(a0, a1, b0, model_delay, left, right, f_left, f_right):  # type: i
     return x
 
 
+@njit(cache=True)
+def _no_crossing_below(a0, a1, b0, model_delay, w):  # type: ignore[no-untyped-def]
+    """True when |A(jω)| < |B(jω)| on all of [0, w], by bounds that grow (or shrink)
+    monotonically with w: |A| ≤ |A0 + A1| + |A1|·|1 − e^{−jωθm}| ≤ Σ|c_k|w^k +
+    θm·w·Σ|a1_k|w^k (c = A0 + A1), and |B| ≥ |b_0| − Σ_{k≥1}|b_k|w^k."""
+    upper = 0.0
+    power = 1.0
+    for k in range(max(a0.shape[0], a1.shape[0])):
+        c0 = a0[k] if k < a0.shape[0] else 0.0
+        c1 = a1[k] if k < a1.shape[0] else 0.0
+        upper += (abs(c0 + c1) + model_delay * w * abs(c1)) * power
+        power *= w
+    lower = abs(b0[0])
+    power = w
+    for k in range(1, b0.shape[0]):
+        lower -= abs(b0[k]) * power
+        power *= w
+    return upper < lower
+
+
 @njit(cache=True, error_model="numpy")
 def _scan_points(a0, a1, b0, model_delay, w_k, ladder, margin):  # type: ignore[no-untyped-def]
-    """The points walked: the flagged ladder cells' ends and the fine steps inside."""
+    """The points walked: the flagged ladder cells' ends and the fine steps inside,
+    from the last ladder point below which no crossing can be (with integral action
+    A(0) = 0 < |B(0)|: usually several decades of the ladder) up to ω_K."""
     n_log = np.searchsorted(ladder, w_k)  # log points below ω_K, then ω_K itself
+    first = 0  # the bounds are monotone in ω: bisect for the last ladder point they clear
+    top = n_log
+    while first < top:
+        mid = (first + top + 1) // 2
+        if mid < n_log and _no_crossing_below(a0, a1, b0, model_delay, ladder[mid]):
+            first = mid
+        else:
+            top = mid - 1
+    n_log -= first
     coarse = np.empty(n_log + 1)
-    coarse[:n_log] = ladder[:n_log]
+    coarse[:n_log] = ladder[first:first + n_log]
     coarse[n_log] = w_k
     size = coarse.shape[0]
     near = np.zeros(size, dtype=np.bool_)
