@@ -260,8 +260,9 @@ def section_abandoning() -> dict[str, dict[str, float]]:
 
 
 def section_robust() -> dict[str, dict[str, float]]:
-    """Robust against nominal tuning on the same seeds (best of 3), and the robust run's
-    time in the exact coverage check and in the kernel."""
+    """Robust against nominal tuning on the same seeds (best of 5), the robust run's
+    time in the exact coverage check and in the kernel, and the candidate-steps each
+    simulates (a floor for the time ratio at equal speed per step)."""
     from deadtime import G2, Objective, Scenario, make_structure
     from deadtime.analysis import delay_stability
     from deadtime.cost import robust
@@ -275,7 +276,7 @@ def section_robust() -> dict[str, dict[str, float]]:
     objectives = {"nominal": Objective.paper(10.0, 1.0),
                   "robust": Objective.paper(10.0, 1.0, delays)}
     seeds = [np.random.SeedSequence(1, spawn_key=(k,)) for k in range(5)]
-    clock = {"coverage": 0.0, "kernel": 0.0}
+    clock = {"coverage": 0.0, "kernel": 0.0, "steps": 0.0}
     coverage, kernel = delay_stability.delay_coverage, simulator.run_batch
 
     def timed(name, fn):  # type: ignore[no-untyped-def]
@@ -285,6 +286,12 @@ def section_robust() -> dict[str, dict[str, float]]:
                 return fn(*args, **kwargs)
             finally:
                 clock[name] += time.perf_counter() - start
+                if name == "kernel":  # candidate-steps run: to divergence or abandoning
+                    law, _, _, options, _, _, div, stop = args[:8]
+                    ends = np.full(law.shape[0], options[2] + 1)
+                    ends = np.where(stop >= 0, np.minimum(ends, stop + 1), ends)
+                    clock["steps"] += float(np.where(div >= 0, np.minimum(ends, div + 1),
+                                                     ends).sum())
         return wrapper
 
     out = {}
@@ -300,18 +307,20 @@ def section_robust() -> dict[str, dict[str, float]]:
                                          seeds=seeds, max_iter=30)
                 run()
                 best = None
-                for _ in range(3):
-                    clock.update(coverage=0.0, kernel=0.0)
+                for _ in range(5):
+                    clock.update(coverage=0.0, kernel=0.0, steps=0.0)
                     start = time.perf_counter()
                     run()
                     wall = time.perf_counter() - start
                     if best is None or wall < best[0]:
                         best = (wall, clock["coverage"], clock["kernel"])
                 row[f"{name}_s"] = best[0]
+                row[f"{name}_candidate_steps"] = clock["steps"]
                 if name == "robust":
                     row["robust_coverage_share"] = best[1] / best[0]
                     row["robust_kernel_share"] = best[2] / best[0]
             row["ratio"] = row["robust_s"] / row["nominal_s"]
+            row["steps_ratio"] = row["robust_candidate_steps"] / row["nominal_candidate_steps"]
             out[opt.name] = row
     finally:
         robust.delay_coverage = coverage  # type: ignore[assignment]
@@ -404,15 +413,16 @@ def main() -> None:
     print("8. robust (±20 %: 5 delays + 1 sine, exact pre-check) vs nominal tuning, 5 seeds")
     for name, row in robust_rows.items():
         print(f"  {name:<10}: {row['robust_s']:.2f} s vs {row['nominal_s']:.2f} s: "
-              f"{row['ratio']:.1f}x (target <= 2); robust run: coverage check "
-              f"{row['robust_coverage_share']:.0%}, kernel {row['robust_kernel_share']:.0%}")
+              f"{row['ratio']:.2f}x (target <= 2); robust run: coverage check "
+              f"{row['robust_coverage_share']:.0%}, kernel {row['robust_kernel_share']:.0%}; "
+              f"candidate-steps simulated {row['steps_ratio']:.2f}x nominal's")
     if not args.quick:
         times = section_reproduce()
         result["reproduce"] = times
         print("5. deadtime reproduce (warm, every core)")
-        print(f"  default (5 seeds, 3 objectives, trade-off): {times['default_s']:.0f} s; "
-              f"without the robust objective and trade-off: "
-              f"{times['default_without_robust_s']:.0f} s (target <= 45)")
+        print(f"  default (5 seeds, 3 objectives, trade-off): {times['default_s']:.0f} s "
+              f"(target <= 45); without the robust objective and trade-off: "
+              f"{times['default_without_robust_s']:.0f} s")
         print(f"  --seeds 30, paper and tracking objectives: "
               f"{times['seeds30_without_robust_s']:.0f} s (target <= 150)")
     if args.json:
