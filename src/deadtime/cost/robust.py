@@ -229,8 +229,9 @@ class GuaranteedRobustCost:
                       for p in robustness.delay_profiles(self.plant.delay)]
         members = tuple(BatchCost(self.plant, self.structure, sc, nominal) for sc in scenarios)
         object.__setattr__(self, "_members", RobustCost(members, robustness.aggregate))
-        # the likely losers first: the range's far end, its near end, the profiles, then
-        # the delays between (the order changes nothing but how soon a loser is out)
+        # the likeliest loser first, alone: the range's far end (it stops most losers);
+        # the rest then run side by side (the order changes nothing but how soon a
+        # loser is out)
         n_grid = len(robustness.delays(self.plant.delay))
         inner = list(range(1, n_grid - 1))
         order = [n_grid - 1, 0] if n_grid > 1 else [0]
@@ -280,9 +281,9 @@ class GuaranteedRobustCost:
         With ``thresholds``, a candidate that provably cannot beat its threshold is
         abandoned and its value is only above the threshold. Where the threshold is
         below every penalty (the usual case once a search has a bounded candidate),
-        the simulations come first, the most likely losers first (the range's ends,
-        the profiles), and the exact stability check only for the candidates that
-        survive them; otherwise the check comes first, and only candidates that
+        the simulations come first, the likeliest loser (the range's far end) alone,
+        then the other scenarios side by side for the candidates still in, and the
+        exact stability check only for the candidates that survive them; otherwise the check comes first, and only candidates that
         cover the range are simulated. Either way every value that can matter is
         the one a call without thresholds gives.
         """
