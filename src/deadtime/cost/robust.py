@@ -283,8 +283,9 @@ class GuaranteedRobustCost:
         below every penalty (the usual case once a search has a bounded candidate),
         the simulations come first, the likeliest loser (the range's far end) alone,
         then the other scenarios side by side for the candidates still in, and the
-        exact stability check only for the candidates that survive them; otherwise the check comes first, and only candidates that
-        cover the range are simulated. Either way every value that can matter is
+        exact stability check only for the candidates that survive them; otherwise
+        the check comes first, and only candidates that cover the range are
+        simulated. Either way every value that can matter is
         the one a call without thresholds gives.
         """
         x = np.atleast_2d(np.asarray(free, dtype=float))
