@@ -148,9 +148,12 @@ class AbandonLog:
     steps_full: int = 0
 
     def count(self, n: int, stop_step: NDArray[np.int64], steps: int) -> None:
+        stopped = stop_step >= 0
+        abandoned = int(np.count_nonzero(stopped))
         self.candidates += n
-        self.abandoned += int(np.sum(stop_step >= 0))
-        self.steps_run += int(np.sum(np.where(stop_step >= 0, stop_step + 1, steps)))
+        self.abandoned += abandoned
+        self.steps_run += (n * steps if not abandoned  # (the usual case, without numpy)
+                           else int(np.where(stopped, stop_step + 1, steps).sum()))
         self.steps_full += n * steps
 
     def merge(self, other: AbandonLog) -> None:
