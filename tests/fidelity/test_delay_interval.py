@@ -320,3 +320,18 @@ def test_the_banded_predictor_scan_finds_what_a_dense_scan_finds() -> None:
                 compared += 1
                 with_crossings += bool(ours)
     assert compared >= 150 and with_crossings >= 100
+
+
+@pytest.mark.parametrize("kd", [1e15, 1e6])
+def test_absurd_gains_cover_nothing_and_get_a_clear_error_for_their_interval(kd: float) -> None:
+    # Crossovers far beyond any loop's bandwidth would need billions of scan points
+    # or crossing delays (this was a MemoryError): coverage says "not covered", the
+    # interval refuses by name.
+    from deadtime.analysis.delay_stability import delay_coverage
+
+    structure = make_structure("msp-pipd")
+    gains = {"Kp1": 1e4, "Ki": 1e-3, "Kd": kd, "Kp2": 0.0, "Kc1": 1e4, "Kc2": 0.0}
+    coverage = delay_coverage(G2, structure, structure.gains_from_mapping(gains), 4.0, 6.0)
+    assert coverage.share[0] == 0.0 and coverage.roots[0] == -1
+    with pytest.raises(DeadtimeError, match="far too large"):
+        stability_interval(G2, structure, gains)

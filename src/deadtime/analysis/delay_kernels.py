@@ -24,12 +24,18 @@ import numpy as np
 from numba import njit
 
 from deadtime.analysis.polynomial_roots import real_polynomial_roots
+from deadtime.errors import DeadtimeError
 
 # The fixed log ladder, 1e-6 to 1e12 rad/s (ω_K above it is refused by the caller).
 LADDER = 10.0 ** (np.arange(-600, 1201) / 100.0)
 FINE_STEPS_PER_RIPPLE = 64  # a step of π/(32 θm): 64 points per period 2π/θm
 _ILLINOIS_STEPS = 30
 _ILLINOIS_TOL = 1e-12
+# Fine scan steps walked at most (a crossing scan up to ω_K with model delay θm may
+# walk up to ω_K·θm·FINE_STEPS_PER_RIPPLE/2π of them).
+MAX_SCAN_POINTS = 3_000_000
+# Crossing delays walked at most (a crossover at ω gives horizon·ω/2π of them).
+MAX_CROSSING_DELAYS = 100_000
 
 
 @njit(cache=True)
@@ -106,6 +112,13 @@ def _no_crossing_below(a0, a1, b0, model_delay, w):  # type: ignore[no-untyped-d
         lower -= abs(b0[k]) * power
         power *= w
     return upper < lower
+
+
+@njit(cache=True)
+def within_reach(w_k, model_delay, ladder):  # type: ignore[no-untyped-def]
+    """Whether a crossing scan up to ω_K fits the ladder and MAX_SCAN_POINTS."""
+    fine = w_k * model_delay * FINE_STEPS_PER_RIPPLE / (2.0 * math.pi)
+    return 0.0 <= w_k < ladder[-1] and fine <= MAX_SCAN_POINTS
 
 
 @njit(cache=True, error_model="numpy")
@@ -245,14 +258,23 @@ def single_delay_crossings(xs, p, q, g):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True)
-def crossing_delays(w, phase, direction, horizon):  # type: ignore[no-untyped-def]
-    """Every crossing delay θ = (2πk − φ)/ω ≤ horizon, increasing (ties in the order of
-    the frequencies): (delays, ω, directions)."""
+def crossing_count(w, phase, horizon):  # type: ignore[no-untyped-def]
+    """How many crossing delays θ = (2πk − φ)/ω lie in [0, horizon]."""
     total = 0
     for i in range(w.shape[0]):
         first = 0 if phase[i] <= 0.0 else 1
         last = math.floor((horizon * w[i] + phase[i]) / (2.0 * math.pi))
         total += max(last - first + 1, 0)
+    return total
+
+
+@njit(cache=True)
+def crossing_delays(w, phase, direction, horizon):  # type: ignore[no-untyped-def]
+    """Every crossing delay θ = (2πk − φ)/ω ≤ horizon, increasing (ties in the order of
+    the frequencies): (delays, ω, directions); at most MAX_CROSSING_DELAYS."""
+    total = crossing_count(w, phase, horizon)
+    if total > MAX_CROSSING_DELAYS:
+        raise ValueError("too many crossing delays")
     delays = np.empty(total)
     freq = np.empty(total)
     dirs = np.empty(total, dtype=np.int64)
@@ -272,7 +294,11 @@ def crossing_delays(w, phase, direction, horizon):  # type: ignore[no-untyped-de
 @njit(cache=True)
 def walk_to(count, w, phase, direction, delay):  # type: ignore[no-untyped-def]
     """The root count at ``delay`` from the count at 0 and the crossings before it, and
-    whether a crossing sits at ``delay`` itself (a root on the axis there)."""
+    whether a crossing sits at ``delay`` itself (a root on the axis there); "on the
+    axis" too when the crossings are too many to walk (a crossover far beyond any
+    loop's bandwidth)."""
+    if crossing_count(w, phase, delay) > MAX_CROSSING_DELAYS:
+        return count, True
     delays, _, dirs = crossing_delays(w, phase, direction, delay)
     on_axis = False
     for k in range(delays.shape[0]):
@@ -287,7 +313,10 @@ def walk_to(count, w, phase, direction, delay):  # type: ignore[no-untyped-def]
 def coverage_of(count_at_zero, w, phase, direction, horizon, low, high):  # type: ignore[no-untyped-def]
     """(stable share of [low, high], distance from it to the nearest stable delay in
     [0, horizon] when none of it is stable (inf: none; 0 otherwise), roots at ``low``)
-    of one candidate: its count at θ = 0 walked through its crossing delays."""
+    of one candidate: its count at θ = 0 walked through its crossing delays (share 0,
+    gap inf, roots −1 when they are too many to walk)."""
+    if crossing_count(w, phase, horizon) > MAX_CROSSING_DELAYS:
+        return 0.0, np.inf, -1
     delays, _, dirs = crossing_delays(w, phase, direction, horizon)
     m = delays.shape[0]
     starts = np.empty(m + 1)  # segment starts: 0, then every crossing delay
@@ -506,7 +535,7 @@ def loop_coverage(a0, a1, b0, model_delay, predictor, ladder, margin,  # type: i
         w, phase, direction = (np.zeros(0), np.zeros(0), np.zeros(0, dtype=np.int64))
     elif predictor:
         w_k = tail_start(a0, _plus(np.abs(a1), np.abs(b0)), tail_limit)[0]
-        if not (0.0 <= w_k < ladder[-1]):
+        if not within_reach(w_k, model_delay, ladder):
             return 0.0, np.inf, -1
         w, phase, direction = scan_crossings(a0, a1, b0, model_delay, w_k, ladder, margin)
     else:
@@ -517,8 +546,10 @@ def loop_coverage(a0, a1, b0, model_delay, predictor, ladder, margin,  # type: i
 def predictor_crossings(a0: Any, a1: Any, b0: Any, model_delay: float, w_k: float,
                         margin: float) -> tuple[Any, Any, Any]:
     """``scan_crossings`` of one candidate's rows: (ω, arg(−A/B), direction) arrays."""
-    if not w_k < LADDER[-1]:
-        raise ValueError(f"ω_K = {w_k:g} rad/s is beyond the scan's ladder")
+    if not within_reach(w_k, model_delay, LADDER):
+        raise DeadtimeError(f"the loop's crossings reach up to ω_K = {w_k:.3g} rad/s, beyond "
+                            "what the crossing scan walks (its gains are far too large for a "
+                            "delay-stability interval)")
     return scan_crossings(np.ascontiguousarray(a0, dtype=np.float64),  # type: ignore[no-any-return]
                           np.ascontiguousarray(a1, dtype=np.float64),
                           np.ascontiguousarray(b0, dtype=np.float64),

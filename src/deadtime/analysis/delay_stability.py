@@ -46,6 +46,8 @@ from numpy.typing import NDArray
 
 from deadtime.analysis.delay_kernels import (
     LADDER,
+    MAX_CROSSING_DELAYS,
+    crossing_count,
     crossing_delays,
     loop_coverage,
     loop_polynomials,
@@ -311,6 +313,11 @@ def _crossing_frequencies(terms: CharacteristicTerms) -> list[Frequencies]:
 def _crossing_arrays(frequencies: Frequencies,
                      horizon: float) -> tuple[FloatArray, FloatArray, NDArray[np.int64]]:
     """Every crossing delay θ = (2πk − φ)/ω ≤ horizon, increasing: (delays, ω, directions)."""
+    if crossing_count(frequencies[0], frequencies[1], horizon) > MAX_CROSSING_DELAYS:
+        raise DeadtimeError(
+            f"the loop crosses the imaginary axis more than {MAX_CROSSING_DELAYS} times for "
+            f"delays up to {horizon:g} s (a gain crossover at {frequencies[0].max():.3g} "
+            "rad/s): its gains are far too large for a delay-stability interval")
     return crossing_delays(*frequencies, horizon)  # type: ignore[no-any-return]
 
 
