@@ -443,7 +443,8 @@ def _degree_of(p):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True)
-def _plus(p, q):  # type: ignore[no-untyped-def]
+def polynomial_sum(p, q):  # type: ignore[no-untyped-def]
+    """p + q, ascending coefficients of any lengths."""
     out = np.zeros(max(p.shape[0], q.shape[0]))
     out[:p.shape[0]] += p
     out[:q.shape[0]] += q
@@ -498,7 +499,7 @@ def swept_count(p, q, delay, divide_by_s):  # type: ignore[no-untyped-def]
     """Right-half-plane roots of p(s) + q(s)·e^{−delay·s} (of it over s when
     ``divide_by_s``: its root at 0 by construction taken out), and whether one is on the
     axis: the polynomial's count at delay 0 walked through the crossings in the delay."""
-    at_zero = _plus(p, q)
+    at_zero = polynomial_sum(p, q)
     if divide_by_s:
         at_zero = at_zero[1:]
     count, on_axis = right_half_plane_roots(at_zero)
@@ -528,13 +529,13 @@ def loop_coverage(a0, a1, b0, model_delay, predictor, ladder, margin,  # type: i
     degree = _degree_of(a0)
     if not (degree > _degree_of(a1) and degree > _degree_of(b0)):
         return 0.0, np.inf, -1
-    count, on_axis = swept_count(_plus(a0, b0), a1, model_delay, False)
+    count, on_axis = swept_count(polynomial_sum(a0, b0), a1, model_delay, False)
     if on_axis:
         return 0.0, np.inf, -1
     if _degree_of(b0) < 0:
         w, phase, direction = (np.zeros(0), np.zeros(0), np.zeros(0, dtype=np.int64))
     elif predictor:
-        w_k = tail_start(a0, _plus(np.abs(a1), np.abs(b0)), tail_limit)[0]
+        w_k = tail_start(a0, polynomial_sum(np.abs(a1), np.abs(b0)), tail_limit)[0]
         if not within_reach(w_k, model_delay, ladder):
             return 0.0, np.inf, -1
         w, phase, direction = scan_crossings(a0, a1, b0, model_delay, w_k, ladder, margin)

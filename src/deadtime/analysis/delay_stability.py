@@ -52,6 +52,7 @@ from deadtime.analysis.delay_kernels import (
     loop_coverage,
     loop_polynomials,
     pair_crossings,
+    polynomial_sum,
     predictor_crossings,
     swept_count,
     tail_start,
@@ -202,14 +203,6 @@ class StabilityInterval:
 
 
 # ---------------------------------------------------------------------- polynomials
-def _plus(*terms: FloatArray) -> FloatArray:
-    width = max(t.shape[1] for t in terms)
-    out = np.zeros((terms[0].shape[0], width))
-    for t in terms:
-        out[:, :t.shape[1]] += t
-    return out
-
-
 def _degree(p: FloatArray) -> NDArray[np.int64]:
     """Degree of each row (−1 for the zero polynomial)."""
     nonzero = p != 0.0
@@ -275,7 +268,7 @@ class CharacteristicTerms:
         if i not in self._tails:
             if not self.retarded[i]:
                 raise DeadtimeError("the characteristic equation is not retarded")
-            bound = _plus(np.abs(self.a1[i:i + 1]), np.abs(self.b0[i:i + 1]))[0]
+            bound = polynomial_sum(np.abs(self.a1[i]), np.abs(self.b0[i]))
             w_k, roots = tail_start(self.a0[i], bound, _TAIL_RATIO)
             if w_k < 0.0:
                 raise DeadtimeError("the characteristic equation is not retarded")
@@ -342,7 +335,7 @@ def _count_at_zero(terms: CharacteristicTerms, i: int) -> tuple[int, bool]:
     """Right-half-plane roots of F(s; θ = 0) = (A0 + B0) + A1·e^{−θm s}, and whether one
     is on the axis: the polynomial's count at θm = 0, walked through the crossings in
     θm up to the model's delay (docs/structures.md §7)."""
-    principal = _plus(terms.a0[i:i + 1], terms.b0[i:i + 1])[0]
+    principal = polynomial_sum(terms.a0[i], terms.b0[i])
     count, on_axis = swept_count(principal, terms.a1[i], terms.model_delay, False)
     return int(count), bool(on_axis)
 
