@@ -54,9 +54,10 @@ def local_pool(workers: int) -> ProcessPoolExecutor:
                                mp_context=multiprocessing.get_context(method))
 
 
-# Runs of one cell (the same content but the seed) tuned together in lockstep: a
-# sequential optimizer's candidates of this many runs fill one vector block.
-LOCKSTEP = VECTOR_LANES
+# Runs of one family (the same loop, optimizer and budget; any seed and objective)
+# tuned together in lockstep: a sequential optimizer's candidates of this many runs
+# fill two vector blocks (a study's 5 seeds × 3 objectives of a cell fit one group).
+LOCKSTEP = 2 * VECTOR_LANES
 
 
 def run_or_fail(run: Run) -> RunRecord:
@@ -65,9 +66,10 @@ def run_or_fail(run: Run) -> RunRecord:
 
 
 def run_group(runs: Sequence[Run]) -> list[RunRecord]:
-    """The worker: runs that differ only in their seed, tuned in lockstep (each result
-    equals the run alone); a record per run, or the error it raised (one bad run never
-    stops the others). The group's wall time is shared out evenly."""
+    """The worker: runs of one family (they differ only in their seed and objective),
+    tuned in lockstep (each result equals the run alone); a record per run, or the
+    error it raised (one bad run never stops the others). The group's wall time is
+    shared out evenly."""
     from deadtime import __version__
 
     start = time.perf_counter()
@@ -75,9 +77,9 @@ def run_group(runs: Sequence[Run]) -> list[RunRecord]:
     blank = [RunRecord(r.run_id, r.labels, "failed", r.root_seed, r.spawn_key, __version__)
              for r in runs]
     try:
-        results = tune_many(first.plant, first.structure, first.optimizer,
+        results = tune_many(first.plant, first.structure, [r.optimizer for r in runs],
                             [r.seed() for r in runs], scenario=first.scenario,
-                            objective=first.objective, max_iter=first.iterations)
+                            objective=[r.objective for r in runs], max_iter=first.iterations)
     except Exception as exc:  # recorded, by design: the same error for the whole group
         seconds = (time.perf_counter() - start) / len(runs)
         error, trace = f"{type(exc).__name__}: {exc}", traceback.format_exc(limit=5)
@@ -101,11 +103,11 @@ def run_group(runs: Sequence[Run]) -> list[RunRecord]:
 
 
 def lockstep_groups(runs: Sequence[Run], size: int = LOCKSTEP) -> list[list[Run]]:
-    """Runs grouped by their content without the seed, in run order, at most ``size``
-    each: the work items of ``execute``."""
+    """Runs grouped by family (``Run.family``), in run order, at most ``size`` each: the
+    work items of ``execute``."""
     cells: dict[str, list[Run]] = {}
     for run in runs:
-        cells.setdefault(run.seedless, []).append(run)
+        cells.setdefault(run.family, []).append(run)
     return [members[i:i + size] for members in cells.values()
             for i in range(0, len(members), size)]
 

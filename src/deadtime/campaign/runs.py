@@ -53,8 +53,8 @@ class Run:
         labels: how the spec that planned it names it.
         content: the canonical JSON the id is hashed from, seed included.
         root_seed, spawn_key: the run's ``np.random.SeedSequence``.
-        seedless: hash of the content without the seed: runs that share it differ only
-            in their seed, and can be tuned in lockstep.
+        family: hash of the content without the seed and the objective: runs that
+            share it are tuned in lockstep, their simulations in shared kernel calls.
     """
 
     run_id: str
@@ -68,7 +68,7 @@ class Run:
     root_seed: int
     spawn_key: tuple[int, ...]
     content: str
-    seedless: str
+    family: str
 
     def seed(self) -> np.random.SeedSequence:
         return np.random.SeedSequence(self.root_seed, spawn_key=self.spawn_key)
@@ -84,7 +84,7 @@ def expand(campaign: Campaign) -> tuple[Run, ...]:
     for objective, scenario, plant, structure, optimizer in axes:
         content = keys.run_content(plant.value, structure.value, optimizer.value,
                                    campaign.iterations, scenario.value, objective.value)
-        seedless = keys.content_digest(content)
+        family = keys.content_digest({k: v for k, v in content.items() if k != "objective"})
         for s in range(campaign.seeds):
             labels = RunLabels(objective.label, scenario.label, plant.label, structure.label,
                                optimizer.label, s)
@@ -98,6 +98,6 @@ def expand(campaign: Campaign) -> tuple[Run, ...]:
                 optimizer=optimizer.value, iterations=campaign.iterations,
                 scenario=scenario.value, objective=objective.value,
                 root_seed=campaign.root_seed, spawn_key=keys.spawn_key(content, s),
-                content=keys.canonical_json(whole), seedless=seedless,
+                content=keys.canonical_json(whole), family=family,
             ))
     return tuple(runs)

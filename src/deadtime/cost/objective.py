@@ -11,6 +11,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from deadtime.cost.delay_range import DelayRobustness
+from deadtime.cost.joint import KernelCall, Plan
 from deadtime.cost.metrics import METRIC_NAMES, Metrics, evaluate_metrics
 from deadtime.errors import DeadtimeError
 from deadtime.plant.model import Plant
@@ -225,6 +226,20 @@ class BatchCost:
         full = self.structure.expand(np.atleast_2d(free))
         abandon = self.abandon(thresholds)
         return self.score(self._sim.run(full, abandon=abandon), abandon is not None)
+
+    def plan(self, free: ArrayLike, thresholds: ArrayLike | None = None) -> Plan[FloatArray]:
+        """``__call__`` as a plan (``deadtime.cost.joint``): its kernel call can be merged
+        with other costs' calls on the same loop."""
+        values, _ = yield from self.scored_plan(free, thresholds)
+        return values
+
+    def scored_plan(self, free: ArrayLike, thresholds: ArrayLike | None = None,
+                    pool: str = "nominal") -> Plan[tuple[FloatArray, NDArray[np.bool_]]]:
+        """``evaluate`` as a plan (its kernel call in ``pool``, see ``KernelCall``)."""
+        abandon = self.abandon(thresholds)
+        out = yield KernelCall(self._sim, self.structure.expand(np.atleast_2d(free)),
+                               abandon=abandon, pool=pool)
+        return self.score(out, abandon is not None)
 
     def abandon(self, thresholds: ArrayLike | None) -> Abandon | None:
         """The kernel's early-abandoning arguments for these thresholds (None: none)."""

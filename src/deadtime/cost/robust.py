@@ -18,6 +18,7 @@ from deadtime.analysis.delay_stability import (
     stable_fractions,
 )
 from deadtime.cost.delay_range import Aggregate
+from deadtime.cost.joint import KernelCall, Plan, run_plan
 from deadtime.cost.objective import BatchCost, Objective
 from deadtime.delay.profiles import ConstantDelay, DelayProfile
 from deadtime.errors import DeadtimeError
@@ -77,24 +78,32 @@ class RobustCost:
     def each(self, free: ArrayLike) -> FloatArray:
         """Costs per scenario, shape (scenarios, n)."""
         x = np.atleast_2d(np.asarray(free, dtype=float))
-        return self._simulate(range(len(self.members)), x, None)[0]
+        return run_plan(self._simulate(range(len(self.members)), x, None))[0]
 
     def __call__(self, free: ArrayLike, thresholds: ArrayLike | None = None) -> FloatArray:
         return self.evaluate(free, thresholds)[0]
 
-    def _simulate(self, which: Sequence[int], x: FloatArray,
-                  budgets: FloatArray | None) -> tuple[FloatArray, NDArray[np.bool_]]:
+    def plan(self, free: ArrayLike, thresholds: ArrayLike | None = None) -> Plan[FloatArray]:
+        """``__call__`` as a plan (``deadtime.cost.joint``)."""
+        values, _ = yield from self.scored_plan(free, thresholds)
+        return values
+
+    def _simulate(self, which: Sequence[int], x: FloatArray, budgets: FloatArray | None
+                  ) -> Plan[tuple[FloatArray, NDArray[np.bool_]]]:
         """F of every candidate of x under the members ``which`` and whether it was
         abandoned there (budgets: the thresholds), (len(which), n) each."""
         which = list(which)
         if self._lanes is None or len(which) == 1:
-            runs = [self.members[m].evaluate(x, budgets) for m in which]
+            runs = []
+            for m in which:
+                runs.append((yield from self.members[m].scored_plan(x, budgets, "robust")))
             return np.array([r[0] for r in runs]), np.array([r[1] for r in runs])
         n = x.shape[0]
         first = self.members[0]
         abandon = first.abandon(None if budgets is None else np.tile(budgets, len(which)))
-        out = self._lanes.run(np.tile(self.structure.expand(x), (len(which), 1)),
-                              np.repeat(which, n), abandon)
+        out = yield KernelCall(self._lanes, np.tile(self.structure.expand(x), (len(which), 1)),
+                               np.repeat(np.asarray(which, dtype=np.int64), n), abandon,
+                               "robust")
         values, stopped = np.zeros((len(which), n)), np.zeros((len(which), n), dtype=bool)
         for j, m in enumerate(which):
             rows = slice(j * n, (j + 1) * n)
@@ -105,6 +114,12 @@ class RobustCost:
 
     def evaluate(self, free: ArrayLike, thresholds: ArrayLike | None = None,
                  order: Sequence[int] | None = None) -> tuple[FloatArray, NDArray[np.bool_]]:
+        """The aggregate per candidate, and which were abandoned (see ``scored_plan``)."""
+        return run_plan(self.scored_plan(free, thresholds, order))
+
+    def scored_plan(self, free: ArrayLike, thresholds: ArrayLike | None = None,
+                    order: Sequence[int] | None = None
+                    ) -> Plan[tuple[FloatArray, NDArray[np.bool_]]]:
         """The aggregate per candidate, and which were abandoned.
 
         With thresholds, the first scenario of ``order`` (default: the given
@@ -117,7 +132,7 @@ class RobustCost:
         x = np.atleast_2d(np.asarray(free, dtype=float))
         k, n = len(self.members), x.shape[0]
         if thresholds is None:
-            per = self.each(x)
+            per = (yield from self._simulate(range(k), x, None))[0]
             exact: FloatArray = per.max(axis=0) if self.aggregate == "max" else per.mean(axis=0)
             return exact, np.zeros(n, dtype=bool)
         thr = np.asarray(thresholds, dtype=float)
@@ -130,7 +145,7 @@ class RobustCost:
             if idx.size == 0 or not stage:
                 break
             budget = thr[idx] if self.aggregate == "max" else k * thr[idx] - total[idx]
-            values, stopped = self._simulate(stage, x[idx], budget)
+            values, stopped = yield from self._simulate(stage, x[idx], budget)
             per[np.ix_(np.asarray(stage, dtype=np.intp), idx)] = values
             if self.aggregate == "max":
                 total[idx] = np.maximum(total[idx], values.max(axis=0))
@@ -276,7 +291,11 @@ class GuaranteedRobustCost:
     accepts_thresholds: ClassVar[bool] = True
 
     def __call__(self, free: ArrayLike, thresholds: ArrayLike | None = None) -> FloatArray:
-        """The cost of each candidate (see the class).
+        """The cost of each candidate (see the class and ``plan``)."""
+        return run_plan(self.plan(free, thresholds))
+
+    def plan(self, free: ArrayLike, thresholds: ArrayLike | None = None) -> Plan[FloatArray]:
+        """The cost of each candidate (see the class), as a plan (``deadtime.cost.joint``).
 
         With ``thresholds``, a candidate that provably cannot beat its threshold is
         abandoned and its value is only above the threshold. Where the threshold is
@@ -297,7 +316,8 @@ class GuaranteedRobustCost:
             first = thr < self._base  # any penalty is above these: simulate first
             if first.any():
                 idx = np.flatnonzero(first)
-                values, stopped = self._members.evaluate(x[idx], thr[idx], self._order)
+                values, stopped = yield from self._members.scored_plan(x[idx], thr[idx],
+                                                                       self._order)
                 out[idx[stopped]] = values[stopped]
                 check[idx[stopped]] = False
                 survivors = idx[~stopped]
@@ -312,7 +332,7 @@ class GuaranteedRobustCost:
             todo = idx[covered & ~simulated]
             if todo.size:
                 sub = None if thresholds is None else np.asarray(thresholds, float)[todo]
-                out[todo] = self._members.evaluate(x[todo], sub, self._order)[0]
+                out[todo] = (yield from self._members.scored_plan(x[todo], sub, self._order))[0]
             out[idx[~covered]] = penalty[~covered]
             self.log.rejected += int((~covered).sum())
         self.log.evaluated += n

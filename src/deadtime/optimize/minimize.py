@@ -186,8 +186,42 @@ def minimize(
     return run.result()
 
 
+# Evaluates the candidates of several runs at once: items (fun, candidates (n, d),
+# thresholds (n,) or None) → one array of costs (n,) per item.
+ManyEvaluator = Callable[[Sequence[tuple[Any, FloatArray, FloatArray | None]]],
+                         Sequence[ArrayLike]]
+
+
+def evaluate_by_function(items: Sequence[tuple[Any, FloatArray, FloatArray | None]]
+                         ) -> list[FloatArray]:
+    """``minimize_many``'s default evaluator: one call per distinct function, with the
+    candidates of every run that minimizes it (thresholds of runs without: inf)."""
+    groups: dict[int, list[int]] = {}
+    for i, (fun, _, _) in enumerate(items):
+        groups.setdefault(id(fun), []).append(i)
+    out: list[FloatArray] = [np.zeros(0)] * len(items)
+    for members in groups.values():
+        fun = items[members[0]][0]
+        X = np.concatenate([items[i][1] for i in members])
+        limits = [items[i][2] for i in members]
+        if all(t is None for t in limits):
+            costs = np.asarray(fun(X), dtype=float)
+        else:
+            thresholds = np.concatenate([np.full(len(items[i][1]), np.inf) if t is None else t
+                                         for i, t in zip(members, limits, strict=True)])
+            costs = np.asarray(fun(X, thresholds=thresholds), dtype=float)
+        if costs.shape != (X.shape[0],):
+            raise DeadtimeError(f"fun must map candidates of shape (n, d) to costs of shape "
+                                f"(n,); got {costs.shape} for n = {X.shape[0]}")
+        start = 0
+        for i in members:
+            out[i] = costs[start:start + len(items[i][1])]
+            start += len(items[i][1])
+    return out
+
+
 def minimize_many(
-    fun: BatchFunction,
+    fun: BatchFunction | Sequence[BatchFunction],
     optimizers: Sequence[Optimizer],
     *,
     bounds: Sequence[tuple[float, float]] | ArrayLike,
@@ -195,22 +229,26 @@ def minimize_many(
     budget: int | None = None,
     max_iter: int | None = None,
     early_abandoning: bool = True,
+    evaluate_many: ManyEvaluator | None = None,
 ) -> list[OptimizeResult]:
     """Several independent runs of ``minimize`` in lockstep, one cost call per step.
 
     Sequential optimizers (HBO, FPA) evaluate one candidate at a time and each
     depends on the last result, so one run cannot be batched; independent runs
     can. Each step asks every unfinished run for its next candidates, evaluates
-    them all in one call of ``fun`` and tells each run its own costs. As long as
-    ``fun`` scores each candidate independently of the others in the call (the
-    compiled kernel and the costs here do, to the last bit), every result —
-    x, fun, history, nfev — equals the run done alone.
+    them all together and tells each run its own costs. As long as a cost scores
+    each candidate independently of the others in the call (the compiled kernel
+    and the costs here do, to the last bit), every result — x, fun, history,
+    nfev — equals the run done alone.
 
     Args:
-        fun: as for ``minimize``.
+        fun: as for ``minimize``: one for every run, or one per run.
         optimizers: one per run (often the same optimizer k times).
         bounds, budget, max_iter: shared by every run.
         seeds: one per run.
+        evaluate_many: how a step's candidates are evaluated (``ManyEvaluator``);
+            default one call per distinct ``fun``. ``deadtime.cost.joint.
+            JointEvaluation`` merges the kernel work of different costs of one loop.
 
     Returns:
         One ``OptimizeResult`` per run, in order.
@@ -218,26 +256,23 @@ def minimize_many(
     if len(optimizers) != len(seeds):
         raise DeadtimeError(f"give one seed per optimizer: {len(optimizers)} optimizers, "
                             f"{len(seeds)} seeds")
+    funs = list(fun) if isinstance(fun, Sequence) else [fun] * len(optimizers)
+    if len(funs) != len(optimizers):
+        raise DeadtimeError(f"give one function per optimizer: {len(optimizers)} optimizers, "
+                            f"{len(funs)} functions")
     lower, upper = as_bounds(bounds)
     runs = [OptimizationRun(opt, lower, upper, _iterations(opt, budget, max_iter), seed)
             for opt, seed in zip(optimizers, seeds, strict=True)]
-    abandon = early_abandoning and getattr(fun, "accepts_thresholds", False)
-    while active := [r for r in runs if not r.done]:
-        blocks = [r.ask() for r in active]
-        X = np.concatenate(blocks)
-        if abandon:
-            limits = [r.thresholds() for r in active]
-            thresholds = np.concatenate([np.full(len(b), np.inf) if t is None else t
-                                         for b, t in zip(blocks, limits, strict=True)])
-            costs = np.asarray(fun(X, thresholds=thresholds), dtype=float)  # type: ignore[call-arg]
-        else:
-            costs = np.asarray(fun(X), dtype=float)
-        total = sum(len(b) for b in blocks)
-        if costs.shape != (total,):
-            raise DeadtimeError(f"fun must map candidates of shape (n, d) to costs of shape "
-                                f"(n,); got {costs.shape} for n = {total}")
-        start = 0
-        for run, block in zip(active, blocks, strict=True):
-            run.tell(costs[start:start + len(block)])
-            start += len(block)
+    abandon = [early_abandoning and getattr(f, "accepts_thresholds", False) for f in funs]
+    evaluate = evaluate_many or evaluate_by_function
+    while active := [i for i, r in enumerate(runs) if not r.done]:
+        items = []
+        for i in active:
+            X = runs[i].ask()
+            limits = runs[i].thresholds() if abandon[i] else None
+            if abandon[i] and limits is None:
+                limits = np.full(len(X), np.inf)
+            items.append((funs[i], X, limits))
+        for i, costs in zip(active, evaluate(items), strict=True):
+            runs[i].tell(costs)
     return [r.result() for r in runs]

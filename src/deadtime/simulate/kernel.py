@@ -129,8 +129,10 @@ def _simulate(  # type: ignore[no-untyped-def]
     # controller and scenario
     filter_n, dt, n_steps, r_amp, k_ref, d_amp, k_dist, u_min, u_max, bound, noise,
     k_window_end,
-    # early abandoning: a lane stops once Σ wvals[q]·∫(column wcols[q]) exceeds its
-    # threshold thr (checked every ``check`` steps; thr of size 0: never)
+    # early abandoning: candidate i stops once Σ wvals[i, q]·∫(column wcols[i, q])
+    # exceeds its threshold thr[i] (checked every ``check`` steps; thr of size 0:
+    # never); terms of weight 0 are padding (candidates of different costs may share
+    # a call), skipped
     thr, wcols, wvals, check,
     # outputs (stop_step: the step a lane was abandoned at, −1 if it was not)
     acc, div_step, stop_step, trace_y, trace_u,
@@ -153,7 +155,7 @@ def _simulate(  # type: ignore[no-untyped-def]
     trace = trace_y.shape[1] > 0
     has_noise = noise.shape[0] > 0
     has_thr = thr.shape[0] > 0
-    n_w = wcols.shape[0]
+    n_w = wcols.shape[1]
     shared = src_row.shape[0] == 0
     shared_tv = p_m.shape[0] > 1
     # Ring buffers of length m + 2 hold v_{k-m-1} .. v_k; unwritten slots are zero
@@ -389,7 +391,9 @@ def _simulate(  # type: ignore[no-untyped-def]
                     if S[ACTIVE, j] > 0.0:
                         running = 0.0
                         for q in range(n_w):
-                            running += wvals[q] * (S[S_IAE + wcols[q], j] * dt)
+                            wq = wvals[start + j, q]
+                            if wq != 0.0:
+                                running += wq * (S[S_IAE + wcols[start + j, q], j] * dt)
                         if running > thr[start + j]:
                             S[ACTIVE, j] = 0.0
                             stop_step[start + j] = k

@@ -36,7 +36,8 @@ def _check_memory(what: str, nbytes: float, fix: str) -> None:
 # Zero-size trace arrays: the kernel's "do not trace" (never written).
 _NO_TRACE = (np.zeros((0, 0)), np.zeros((0, 0)))
 # ... and "no early abandoning".
-_NO_THRESHOLDS, _NO_COLUMNS, _NO_WEIGHTS = np.zeros(0), np.zeros(0, dtype=np.int64), np.zeros(0)
+_NO_THRESHOLDS, _NO_COLUMNS, _NO_WEIGHTS = (np.zeros(0), np.zeros((0, 0), dtype=np.int64),
+                                           np.zeros((0, 0)))
 # Running costs are compared with the thresholds every this many steps.
 ABANDON_CHECK = 64
 
@@ -49,8 +50,9 @@ class Abandon:
 
     Attributes:
         thresholds: (n,) per candidate (inf: never stop it).
-        columns: accumulator columns (``kernel.ACC_COLUMNS`` 0–5) of the running cost.
-        weights: their weights.
+        columns: accumulator columns (``kernel.ACC_COLUMNS`` 0–5) of the running cost,
+            (terms,) for every candidate or (n, terms) per candidate.
+        weights: their weights, the same shape; a weight of 0 pads a shorter row.
     """
 
     thresholds: FloatArray
@@ -242,8 +244,12 @@ class Simulator:
             if abandon.thresholds.shape != (n,):
                 raise ValueError(f"thresholds must have shape ({n},), got "
                                  f"{abandon.thresholds.shape}")
-            args = (np.ascontiguousarray(abandon.thresholds, dtype=float), abandon.columns,
-                    abandon.weights, ABANDON_CHECK)
+            terms = np.shape(abandon.columns)[-1]
+            args = (np.ascontiguousarray(abandon.thresholds, dtype=float),
+                    np.ascontiguousarray(np.broadcast_to(abandon.columns, (n, terms)),
+                                         dtype=np.int64),
+                    np.ascontiguousarray(np.broadcast_to(abandon.weights, (n, terms)),
+                                         dtype=float), ABANDON_CHECK)
         run_batch(law, loop, ideal, options, args, acc, div, stop, ty, tu, sources)
         if trace:
             for i in np.flatnonzero(div >= 0):

@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from deadtime.cost.delay_range import Aggregate
+from deadtime.cost.joint import JointEvaluation
 from deadtime.cost.metrics import ControllerMetrics, Metrics
 from deadtime.cost.objective import BatchCost, Objective
 from deadtime.cost.robust import GuaranteedRobustCost, RobustCost, delay_set_cost
@@ -128,21 +129,53 @@ def tune(
 def tune_many(
     plant: Plant,
     structure: Structure,
-    optimizer: Optimizer,
+    optimizer: Optimizer | Sequence[Optimizer],
     seeds: Sequence[int | np.random.SeedSequence | None],
     *,
     scenario: Scenario | None = None,
-    objective: Objective | None = None,
+    objective: Objective | Sequence[Objective] | None = None,
     max_iter: int | None = None,
     budget: int | None = None,
 ) -> list[TuneResult | DeadtimeError]:
-    """``tune`` for several seeds in lockstep (``minimize_many``): one cost call per step
-    for all of them, each result equal to ``tune`` with that seed alone. A run that
-    found no controller covering a required delay range gives its error instead."""
+    """``tune`` for several runs in lockstep (``minimize_many``), each result equal to
+    ``tune`` of that run alone. The runs share the loop; each may have its own
+    optimizer and objective (give one per seed), and their simulations share kernel
+    calls (``deadtime.cost.joint.JointEvaluation``): runs tuned for other weights or
+    other delay ranges fill the same vector blocks. A run that found no controller
+    covering a required delay range gives its error instead."""
+    n = len(seeds)
+    optimizers = list(optimizer) if isinstance(optimizer, Sequence) else [optimizer] * n
+    objectives = (list(objective) if isinstance(objective, Sequence)
+                  else [objective or Objective()] * n)
+    for what, values in (("optimizers", optimizers), ("objectives", objectives)):
+        if len(values) != n:
+            raise DeadtimeError(f"give one of the {what} per seed: {len(values)} {what}, "
+                                f"{n} seeds")
     scenario = scenario or Scenario()
-    objective = objective or Objective()
-    cost = tuning_cost(plant, structure, scenario, objective)
-    nominal = BatchCost(plant, structure, scenario, replace(objective, robustness=None))
-    optimized = minimize_many(cost, [optimizer] * len(seeds), bounds=structure.bounds,
-                              seeds=seeds, max_iter=max_iter, budget=budget)
-    return _results(plant, structure, cost, nominal, optimized)
+    distinct: list[Objective] = []  # one cost per distinct objective, shared by its runs
+    for o in objectives:
+        if o not in distinct:
+            distinct.append(o)
+    costs: list[Any] = []
+    for o in distinct:  # an objective this loop cannot have fails its own runs only
+        try:
+            costs.append(tuning_cost(plant, structure, scenario, o))
+        except DeadtimeError as exc:
+            costs.append(exc)
+    of_run = [distinct.index(o) for o in objectives]
+    out: list[TuneResult | DeadtimeError] = [costs[c] if isinstance(costs[c], DeadtimeError)
+                                             else DeadtimeError("not run") for c in of_run]
+    live = [i for i in range(n) if not isinstance(costs[of_run[i]], DeadtimeError)]
+    optimized = dict(zip(live, minimize_many(
+        [costs[of_run[i]] for i in live], [optimizers[i] for i in live],
+        bounds=structure.bounds, seeds=[seeds[i] for i in live], max_iter=max_iter,
+        budget=budget, evaluate_many=JointEvaluation()), strict=True))
+    for c, o in enumerate(distinct):
+        runs = [i for i in live if of_run[i] == c]
+        if not runs:
+            continue
+        nominal = BatchCost(plant, structure, scenario, replace(o, robustness=None))
+        for i, result in zip(runs, _results(plant, structure, costs[c], nominal,
+                                            [optimized[i] for i in runs]), strict=True):
+            out[i] = result
+    return out

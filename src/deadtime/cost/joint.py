@@ -1,0 +1,207 @@
+"""Costs of one loop evaluated together: their kernel work merged into shared calls.
+
+A cost's evaluation is a plan: a generator that yields the kernel calls it needs
+(``KernelCall``: full gains, the scenario each row runs in, early-abandoning
+terms), receives their outputs and returns its values. ``run_plan`` runs one
+plan's calls as they come; ``JointEvaluation`` drives the plans of many costs at
+once and merges the calls they have pending into one kernel call per loop (the
+same plant, structure and scenario but for the true delay: ``DelayLanes``), so
+that runs with other weights or other delay ranges fill the same vector blocks.
+The kernel computes every lane on its own (batch-invariant to the last bit), so
+every value is the one the cost gives alone.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Generator, Sequence
+from dataclasses import dataclass
+from typing import Any, Protocol, TypeVar
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from deadtime.simulate.simulator import Abandon, DelayLanes, KernelOutput, Simulator
+
+FloatArray = NDArray[np.float64]
+T = TypeVar("T")
+
+
+@dataclass(frozen=True)
+class KernelCall:
+    """Rows of full gains to simulate: row i in ``loop`` (a Simulator), or at the delay
+    of ``loop.simulators[which[i]]`` (DelayLanes).
+
+    Calls merge only within their ``pool``: a block runs until its last lane stops,
+    so lanes that are usually abandoned early (a robust cost's far end) would lose
+    their savings next to lanes that usually run to the end (a nominal cost's).
+    """
+
+    loop: Simulator | DelayLanes
+    gains: FloatArray
+    which: NDArray[np.int64] | None = None
+    abandon: Abandon | None = None
+    pool: str = "nominal"
+
+    @property
+    def simulators(self) -> tuple[Simulator, ...]:
+        return (self.loop,) if isinstance(self.loop, Simulator) else self.loop.simulators
+
+    def rows(self) -> NDArray[np.int64]:
+        """Each row's index into ``simulators``."""
+        if self.which is None:
+            return np.zeros(self.gains.shape[0], dtype=np.int64)
+        return self.which
+
+    def run(self) -> KernelOutput:
+        if isinstance(self.loop, Simulator):
+            return self.loop.run(self.gains, abandon=self.abandon)
+        assert self.which is not None
+        return self.loop.run(self.gains, self.which, self.abandon)
+
+
+Plan = Generator[KernelCall, KernelOutput, T]
+
+
+class PlannedCost(Protocol):
+    """A cost whose evaluation can be merged with others' (``JointEvaluation``)."""
+
+    def plan(self, free: ArrayLike, thresholds: ArrayLike | None = None) -> Plan[FloatArray]:
+        ...
+
+
+def run_plan(plan: Plan[T]) -> T:
+    """Run one plan, each of its kernel calls on its own."""
+    try:
+        call = next(plan)
+        while True:
+            call = plan.send(call.run())
+    except StopIteration as stop:
+        value: T = stop.value
+        return value
+
+
+class JointEvaluation:
+    """Evaluates several costs' candidates per step in as few kernel calls as can be.
+
+    Call it with ``(cost, candidates, thresholds)`` items (costs with ``plan``); it
+    returns each item's values. Simulators it has seen are sorted into families
+    (those that fit one ``DelayLanes``), each family's lanes built once and grown
+    when a new member turns up, so a step costs one kernel call per family and
+    stage of the costs' plans.
+    """
+
+    def __init__(self) -> None:
+        self._families: list[list[Simulator]] = []
+        self._lanes: list[DelayLanes] = []
+        self._seat: dict[int, tuple[int, int]] = {}  # id(simulator) → (family, index)
+
+    def __call__(self, items: Sequence[tuple[PlannedCost, ArrayLike, ArrayLike | None]]
+                 ) -> list[FloatArray]:
+        # the items of one cost as one plan: its Python work (scoring, the exact
+        # stability checks) then runs once per step for all of them
+        by_cost: dict[int, list[int]] = {}
+        for i, (cost, _, _) in enumerate(items):
+            by_cost.setdefault(id(cost), []).append(i)
+        groups = list(by_cost.values())
+        candidates = [[np.atleast_2d(np.asarray(items[i][1], dtype=float)) for i in g]
+                      for g in groups]
+        values = self._run([items[g[0]][0].plan(np.concatenate(x), _thresholds(
+            [items[i][2] for i in g], x)) for g, x in zip(groups, candidates, strict=True)])
+        out: list[FloatArray] = [np.zeros(0)] * len(items)
+        for g, x, v in zip(groups, candidates, values, strict=True):
+            ends = np.cumsum([len(c) for c in x])
+            for i, part in zip(g, np.split(np.asarray(v, dtype=float), ends[:-1]), strict=True):
+                out[i] = part
+        return out
+
+    def _run(self, plans: Sequence[Plan[FloatArray]]) -> list[FloatArray]:
+        """Every plan, their pending kernel calls merged per family."""
+        results: list[Any] = [None] * len(plans)
+        pending: dict[int, KernelCall] = {}
+
+        def advance(i: int, output: KernelOutput | None) -> None:
+            try:
+                pending[i] = plans[i].send(output)  # type: ignore[arg-type]
+            except StopIteration as stop:
+                results[i] = stop.value
+                pending.pop(i, None)
+
+        for i in range(len(plans)):
+            advance(i, None)
+        while pending:
+            by_family: dict[tuple[int, str], list[int]] = {}
+            for i, call in pending.items():
+                by_family.setdefault((self._family_of(call), call.pool), []).append(i)
+            for (family, _), members in by_family.items():
+                calls = [pending[i] for i in members]
+                outputs = (calls[0].run(),) if len(calls) == 1 else self._merged(family, calls)
+                for i, output in zip(members, outputs, strict=True):
+                    advance(i, output)
+        return results
+
+    def _seat_of(self, sim: Simulator) -> tuple[int, int]:
+        seat = self._seat.get(id(sim))
+        if seat is None:
+            for f, family in enumerate(self._families):
+                if DelayLanes.fit([family[0], sim]):
+                    family.append(sim)
+                    self._lanes[f] = DelayLanes(tuple(family))
+                    break
+            else:
+                f = len(self._families)
+                self._families.append([sim])
+                self._lanes.append(DelayLanes((sim,)))
+            seat = self._seat[id(sim)] = (f, len(self._families[f]) - 1)
+        return seat
+
+    def _family_of(self, call: KernelCall) -> int:
+        families = {self._seat_of(sim)[0] for sim in call.simulators}
+        assert len(families) == 1, "a kernel call's simulators differ in more than the delay"
+        return families.pop()
+
+    def _merged(self, family: int, calls: Sequence[KernelCall]) -> list[KernelOutput]:
+        """The calls as one call of the family's lanes, and each call's share of it."""
+        gains = np.concatenate([c.gains for c in calls])
+        which = np.concatenate([np.array([self._seat_of(s)[1] for s in c.simulators],
+                                         dtype=np.int64)[c.rows()] for c in calls])
+        sizes = [c.gains.shape[0] for c in calls]
+        out = self._lanes[family].run(gains, which, _merged_abandon(calls, sizes))
+        parts, start = [], 0
+        for size in sizes:
+            rows = slice(start, start + size)
+            parts.append(KernelOutput(out.acc[rows], out.div_step[rows], None, None,
+                                      None if out.stop_step is None else out.stop_step[rows]))
+            start += size
+        return parts
+
+
+def _thresholds(limits: Sequence[ArrayLike | None],
+                candidates: Sequence[FloatArray]) -> FloatArray | None:
+    """Items' thresholds end to end (an item without: inf), None when none has any."""
+    if all(t is None for t in limits):
+        return None
+    return np.concatenate([np.full(len(x), np.inf) if t is None else np.asarray(t, dtype=float)
+                           for t, x in zip(limits, candidates, strict=True)])
+
+
+def _merged_abandon(calls: Sequence[KernelCall], sizes: Sequence[int]) -> Abandon | None:
+    """Every call's thresholds and running-cost terms, per row (a call without
+    thresholds: infinite ones, no terms); shorter rows padded with weight 0."""
+    if all(c.abandon is None for c in calls):
+        return None
+    terms = max(np.shape(c.abandon.columns)[-1] for c in calls if c.abandon is not None)
+    thresholds, columns, weights = [], [], []
+    for call, n in zip(calls, sizes, strict=True):
+        col = np.zeros((n, terms), dtype=np.int64)
+        wts = np.zeros((n, terms))
+        if call.abandon is None:
+            thresholds.append(np.full(n, np.inf))
+        else:
+            a = call.abandon
+            k = np.shape(a.columns)[-1]
+            col[:, :k] = a.columns
+            wts[:, :k] = a.weights
+            thresholds.append(np.asarray(a.thresholds, dtype=float))
+        columns.append(col)
+        weights.append(wts)
+    return Abandon(np.concatenate(thresholds), np.concatenate(columns), np.concatenate(weights))
