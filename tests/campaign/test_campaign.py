@@ -20,6 +20,7 @@ from deadtime.campaign import (
     load_campaign,
     open_executor,
     run_campaign,
+    run_campaigns,
 )
 from deadtime.cli import main
 
@@ -88,6 +89,35 @@ def test_same_results_on_every_executor(spec: Path, tmp_path: Path) -> None:
         path = tmp_path / f"{executor.replace(':', '_')}.sqlite"
         assert run(spec, path, executor).computed == 32
         assert stored(path) == expected, executor  # gains and costs bit-identical
+
+
+def test_campaigns_run_at_once_give_each_campaign_s_own_results(spec: Path,
+                                                                 tmp_path: Path) -> None:
+    # the second campaign's runs are submitted with the first's: each Execution comes
+    # as soon as its own runs are in, the same records as the campaign run alone
+    first = load_campaign(spec)
+    second_spec = tmp_path / "second.toml"
+    second_spec.write_text(SPEC.replace('name = "test"', 'name = "second"').replace(
+        "w1 = 10.0", "w1 = 3.0"))
+    second = load_campaign(second_spec)
+    alone = {}
+    for c in (first, second):
+        alone[c.name] = [(r.run_id, r.fun, r.gains) for r in
+                         run_campaign(c, None, progress=False).records]
+    with open_executor("process:2") as ex, Store(tmp_path / "both.sqlite") as store:
+        executions = run_campaigns([first, second], ex, store=store, progress=False)
+        got = next(executions)
+        assert [(r.run_id, r.fun, r.gains) for r in got.records] == alone["test"]
+        assert got.computed == 32
+        got = next(executions)
+        assert [(r.run_id, r.fun, r.gains) for r in got.records] == alone["second"]
+        assert store.count() == 64
+    # left after the first (serial: runs start when asked for): the second never runs
+    with Store(tmp_path / "first-only.sqlite") as store:
+        executions = run_campaigns([first, second], None, store=store, progress=False)
+        assert next(executions).computed == 32
+        executions.close()
+        assert store.count() == 32
 
 
 def test_rerun_skips_what_is_stored(spec: Path, tmp_path: Path) -> None:

@@ -7,8 +7,10 @@ study is a campaign plus its report (``deadtime.study``).
 from deadtime.campaign.executor import (
     Execution,
     execute,
+    execute_stages,
     open_executor,
     run_campaign,
+    run_campaigns,
     run_or_fail,
 )
 from deadtime.campaign.record import Convergence, RunRecord
@@ -38,8 +40,10 @@ __all__ = [
     "WorkerDied",
     "campaign_from_mapping",
     "execute",
+    "execute_stages",
     "load_campaign",
     "open_executor",
     "run_campaign",
+    "run_campaigns",
     "run_or_fail",
 ]

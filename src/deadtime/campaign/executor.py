@@ -19,13 +19,14 @@ import os
 import sys
 import time
 import traceback
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Generator, Iterator, Sequence
 from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any, TypeVar
 
+from threadpoolctl import threadpool_limits  # type: ignore[import-untyped]
 from tqdm import tqdm
 
 from deadtime.campaign.record import Convergence, RunRecord
@@ -60,6 +61,13 @@ def local_pool(workers: int) -> ProcessPoolExecutor:
 LOCKSTEP = 2 * VECTOR_LANES
 
 
+def one_blas_thread() -> Any:
+    """BLAS limited to one thread (a context manager). A run is many small computations
+    and every core already runs one of them: BLAS threads would only spin against the
+    other workers (measured: the default ``reproduce`` 76.7 → 69.1 s on 2 cores)."""
+    return threadpool_limits(limits=1, user_api="blas")
+
+
 def run_or_fail(run: Run) -> RunRecord:
     """The worker for one run: its record, or the error it raised."""
     return run_group([run])[0]
@@ -77,9 +85,11 @@ def run_group(runs: Sequence[Run]) -> list[RunRecord]:
     blank = [RunRecord(r.run_id, r.labels, "failed", r.root_seed, r.spawn_key, __version__)
              for r in runs]
     try:
-        results = tune_many(first.plant, first.structure, [r.optimizer for r in runs],
-                            [r.seed() for r in runs], scenario=first.scenario,
-                            objective=[r.objective for r in runs], max_iter=first.iterations)
+        with one_blas_thread():
+            results = tune_many(first.plant, first.structure, [r.optimizer for r in runs],
+                                [r.seed() for r in runs], scenario=first.scenario,
+                                objective=[r.objective for r in runs],
+                                max_iter=first.iterations)
     except Exception as exc:  # recorded, by design: the same error for the whole group
         seconds = (time.perf_counter() - start) / len(runs)
         error, trace = f"{type(exc).__name__}: {exc}", traceback.format_exc(limit=5)
@@ -132,8 +142,11 @@ def _warm_jobs(runs: Sequence[Run]) -> list[Any]:
     return list(jobs.values())
 
 
-def _as_completed(pool: Executor, fn: Callable[[T], R], items: Sequence[T]) -> Iterator[R]:
-    futures: list[Future[R]] = [pool.submit(fn, item) for item in items]
+def _submitted(pool: Executor, fn: Callable[[T], R], items: Sequence[T]) -> list[Future[R]]:
+    return [pool.submit(fn, item) for item in items]
+
+
+def _completed(futures: Sequence[Future[R]]) -> Generator[R, None, None]:
     try:
         for future in as_completed(futures):
             yield future.result()
@@ -155,12 +168,29 @@ def execute(runs: Sequence[Run], executor: int | Executor | None = None, *,
     first compiles each kernel specialization on one worker (about 4 s each,
     then cached on disk), so workers do not all compile the same ones.
     """
+    (execution,) = execute_stages([runs], executor, store=store, progress=progress,
+                                  description=description)
+    return execution
+
+
+def execute_stages(stages: Sequence[Sequence[Run]], executor: int | Executor | None = None,
+                   *, store: Store | None = None, progress: bool | None = None,
+                   description: str = "runs") -> Generator[Execution, None, None]:
+    """``execute`` for several sets of runs submitted at once, yielding each set's
+    Execution (in order) as soon as its last run is in, while the later sets keep
+    the workers busy: the caller can work on the first results meanwhile.
+
+    Every stage's groups are submitted before the first is yielded; leaving the
+    iteration early cancels the runs not started yet.
+    """
     stored: dict[str, RunRecord] = {}
     if store is not None:
-        stored = store.records(runs)
-    pending = [r for r in runs if r.run_id not in stored]
+        for runs in stages:
+            stored |= store.records(runs)
+    pending = [[r for r in runs if r.run_id not in stored] for runs in stages]
+    total = sum(len(runs) for runs in stages)
     show = sys.stderr.isatty() if progress is None else progress
-    bar: Any = tqdm(total=len(runs), initial=len(runs) - len(pending), unit="run",
+    bar: Any = tqdm(total=total, initial=total - sum(map(len, pending)), unit="run",
                     desc=description, disable=not show, dynamic_ncols=True)
     fresh: dict[str, RunRecord] = {}
     pool: Executor | None = None
@@ -171,32 +201,43 @@ def execute(runs: Sequence[Run], executor: int | Executor | None = None, *,
         if not isinstance(executor, int) or isinstance(executor, bool) or executor < 0:
             raise DeadtimeError(f"executor must be None, an Executor or a number of worker "
                                 f"processes >= 0, got {executor!r}")
-        if resolve_workers(executor) > 1 and len(pending) > 1:
+        if resolve_workers(executor) > 1 and sum(map(len, pending)) > 1:
             pool, owned = local_pool(executor), True
+    outcomes: Generator[list[RunRecord], None, None] | None = None
     try:
-        groups = lockstep_groups(pending)
+        groups = [lockstep_groups(runs) for runs in pending]
         if pool is None:
-            outcomes: Iterator[list[RunRecord]] = (run_group(g) for g in groups)
+            outcomes = (run_group(g) for stage in groups for g in stage)
         else:
-            for _ in _as_completed(pool, warm_kernels, _warm_jobs(pending)):
+            everything = [r for runs in pending for r in runs]
+            for _ in _completed(_submitted(pool, warm_kernels, _warm_jobs(everything))):
                 pass
-            outcomes = _as_completed(pool, run_group, groups)
-        for records_of_group in outcomes:
-            for record in records_of_group:
-                if store is None or store.add(record):
-                    fresh[record.run_id] = record
-                else:  # another process stored it first: keep theirs
-                    stored[record.run_id] = store.records_by_id([record.run_id])[record.run_id]
-                bar.update(1)
+            outcomes = _completed(_submitted(pool, run_group,
+                                             [g for stage in groups for g in stage]))
+        missing = [{r.run_id for r in runs} for runs in pending]
+        for k, runs in enumerate(stages):
+            while missing[k]:
+                for record in next(outcomes):
+                    if store is None or store.add(record):
+                        fresh[record.run_id] = record
+                    else:  # another process stored it first: keep theirs
+                        stored[record.run_id] = store.records_by_id(
+                            [record.run_id])[record.run_id]
+                    for left in missing:
+                        left.discard(record.run_id)
+                    bar.update(1)
+            by_id = stored | fresh
+            mine = {r.run_id for r in pending[k]}
+            computed = [fresh[i] for i in mine if i in fresh]
+            yield Execution(records=tuple(by_id[r.run_id].relabelled(r.labels) for r in runs),
+                            computed=len(computed), failed=sum(not r.done for r in computed),
+                            skipped=len(runs) - len(computed))
     finally:
+        if outcomes is not None:
+            outcomes.close()  # cancels the runs not started (a stage left early)
         bar.close()
         if owned and pool is not None:  # close only the pools made here
             pool.shutdown(cancel_futures=True)
-    by_id = stored | fresh
-    records = tuple(by_id[r.run_id].relabelled(r.labels) for r in runs)
-    return Execution(records=records, computed=len(fresh),
-                     failed=sum(not r.done for r in fresh.values()),
-                     skipped=len(runs) - len(fresh))
 
 
 def run_campaign(campaign: Campaign, executor: int | Executor | None = None, *,
@@ -206,6 +247,19 @@ def run_campaign(campaign: Campaign, executor: int | Executor | None = None, *,
     if store is not None:
         store.plan(campaign, runs)
     return execute(runs, executor, store=store, progress=progress, description=campaign.name)
+
+
+def run_campaigns(campaigns: Sequence[Campaign], executor: int | Executor | None = None, *,
+                  store: Store | None = None,
+                  progress: bool | None = None) -> Generator[Execution, None, None]:
+    """``run_campaign`` for several campaigns at once (``execute_stages``): each one's
+    Execution as soon as it is complete, the later ones running meanwhile."""
+    stages = [c.runs() for c in campaigns]
+    if store is not None:
+        for campaign, runs in zip(campaigns, stages, strict=True):
+            store.plan(campaign, runs)
+    return execute_stages(stages, executor, store=store, progress=progress,
+                          description=" + ".join(c.name for c in campaigns))
 
 
 @contextmanager

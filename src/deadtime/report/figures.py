@@ -16,6 +16,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.ticker import LogFormatter
 
+from deadtime.campaign.executor import one_blas_thread
 from deadtime.campaign.record import RunRecord
 from deadtime.files import write_bytes_atomic
 from deadtime.simulate import simulate
@@ -230,10 +231,11 @@ def render(job: tuple[StudyResult, list[FigureJob], Path]) -> dict[str, list[Pat
     """Draw and save some of the figures (a worker's share); skips figures without data."""
     result, jobs, folder = job
     out = {}
-    for stem, builder, args in jobs:
-        fig = BUILDERS[builder](result, *args)  # type: ignore[operator]
-        if fig is not None:
-            out[stem] = save(fig, folder, stem)
+    with one_blas_thread():  # the other workers draw too
+        for stem, builder, args in jobs:
+            fig = BUILDERS[builder](result, *args)  # type: ignore[operator]
+            if fig is not None:
+                out[stem] = save(fig, folder, stem)
     return out
 
 

@@ -17,7 +17,7 @@ from concurrent.futures import Executor
 import numpy as np
 
 from deadtime.analysis import loop_robustness
-from deadtime.campaign.executor import run_campaign
+from deadtime.campaign.executor import one_blas_thread, run_campaigns
 from deadtime.campaign.spec import Campaign
 from deadtime.campaign.store import Store
 from deadtime.cost.objective import BatchCost
@@ -127,18 +127,26 @@ def run_study(campaign: Campaign, executor: int | Executor | None = None, *,
     """
     start = time.perf_counter()
     result = StudyResult(campaign, [])  # checks the spec is a study before anything runs
-    execution = run_campaign(campaign, executor, store=store, progress=progress)
-    result.records = list(execution.records)
-    computed, from_store = execution.computed, execution.skipped
     tradeoff = study_tradeoff_campaign(campaign)
-    if tradeoff is not None:
-        extra = run_campaign(tradeoff, executor, store=store, progress=progress)
-        result.tradeoff = tradeoff_points(tradeoff, extra.records)
-        computed, from_store = computed + extra.computed, from_store + extra.skipped
-    result.baselines = classical_baselines(result)
-    result.paper_gains = resimulate_paper_gains(result)
-    result.robustness = robustness_table(result)
-    result.margins = margins_table(result)
+    # the trade-off's runs keep the workers busy while this process derives the rows
+    # of the study's own results
+    executions = run_campaigns([campaign] + ([tradeoff] if tradeoff else []), executor,
+                               store=store, progress=progress)
+    try:
+        execution = next(executions)
+        result.records = list(execution.records)
+        computed, from_store = execution.computed, execution.skipped
+        with one_blas_thread():  # next to the workers, still running the trade-off
+            result.baselines = classical_baselines(result)
+            result.paper_gains = resimulate_paper_gains(result)
+            result.robustness = robustness_table(result)
+            result.margins = margins_table(result)
+        if tradeoff is not None:
+            extra = next(executions)
+            result.tradeoff = tradeoff_points(tradeoff, extra.records)
+            computed, from_store = computed + extra.computed, from_store + extra.skipped
+    finally:
+        executions.close()
     import numba
     import scipy
 
