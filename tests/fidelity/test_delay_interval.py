@@ -262,6 +262,14 @@ def test_coverage_is_the_same_to_the_last_bit_alone_or_in_a_batch() -> None:
         alone = delay_coverage(G2, structure, full[i:i + 1], 4.0, 6.0)
         assert alone.share[0] == batch.share[i] and alone.roots[0] == batch.roots[i], i
         assert alone.gap[0] == batch.gap[i] or (np.isinf(alone.gap[0]) and np.isinf(batch.gap[i]))
+    # ... and with a range per candidate (runs tuned for other ranges checked together)
+    lows, highs = rng.uniform(3.0, 5.0, len(full)), rng.uniform(5.0, 8.0, len(full))
+    mixed = delay_coverage(G2, structure, full, lows, highs)
+    assert len(set(mixed.share.tolist())) > 2
+    for i in range(len(full)):
+        alone = delay_coverage(G2, structure, full[i:i + 1], float(lows[i]), float(highs[i]))
+        assert alone.share[0] == mixed.share[i] and alone.roots[0] == mixed.roots[i], i
+        assert alone.gap[0] == mixed.gap[i] or (np.isinf(alone.gap[0]) and np.isinf(mixed.gap[i]))
 
 
 def _dense_crossings(terms: CharacteristicTerms, i: int) -> list[float]:

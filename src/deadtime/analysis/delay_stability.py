@@ -42,7 +42,7 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from deadtime.analysis.delay_kernels import (
     LADDER,
@@ -420,21 +420,25 @@ class Coverage:
     roots: NDArray[np.int64]
 
 
-def delay_coverage(plant: Plant, structure: Structure, gains: FloatArray, low: float,
-                   high: float, *, model: Plant | None = None) -> Coverage:
+def delay_coverage(plant: Plant, structure: Structure, gains: FloatArray,
+                   low: float | ArrayLike, high: float | ArrayLike, *,
+                   model: Plant | None = None) -> Coverage:
     """The stable share of [low, high] for each candidate (gains (n, d), all gains), and
     for those stable nowhere in it how far the nearest stable delay is. A neutral
     candidate, one with a root on the imaginary axis at θ = 0 or at ``low``, or one
-    whose crossings lie beyond the scan's reach (ω_K ≥ 10¹² rad/s) covers nothing."""
+    whose crossings lie beyond the scan's reach (ω_K ≥ 10¹² rad/s) covers nothing.
+    ``low`` and ``high`` may be given per candidate ((n,) each)."""
     terms = CharacteristicTerms(plant, structure, np.atleast_2d(gains), model)
     n = terms.size
+    lows = np.broadcast_to(np.asarray(low, dtype=float), (n,))
+    highs = np.broadcast_to(np.asarray(high, dtype=float), (n,))
     share, gap = np.zeros(n), np.full(n, math.inf)
     roots = np.full(n, -1, dtype=np.int64)
-    horizon = 3.0 * max(high, plant.delay)
     for i in range(n):  # count at 0, crossings and the walk in one compiled call
+        lo, hi = float(lows[i]), float(highs[i])
         share[i], gap[i], roots[i] = loop_coverage(
             terms.a0[i], terms.a1[i], terms.b0[i], terms.model_delay, terms.predictor,
-            LADDER, _BAND_MARGIN, _TAIL_RATIO, horizon, low, high)
+            LADDER, _BAND_MARGIN, _TAIL_RATIO, 3.0 * max(hi, plant.delay), lo, hi)
     return Coverage(share, gap, roots)
 
 

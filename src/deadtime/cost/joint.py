@@ -1,13 +1,15 @@
 """Costs of one loop evaluated together: their kernel work merged into shared calls.
 
-A cost's evaluation is a plan: a generator that yields the kernel calls it needs
+A cost's evaluation is a plan: a generator that yields the calls it needs
 (``KernelCall``: full gains, the scenario each row runs in, early-abandoning
-terms), receives their outputs and returns its values. ``run_plan`` runs one
+terms; ``CoverageCall``: the exact delay-stability check of candidates over a
+range), receives their results and returns its values. ``run_plan`` runs one
 plan's calls as they come; ``JointEvaluation`` drives the plans of many costs at
-once and merges the calls they have pending into one kernel call per loop (the
-same plant, structure and scenario but for the true delay: ``DelayLanes``), so
-that runs with other weights or other delay ranges fill the same vector blocks.
-The kernel computes every lane on its own (batch-invariant to the last bit), so
+once and merges the calls they have pending: kernel calls into one call per loop
+(the same plant, structure and scenario but for the true delay: ``DelayLanes``)
+and pool, stability checks into one per loop (a range per row), so that runs
+with other weights or other delay ranges fill the same vector blocks. The kernel
+and the check compute every row on its own (batch-invariant to the last bit), so
 every value is the one the cost gives alone.
 """
 
@@ -20,7 +22,10 @@ from typing import Any, Protocol, TypeVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from deadtime.analysis.delay_stability import Coverage, delay_coverage
+from deadtime.plant.model import Plant
 from deadtime.simulate.simulator import Abandon, DelayLanes, KernelOutput, Simulator
+from deadtime.structures.base import Structure
 
 FloatArray = NDArray[np.float64]
 T = TypeVar("T")
@@ -59,7 +64,24 @@ class KernelCall:
         return self.loop.run(self.gains, self.which, self.abandon)
 
 
-Plan = Generator[KernelCall, KernelOutput, T]
+@dataclass(frozen=True)
+class CoverageCall:
+    """The exact stability check of candidates (full gains) over delay ranges [low, high]
+    (per row or shared): ``delay_coverage`` of the loop."""
+
+    plant: Plant
+    structure: Structure
+    gains: FloatArray
+    low: FloatArray | float
+    high: FloatArray | float
+
+    def run(self) -> Coverage:
+        return delay_coverage(self.plant, self.structure, self.gains, self.low, self.high)
+
+
+# A plan yields the calls it needs and is sent their results (KernelOutput for a
+# KernelCall, Coverage for a CoverageCall).
+Plan = Generator[KernelCall | CoverageCall, Any, T]
 
 
 class PlannedCost(Protocol):
@@ -115,13 +137,14 @@ class JointEvaluation:
         return out
 
     def _run(self, plans: Sequence[Plan[FloatArray]]) -> list[FloatArray]:
-        """Every plan, their pending kernel calls merged per family."""
+        """Every plan, their pending calls merged: kernel calls per family and pool,
+        stability checks per loop."""
         results: list[Any] = [None] * len(plans)
-        pending: dict[int, KernelCall] = {}
+        pending: dict[int, KernelCall | CoverageCall] = {}
 
-        def advance(i: int, output: KernelOutput | None) -> None:
+        def advance(i: int, output: Any) -> None:
             try:
-                pending[i] = plans[i].send(output)  # type: ignore[arg-type]
+                pending[i] = plans[i].send(output)
             except StopIteration as stop:
                 results[i] = stop.value
                 pending.pop(i, None)
@@ -129,12 +152,23 @@ class JointEvaluation:
         for i in range(len(plans)):
             advance(i, None)
         while pending:
-            by_family: dict[tuple[int, str], list[int]] = {}
+            kernel: dict[tuple[int, str], list[int]] = {}
+            checks: dict[tuple[int, int], list[int]] = {}
             for i, call in pending.items():
-                by_family.setdefault((self._family_of(call), call.pool), []).append(i)
-            for (family, _), members in by_family.items():
-                calls = [pending[i] for i in members]
-                outputs = (calls[0].run(),) if len(calls) == 1 else self._merged(family, calls)
+                if isinstance(call, CoverageCall):
+                    checks.setdefault((id(call.plant), id(call.structure)), []).append(i)
+                else:
+                    kernel.setdefault((self._family_of(call), call.pool), []).append(i)
+            batches: list[tuple[list[int], Sequence[Any]]] = []
+            for (family, _), members in kernel.items():
+                calls = [c for c in (pending[i] for i in members) if isinstance(c, KernelCall)]
+                batches.append((members, [calls[0].run()] if len(calls) == 1
+                                else self._merged(family, calls)))
+            for members in checks.values():
+                tests = [c for c in (pending[i] for i in members) if isinstance(c, CoverageCall)]
+                batches.append((members, [tests[0].run()] if len(tests) == 1
+                                else _merged_coverage(tests)))
+            for members, outputs in batches:
                 for i, output in zip(members, outputs, strict=True):
                     advance(i, output)
         return results
@@ -155,6 +189,7 @@ class JointEvaluation:
         return seat
 
     def _family_of(self, call: KernelCall) -> int:
+        """The family of the call's simulators (they must all be of one)."""
         families = {self._seat_of(sim)[0] for sim in call.simulators}
         assert len(families) == 1, "a kernel call's simulators differ in more than the delay"
         return families.pop()
@@ -173,6 +208,24 @@ class JointEvaluation:
                                       None if out.stop_step is None else out.stop_step[rows]))
             start += size
         return parts
+
+
+def _merged_coverage(calls: Sequence[CoverageCall]) -> list[Coverage]:
+    """Stability checks of one loop as one call (each row its own range)."""
+    sizes = [c.gains.shape[0] for c in calls]
+    low = np.concatenate([np.broadcast_to(np.asarray(c.low, dtype=float), (n,))
+                          for c, n in zip(calls, sizes, strict=True)])
+    high = np.concatenate([np.broadcast_to(np.asarray(c.high, dtype=float), (n,))
+                           for c, n in zip(calls, sizes, strict=True)])
+    first = calls[0]
+    both = delay_coverage(first.plant, first.structure,
+                          np.concatenate([c.gains for c in calls]), low, high)
+    parts, start = [], 0
+    for n in sizes:
+        rows = slice(start, start + n)
+        parts.append(Coverage(both.share[rows], both.gap[rows], both.roots[rows]))
+        start += n
+    return parts
 
 
 def _thresholds(limits: Sequence[ArrayLike | None],

@@ -13,12 +13,11 @@ from numpy.typing import ArrayLike, NDArray
 from deadtime.analysis.delay_stability import (
     Coverage,
     check_retarded,
-    delay_coverage,
     stability_interval,
     stable_fractions,
 )
 from deadtime.cost.delay_range import Aggregate
-from deadtime.cost.joint import KernelCall, Plan, run_plan
+from deadtime.cost.joint import CoverageCall, KernelCall, Plan, run_plan
 from deadtime.cost.objective import BatchCost, Objective
 from deadtime.delay.profiles import ConstantDelay, DelayProfile
 from deadtime.errors import DeadtimeError
@@ -324,8 +323,8 @@ class GuaranteedRobustCost:
                 out[survivors] = values[~stopped]  # exact, if they cover the range
         idx = np.flatnonzero(check)
         if idx.size:
-            coverage = delay_coverage(self.plant, self.structure, self.structure.expand(x[idx]),
-                                      *self._range)
+            coverage = yield CoverageCall(self.plant, self.structure,
+                                          self.structure.expand(x[idx]), *self._range)
             covered = coverage.share == 1.0
             penalty = self.penalty(coverage)
             simulated = ~np.isnan(out[idx])
