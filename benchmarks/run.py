@@ -265,7 +265,7 @@ def section_robust() -> dict[str, dict[str, float]]:
     simulates (a floor for the time ratio at equal speed per step)."""
     from deadtime import G2, Objective, Scenario, make_structure
     from deadtime.analysis import delay_stability
-    from deadtime.cost import robust
+    from deadtime.cost import joint
     from deadtime.cost.delay_range import DelayRobustness
     from deadtime.optimize import HBO, PSO, minimize_many
     from deadtime.simulate import simulator
@@ -295,7 +295,7 @@ def section_robust() -> dict[str, dict[str, float]]:
         return wrapper
 
     out = {}
-    robust.delay_coverage = timed("coverage", coverage)  # type: ignore[assignment]
+    joint.delay_coverage = timed("coverage", coverage)  # type: ignore[assignment]
     simulator.run_batch = timed("kernel", kernel)  # type: ignore[assignment]
     try:
         for opt in (HBO(), PSO()):
@@ -323,7 +323,7 @@ def section_robust() -> dict[str, dict[str, float]]:
             row["steps_ratio"] = row["robust_candidate_steps"] / row["nominal_candidate_steps"]
             out[opt.name] = row
     finally:
-        robust.delay_coverage = coverage  # type: ignore[assignment]
+        joint.delay_coverage = coverage  # type: ignore[assignment]
         simulator.run_batch = kernel  # type: ignore[assignment]
     return out
 

@@ -193,7 +193,8 @@ def reproduce(args: argparse.Namespace) -> int:
         else:
             result = run_study(campaign, executor)
         files = write_report(result, out, executor)
-    print(f"{len(result.records)} runs in {result.info['seconds']:.1f} s; report: "
+    extra = f" and {len(result.tradeoff)} trade-off runs" if result.tradeoff else ""
+    print(f"{len(result.records)} runs{extra} in {result.info['seconds']:.1f} s; report: "
           f"{files.report}")
     if result.failed:
         print(f"deadtime: warning: {len(result.failed)} run(s) failed (first: "
