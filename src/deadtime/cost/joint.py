@@ -131,9 +131,10 @@ class JointEvaluation:
             [items[i][2] for i in g], x)) for g, x in zip(groups, candidates, strict=True)])
         out: list[FloatArray] = [np.zeros(0)] * len(items)
         for g, x, v in zip(groups, candidates, values, strict=True):
-            ends = np.cumsum([len(c) for c in x])
-            for i, part in zip(g, np.split(np.asarray(v, dtype=float), ends[:-1]), strict=True):
-                out[i] = part
+            start = 0
+            for i, c in zip(g, x, strict=True):
+                out[i] = v[start:start + len(c)]
+                start += len(c)
         return out
 
     def _run(self, plans: Sequence[Plan[FloatArray]]) -> list[FloatArray]:

@@ -131,8 +131,8 @@ def _simulate(  # type: ignore[no-untyped-def]
     k_window_end,
     # early abandoning: candidate i stops once Σ wvals[i, q]·∫(column wcols[i, q])
     # exceeds its threshold thr[i] (checked every ``check`` steps; thr of size 0:
-    # never); terms of weight 0 are padding (candidates of different costs may share
-    # a call), skipped
+    # never); one row of terms serves every candidate; terms of weight 0 are padding
+    # (candidates of different costs may share a call), skipped
     thr, wcols, wvals, check,
     # outputs (stop_step: the step a lane was abandoned at, −1 if it was not)
     acc, div_step, stop_step, trace_y, trace_u,
@@ -156,6 +156,7 @@ def _simulate(  # type: ignore[no-untyped-def]
     has_noise = noise.shape[0] > 0
     has_thr = thr.shape[0] > 0
     n_w = wcols.shape[1]
+    terms_per_row = wcols.shape[0] > 1
     shared = src_row.shape[0] == 0
     shared_tv = p_m.shape[0] > 1
     # Ring buffers of length m + 2 hold v_{k-m-1} .. v_k; unwritten slots are zero
@@ -390,10 +391,11 @@ def _simulate(  # type: ignore[no-untyped-def]
                 for j in range(nb):
                     if S[ACTIVE, j] > 0.0:
                         running = 0.0
+                        row = start + j if terms_per_row else 0
                         for q in range(n_w):
-                            wq = wvals[start + j, q]
+                            wq = wvals[row, q]
                             if wq != 0.0:
-                                running += wq * (S[S_IAE + wcols[start + j, q], j] * dt)
+                                running += wq * (S[S_IAE + wcols[row, q], j] * dt)
                         if running > thr[start + j]:
                             S[ACTIVE, j] = 0.0
                             stop_step[start + j] = k

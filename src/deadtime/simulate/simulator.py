@@ -244,12 +244,14 @@ class Simulator:
             if abandon.thresholds.shape != (n,):
                 raise ValueError(f"thresholds must have shape ({n},), got "
                                  f"{abandon.thresholds.shape}")
-            terms = np.shape(abandon.columns)[-1]
+            columns, weights = abandon.columns, abandon.weights
+            if columns.ndim == 1:  # one row of terms for every candidate
+                columns, weights = columns[None, :], weights[None, :]
+            elif columns.shape[0] != n:
+                raise ValueError(f"abandoning terms must have {n} rows, got {columns.shape[0]}")
             args = (np.ascontiguousarray(abandon.thresholds, dtype=float),
-                    np.ascontiguousarray(np.broadcast_to(abandon.columns, (n, terms)),
-                                         dtype=np.int64),
-                    np.ascontiguousarray(np.broadcast_to(abandon.weights, (n, terms)),
-                                         dtype=float), ABANDON_CHECK)
+                    np.ascontiguousarray(columns, dtype=np.int64),
+                    np.ascontiguousarray(weights, dtype=float), ABANDON_CHECK)
         run_batch(law, loop, ideal, options, args, acc, div, stop, ty, tu, sources)
         if trace:
             for i in np.flatnonzero(div >= 0):
