@@ -411,3 +411,23 @@ def test_the_documented_spec_is_a_valid_spec(tmp_path: Path) -> None:
     assert spec.structures[2].value.fixed == {"Kc2": 0.0}
     assert spec.optimizers[2].value.mutation == (0.5, 1.0)
     assert spec.size == 2 * 1 * 3 * 3 * 3 * 5
+
+
+def test_lockstep_groups_are_families_of_at_most_sixteen_runs_longest_first() -> None:
+    from deadtime.campaign.executor import LOCKSTEP, lockstep_groups
+    from deadtime.study import paper_study
+
+    runs = paper_study(seeds=7).runs()
+    groups = lockstep_groups(runs)
+    assert sorted(r.run_id for g in groups for r in g) == sorted(r.run_id for r in runs)
+    for g in groups:
+        assert 0 < len(g) <= LOCKSTEP == 16
+        assert len({r.family for r in g}) == 1
+        assert len({(r.labels.plant, r.labels.structure, r.labels.optimizer) for r in g}) == 1
+    # a family spans objectives: 3 objectives × 7 seeds = 21 runs, in groups of 16 + 5
+    assert {len(g) for g in groups} == {16, 5}
+    assert any(len({r.labels.objective for r in g}) == 3 for g in groups)
+    # the longest first: robust runs with a predictor lead, stand-alone loops close
+    assert groups[0][0].structure.uses_predictor and any(
+        r.objective.robustness is not None for r in groups[0])
+    assert not groups[-1][0].structure.uses_predictor

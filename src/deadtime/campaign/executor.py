@@ -114,12 +114,24 @@ def run_group(runs: Sequence[Run]) -> list[RunRecord]:
 
 def lockstep_groups(runs: Sequence[Run], size: int = LOCKSTEP) -> list[list[Run]]:
     """Runs grouped by family (``Run.family``), in run order, at most ``size`` each: the
-    work items of ``execute``."""
+    work items of ``execute``, the likely longest first (so that the last items to
+    finish, while some workers already idle, are short ones)."""
     cells: dict[str, list[Run]] = {}
     for run in runs:
         cells.setdefault(run.family, []).append(run)
-    return [members[i:i + size] for members in cells.values()
-            for i in range(0, len(members), size)]
+    groups = [members[i:i + size] for members in cells.values()
+              for i in range(0, len(members), size)]
+    return sorted(groups, key=lambda g: -sum(_expected_work(r) for r in g))
+
+
+def _expected_work(run: Run) -> float:
+    """A rough relative cost of a run, for ordering only: its scenarios (a robust
+    objective's delays and profiles, about half of which a losing candidate skips),
+    twice as much with a predictor's models."""
+    robustness = run.objective.robustness
+    scenarios = 1.0 if robustness is None else 1.0 + 0.5 * (robustness.grid
+                                                            + len(robustness.profiles))
+    return scenarios * (2.0 if run.structure.uses_predictor else 1.0)
 
 
 @dataclass(frozen=True)
