@@ -31,21 +31,28 @@ FloatArray = NDArray[np.float64]
 T = TypeVar("T")
 
 
+# The pools of kernel calls (see KernelCall). Screening calls run first in a step, so
+# that the full calls they lead to (a robust cost's survivors) merge with the full
+# calls already waiting (the nominal costs').
+SCREENING, FULL = "screening", "full"
+
+
 @dataclass(frozen=True)
 class KernelCall:
     """Rows of full gains to simulate: row i in ``loop`` (a Simulator), or at the delay
     of ``loop.simulators[which[i]]`` (DelayLanes).
 
     Calls merge only within their ``pool``: a block runs until its last lane stops,
-    so lanes that are usually abandoned early (a robust cost's far end) would lose
-    their savings next to lanes that usually run to the end (a nominal cost's).
+    so lanes that are usually abandoned early (``SCREENING``: a robust cost's far
+    end) would lose their savings next to lanes that usually run to the end
+    (``FULL``: a nominal cost's, a robust cost's other scenarios).
     """
 
     loop: Simulator | DelayLanes
     gains: FloatArray
     which: NDArray[np.int64] | None = None
     abandon: Abandon | None = None
-    pool: str = "nominal"
+    pool: str = "full"
 
     @property
     def simulators(self) -> tuple[Simulator, ...]:
@@ -138,8 +145,8 @@ class JointEvaluation:
         return out
 
     def _run(self, plans: Sequence[Plan[FloatArray]]) -> list[FloatArray]:
-        """Every plan, their pending calls merged: kernel calls per family and pool,
-        stability checks per loop."""
+        """Every plan, their pending calls merged: kernel calls per family and pool
+        (screening calls before full ones), stability checks per loop."""
         results: list[Any] = [None] * len(plans)
         pending: dict[int, KernelCall | CoverageCall] = {}
 
@@ -160,6 +167,9 @@ class JointEvaluation:
                     checks.setdefault((id(call.plant), id(call.structure)), []).append(i)
                 else:
                     kernel.setdefault((self._family_of(call), call.pool), []).append(i)
+            if any(pool == SCREENING for _, pool in kernel):  # the full calls wait
+                kernel = {key: members for key, members in kernel.items()
+                          if key[1] == SCREENING}
             batches: list[tuple[list[int], Sequence[Any]]] = []
             for (family, _), members in kernel.items():
                 calls = [c for c in (pending[i] for i in members) if isinstance(c, KernelCall)]

@@ -11,7 +11,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from deadtime.cost.delay_range import DelayRobustness
-from deadtime.cost.joint import KernelCall, Plan
+from deadtime.cost.joint import FULL, KernelCall, Plan
 from deadtime.cost.metrics import METRIC_NAMES, Metrics, evaluate_metrics
 from deadtime.errors import DeadtimeError
 from deadtime.plant.model import Plant
@@ -234,7 +234,7 @@ class BatchCost:
         return values
 
     def scored_plan(self, free: ArrayLike, thresholds: ArrayLike | None = None,
-                    pool: str = "nominal") -> Plan[tuple[FloatArray, NDArray[np.bool_]]]:
+                    pool: str = FULL) -> Plan[tuple[FloatArray, NDArray[np.bool_]]]:
         """``evaluate`` as a plan (its kernel call in ``pool``, see ``KernelCall``)."""
         abandon = self.abandon(thresholds)
         out = yield KernelCall(self._sim, self.structure.expand(np.atleast_2d(free)),

@@ -17,7 +17,7 @@ from deadtime.analysis.delay_stability import (
     stable_fractions,
 )
 from deadtime.cost.delay_range import Aggregate
-from deadtime.cost.joint import CoverageCall, KernelCall, Plan, run_plan
+from deadtime.cost.joint import FULL, SCREENING, CoverageCall, KernelCall, Plan, run_plan
 from deadtime.cost.objective import BatchCost, Objective
 from deadtime.delay.profiles import ConstantDelay, DelayProfile
 from deadtime.errors import DeadtimeError
@@ -87,22 +87,23 @@ class RobustCost:
         values, _ = yield from self.scored_plan(free, thresholds)
         return values
 
-    def _simulate(self, which: Sequence[int], x: FloatArray, budgets: FloatArray | None
-                  ) -> Plan[tuple[FloatArray, NDArray[np.bool_]]]:
+    def _simulate(self, which: Sequence[int], x: FloatArray, budgets: FloatArray | None,
+                  pool: str = FULL) -> Plan[tuple[FloatArray, NDArray[np.bool_]]]:
         """F of every candidate of x under the members ``which`` and whether it was
-        abandoned there (budgets: the thresholds), (len(which), n) each."""
+        abandoned there (budgets: the thresholds), (len(which), n) each; the kernel
+        calls in ``pool`` (``KernelCall``)."""
         which = list(which)
         if self._lanes is None or len(which) == 1:
             runs = []
             for m in which:
-                runs.append((yield from self.members[m].scored_plan(x, budgets, "robust")))
+                runs.append((yield from self.members[m].scored_plan(x, budgets, pool)))
             return np.array([r[0] for r in runs]), np.array([r[1] for r in runs])
         n = x.shape[0]
         first = self.members[0]
         abandon = first.abandon(None if budgets is None else np.tile(budgets, len(which)))
         out = yield KernelCall(self._lanes, np.tile(self.structure.expand(x), (len(which), 1)),
                                np.repeat(np.asarray(which, dtype=np.int64), n), abandon,
-                               "robust")
+                               pool)
         values, stopped = np.zeros((len(which), n)), np.zeros((len(which), n), dtype=bool)
         for j, m in enumerate(which):
             rows = slice(j * n, (j + 1) * n)
@@ -139,12 +140,13 @@ class RobustCost:
         per = np.zeros((k, n))
         alive = np.ones(n, dtype=bool)
         total = np.zeros(n)  # partial max, or partial sum
-        for stage in (order[:1], order[1:]):  # the likeliest loser alone, then the rest
+        # the likeliest loser alone (most candidates stop there), then the rest
+        for stage, pool in ((order[:1], SCREENING), (order[1:], FULL)):
             idx = np.flatnonzero(alive)
             if idx.size == 0 or not stage:
                 break
             budget = thr[idx] if self.aggregate == "max" else k * thr[idx] - total[idx]
-            values, stopped = yield from self._simulate(stage, x[idx], budget)
+            values, stopped = yield from self._simulate(stage, x[idx], budget, pool)
             per[np.ix_(np.asarray(stage, dtype=np.intp), idx)] = values
             if self.aggregate == "max":
                 total[idx] = np.maximum(total[idx], values.max(axis=0))
