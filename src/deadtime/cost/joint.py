@@ -52,7 +52,7 @@ class KernelCall:
     gains: FloatArray
     which: NDArray[np.int64] | None = None
     abandon: Abandon | None = None
-    pool: str = "full"
+    pool: str = FULL
 
     @property
     def simulators(self) -> tuple[Simulator, ...]:
@@ -99,7 +99,7 @@ class PlannedCost(Protocol):
 
 
 def run_plan(plan: Plan[T]) -> T:
-    """Run one plan, each of its kernel calls on its own."""
+    """Run one plan, each of its calls on its own (what one cost alone does)."""
     try:
         call = next(plan)
         while True:
@@ -115,8 +115,9 @@ class JointEvaluation:
     Call it with ``(cost, candidates, thresholds)`` items (costs with ``plan``); it
     returns each item's values. Simulators it has seen are sorted into families
     (those that fit one ``DelayLanes``), each family's lanes built once and grown
-    when a new member turns up, so a step costs one kernel call per family and
-    stage of the costs' plans.
+    when a new member turns up (the families hold their simulators, so the ids
+    that seat them stay theirs), so a step costs one kernel call per family, pool
+    and stage of the costs' plans.
     """
 
     def __init__(self) -> None:
