@@ -77,7 +77,9 @@ def _html_report(result: StudyResult, rows: dict[str, list[TableRow]],
     failed = result.failed
     intro = (
         f"<p>{len(result.records)} tuning runs ({c.seeds} seeds per cell, population "
-        f"{c.pop_size} × {c.iterations} iterations) in {float(info.get('seconds', 0)):.1f} s "
+        f"{c.pop_size} × {c.iterations} iterations)"
+        + (f" and {len(result.tradeoff)} for the trade-off" if result.tradeoff else "")
+        + f" in {float(info.get('seconds', 0)):.1f} s "
         f"({_html.escape(str(info.get('executor')))}"
         + (f"; {stored} read back from the store" if stored else "")
         + f"); Python {info.get('python')}, numpy {info.get('numpy')}, scipy "
