@@ -74,3 +74,18 @@ def test_lockstep_needs_one_seed_per_run() -> None:
     cost = _costs()["msp"]
     with pytest.raises(ValueError, match="one seed per optimizer"):
         minimize_many(cost, [HBO()] * 2, bounds=cost.bounds, seeds=[1], max_iter=1)
+    with pytest.raises(ValueError, match="one function per optimizer"):
+        minimize_many([cost], [HBO()] * 2, bounds=cost.bounds, seeds=[1, 2], max_iter=1)
+
+
+def test_runs_with_their_own_functions_equal_each_alone() -> None:
+    # one function per run (other weights): the default evaluator calls each once per
+    # step with its own runs' candidates
+    costs = [BatchCost(G2, make_structure("msp-pipd"), SHORT, Objective.paper(w, 1))
+             for w in (1, 10, 10)]
+    seeds = [4, 5, 6]
+    together = minimize_many(costs, [HBO(pop_size=6), PSO(pop_size=6), HBO(pop_size=6)],
+                             bounds=costs[0].bounds, seeds=seeds, max_iter=3)
+    for cost, opt, seed, result in zip(costs, [HBO(pop_size=6), PSO(pop_size=6),
+                                               HBO(pop_size=6)], seeds, together, strict=True):
+        _same(result, minimize(cost, opt, bounds=cost.bounds, seed=seed, max_iter=3))
