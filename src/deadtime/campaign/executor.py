@@ -64,7 +64,8 @@ LOCKSTEP = 2 * VECTOR_LANES
 def one_blas_thread() -> Any:
     """BLAS limited to one thread (a context manager). A run is many small computations
     and every core already runs one of them: BLAS threads would only spin against the
-    other workers (measured: the default ``reproduce`` 76.7 → 69.1 s on 2 cores)."""
+    other workers (measured with ``OPENBLAS_NUM_THREADS=1``: a default study and its
+    report on 2 workers 76.7 → 69.1 s)."""
     return threadpool_limits(limits=1, user_api="blas")
 
 

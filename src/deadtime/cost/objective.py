@@ -222,7 +222,10 @@ class BatchCost:
 
     def evaluate(self, free: ArrayLike,
                  thresholds: ArrayLike | None = None) -> tuple[FloatArray, NDArray[np.bool_]]:
-        """``__call__``, and which candidates were abandoned (their value a lower bound)."""
+        """``__call__``, and which candidates were abandoned (their value a lower bound).
+
+        ``scored_plan`` without the generator: a sequential optimizer's run calls this
+        once per candidate, and the Python around a call is a share of its time."""
         full = self.structure.expand(np.atleast_2d(free))
         abandon = self.abandon(thresholds)
         return self.score(self._sim.run(full, abandon=abandon), abandon is not None)
