@@ -174,3 +174,12 @@ def test_cost_from_the_integrals_equals_the_cost_from_metrics(weights) -> None:
     assert cost.metrics(x).diverged[4] and not cost.metrics(x).diverged.all()
     np.testing.assert_array_equal(cost(x), via_metrics)
     assert not Objective({"iae": 1.0, "overshoot": 0.1}).uses_accumulators_only
+
+
+def test_an_objective_names_the_kernel_outputs_it_reads() -> None:
+    from deadtime.simulate.kernel import IAE, IAU, ISE, ITAE
+
+    assert Objective.paper(10.0, 1.0).columns == {IAE, IAU}
+    assert Objective({"ise": 1.0, "itae": 2.0}).columns == {ISE, ITAE}
+    # step-response figures come from Metrics, which reads every output
+    assert Objective({"iae": 1.0, "overshoot": 0.1}).columns is None

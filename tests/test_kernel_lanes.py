@@ -67,6 +67,51 @@ def test_every_candidate_is_bitwise_the_same_alone_or_in_any_batch(name: str,
             np.testing.assert_array_equal(batch.u[i], alone[i].u[0])
 
 
+
+@pytest.mark.parametrize("name, sim", _cases(), ids=[c[0] for c in _cases()])
+def test_a_call_that_needs_fewer_outputs_gives_the_same_bits_for_those(
+        name: str, sim: Simulator) -> None:
+    # A cost-only call is other compiled code (the moments and step-response figures
+    # switched off): what it computes must be what a call computing everything gives,
+    # to the last bit, with early abandoning and divergence; the rest is NaN.
+    from deadtime.simulate.kernel import (
+        IAE,
+        IAU,
+        ISE,
+        MOMENT_COLUMNS,
+        PEAK,
+        T90,
+        WINDOW_COLUMNS,
+    )
+
+    rng = np.random.default_rng(5)
+    low, high = np.array(sim.structure.bounds).T
+    n = VECTOR_LANES + MID_LANES + 1  # a block of eight, one of four, one lane
+    full = sim.structure.expand(low + (high - low) * rng.random((n, len(low))))
+    full[2] = sim.structure.expand((high * 50.0)[None, :])[0]  # diverges
+    everything = sim.run(full)
+    terms, weights = np.array([IAE, IAU]), np.array([10.0, 1.0])
+    threshold = float(np.median(everything.acc[:, terms] @ weights))
+    for abandon in (None, Abandon(np.full(n, threshold), terms, weights)):
+        reference = sim.run(full, abandon=abandon)
+        for wanted in ({IAE, IAU}, {IAE, ISE}, {IAU, PEAK}, {T90}):
+            out = sim.run(full, abandon=abandon, columns=wanted)
+            groups = [(IAE, IAU)] + [g for g in (MOMENT_COLUMNS, WINDOW_COLUMNS)
+                                     if set(g) & wanted]
+            computed = sorted({c for g in groups for c in g})
+            np.testing.assert_array_equal(out.acc[:, computed], reference.acc[:, computed],
+                                          err_msg=f"{wanted}")
+            skipped = sorted(set(range(out.acc.shape[1])) - set(computed))
+            assert np.isnan(out.acc[:, skipped]).all()
+            np.testing.assert_array_equal(out.div_step, reference.div_step)
+            np.testing.assert_array_equal(out.stop_step, reference.stop_step)
+        if abandon is not None:
+            assert (reference.stop_step >= 0).any() and (reference.stop_step < 0).any()
+    # (what the full call computes is there: the NaNs above are the switches' doing)
+    assert (everything.div_step >= 0).any()
+    assert not np.isnan(everything.acc[:, [*MOMENT_COLUMNS, PEAK]]).any()
+
+
 def test_a_study_warms_one_job_per_kernel_specialization() -> None:
     from deadtime.campaign import campaign_from_mapping
     from deadtime.campaign.executor import _warm_jobs
@@ -78,14 +123,18 @@ def test_a_study_warms_one_job_per_kernel_specialization() -> None:
         "optimizers": [{"name": "hbo"}, {"name": "pso"}]}})
     jobs = _warm_jobs(spec.runs())
     # G1 is second order, G2 third; with and without the predictor; 1, 4 and 8 lanes
-    assert len(jobs) == 2 * 2 * 3
-    plant, structure, n = next(j for j in jobs if j[0].order == 2 and j[1].uses_predictor
-                               and j[2] == 1)
+    # computing the default objective's IAE and ∫|u| only, and 1 lane computing all
+    assert len(jobs) == 2 * 2 * (3 + 1)
+    assert {kernel.switches(j[3]) for j in jobs} == {(False, False), (True, True)}
+    plant, structure, n, columns = next(
+        j for j in jobs if j[0].order == 2 and j[1].uses_predictor and j[2] == 1
+        and j[3] is not None)
     # In a full test run this specialization is compiled already: forget it first, so
     # that only the warm-up can bring it back.
-    kernel._ENTRY_POINTS.pop((2, 2, 1, True), None)
-    warm_kernels((plant, structure, n))
-    assert (2, 2, 1, True) in kernel._ENTRY_POINTS  # orders, lanes, predictor
+    key = (2, 2, 1, True, False, False)  # orders, lanes, predictor, moments, window
+    kernel._ENTRY_POINTS.pop(key, None)
+    warm_kernels((plant, structure, n, columns))
+    assert key in kernel._ENTRY_POINTS
 
 
 def test_lanes_that_differ_in_the_delay_give_each_delay_s_own_results() -> None:

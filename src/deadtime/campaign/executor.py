@@ -33,7 +33,7 @@ from deadtime.campaign.record import Convergence, RunRecord
 from deadtime.campaign.runs import Run
 from deadtime.campaign.spec import Campaign
 from deadtime.errors import DeadtimeError, WorkerDied
-from deadtime.simulate.kernel import MID_LANES, VECTOR_LANES
+from deadtime.simulate.kernel import MID_LANES, VECTOR_LANES, switches
 from deadtime.simulate.simulator import kernel_key, warm_kernels
 from deadtime.tuning.tune import tune_many
 
@@ -146,12 +146,17 @@ class Execution:
 
 
 def _warm_jobs(runs: Sequence[Run]) -> list[Any]:
-    """One warm-up job per kernel specialization the runs need (1 lane, blocks of 4, 8)."""
+    """One warm-up job per kernel specialization the runs need: 1 lane, blocks of 4 and
+    8 for their costs (the outputs their objectives read), and 1 lane with every output
+    (a tuned controller's metrics)."""
     jobs: dict[tuple[object, ...], Any] = {}
     for run in runs:
-        for n in (1, MID_LANES, VECTOR_LANES):
-            jobs.setdefault((*kernel_key(run.plant, run.structure), n),
-                            (run.plant, run.structure, n))
+        key = kernel_key(run.plant, run.structure)
+        columns = run.objective.columns
+        for n, needed in ((1, columns), (MID_LANES, columns), (VECTOR_LANES, columns),
+                          (1, None)):
+            jobs.setdefault((*key, n, switches(needed)),
+                            (run.plant, run.structure, n, needed))
     return list(jobs.values())
 
 

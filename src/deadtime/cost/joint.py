@@ -45,7 +45,9 @@ class KernelCall:
     Calls merge only within their ``pool``: a block runs until its last lane stops,
     so lanes that are usually abandoned early (``SCREENING``: a robust cost's far
     end) would lose their savings next to lanes that usually run to the end
-    (``FULL``: a nominal cost's, a robust cost's other scenarios).
+    (``FULL``: a nominal cost's, a robust cost's other scenarios). ``columns``: the
+    accumulator columns the caller reads (None: all; see ``Simulator.run``); a
+    merged call computes the union.
     """
 
     loop: Simulator | DelayLanes
@@ -53,6 +55,7 @@ class KernelCall:
     which: NDArray[np.int64] | None = None
     abandon: Abandon | None = None
     pool: str = FULL
+    columns: frozenset[int] | None = None
 
     @property
     def simulators(self) -> tuple[Simulator, ...]:
@@ -66,9 +69,9 @@ class KernelCall:
 
     def run(self) -> KernelOutput:
         if isinstance(self.loop, Simulator):
-            return self.loop.run(self.gains, abandon=self.abandon)
+            return self.loop.run(self.gains, abandon=self.abandon, columns=self.columns)
         assert self.which is not None
-        return self.loop.run(self.gains, self.which, self.abandon)
+        return self.loop.run(self.gains, self.which, self.abandon, self.columns)
 
 
 @dataclass(frozen=True)
@@ -212,7 +215,9 @@ class JointEvaluation:
         which = np.concatenate([np.array([self._seat_of(s)[1] for s in c.simulators],
                                          dtype=np.int64)[c.rows()] for c in calls])
         sizes = [c.gains.shape[0] for c in calls]
-        out = self._lanes[family].run(gains, which, _merged_abandon(calls, sizes))
+        columns = None if any(c.columns is None for c in calls) else frozenset().union(
+            *(c.columns for c in calls if c.columns is not None))
+        out = self._lanes[family].run(gains, which, _merged_abandon(calls, sizes), columns)
         parts, start = [], 0
         for size in sizes:
             rows = slice(start, start + size)

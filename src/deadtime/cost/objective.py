@@ -113,6 +113,14 @@ class Objective:
         """True when F needs only the kernel's integrals (no step-response figures)."""
         return all(name in ACCUMULATED for name in self.weights)
 
+    @property
+    def columns(self) -> frozenset[int] | None:
+        """The kernel's accumulator columns F needs (None: every output), so that a
+        simulation for F alone skips the rest (``Simulator.run``)."""
+        if not self.uses_accumulators_only:
+            return None
+        return frozenset(ACCUMULATED[name] for name in self.weights)
+
     def combine_accumulators(self, out: KernelOutput, scenario: Scenario,
                              base: float) -> FloatArray:
         """``combine`` straight from the kernel's integrals, without building Metrics.
@@ -228,7 +236,8 @@ class BatchCost:
         once per candidate, and the Python around a call is a share of its time."""
         full = self.structure.expand(np.atleast_2d(free))
         abandon = self.abandon(thresholds)
-        return self.score(self._sim.run(full, abandon=abandon), abandon is not None)
+        return self.score(self._sim.run(full, abandon=abandon, columns=self.objective.columns),
+                          abandon is not None)
 
     def plan(self, free: ArrayLike, thresholds: ArrayLike | None = None) -> Plan[FloatArray]:
         """``__call__`` as a plan (``deadtime.cost.joint``): its kernel call can be merged
@@ -241,7 +250,7 @@ class BatchCost:
         """``evaluate`` as a plan (its kernel call in ``pool``, see ``KernelCall``)."""
         abandon = self.abandon(thresholds)
         out = yield KernelCall(self._sim, self.structure.expand(np.atleast_2d(free)),
-                               abandon=abandon, pool=pool)
+                               abandon=abandon, pool=pool, columns=self.objective.columns)
         return self.score(out, abandon is not None)
 
     def abandon(self, thresholds: ArrayLike | None) -> Abandon | None:

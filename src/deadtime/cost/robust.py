@@ -103,7 +103,7 @@ class RobustCost:
         abandon = first.abandon(None if budgets is None else np.tile(budgets, len(which)))
         out = yield KernelCall(self._lanes, np.tile(self.structure.expand(x), (len(which), 1)),
                                np.repeat(np.asarray(which, dtype=np.int64), n), abandon,
-                               pool)
+                               pool, first.objective.columns)
         values, stopped = np.zeros((len(which), n)), np.zeros((len(which), n), dtype=bool)
         for j, m in enumerate(which):
             rows = slice(j * n, (j + 1) * n)

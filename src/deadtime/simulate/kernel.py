@@ -30,7 +30,8 @@ run, and its partial cost is a lower bound of the full one.
 Layout (why it is fast): candidates are simulated in blocks of ``lanes`` side by
 side, and one step of one candidate is a single pass of straight-line code over
 a table ``S[row, lane]`` that holds every per-candidate quantity. The plant and
-model orders, the lane count and whether there is a predictor are compile-time
+model orders, the lane count, whether there is a predictor and which outputs
+beyond IAE and ∫|u| a call needs (``switches``) are compile-time
 constants (one specialization per combination, cached on disk), so the small
 matrix products unroll and the lane loop is the innermost loop, which the
 compiler vectorizes. Each lane reads its plant delay (Γ0, Γ1, whole samples m)
@@ -54,7 +55,7 @@ an unstable plant's modes cancel in y − ymd exactly.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Collection
 from typing import Any
 
 import llvmlite.binding as llvm  # type: ignore[import-untyped]
@@ -69,6 +70,14 @@ to_fixed_tuple: Any = _to_fixed_tuple
 # Columns of the accumulator matrix filled by ``run_batch``.
 ACC_COLUMNS = ("iae", "ise", "itae", "itse", "iau", "isu", "peak", "t10", "t90", "t_out")
 IAE, ISE, ITAE, ITSE, IAU, ISU, PEAK, T10, T90, T_OUT = range(len(ACC_COLUMNS))
+# What a call may skip: the integrals other than IAE and ∫|u| (the seed paper's F
+# needs only those two) and the step-response figures over the window. Each group
+# is a compile-time switch (``switches``); the columns of a skipped group are NaN.
+# A step of a cost-only call is ~20 % cheaper (MSP on G2, 64 candidates: 10.7 →
+# 8.8 ns per candidate-step), and what it computes it computes with the same
+# operations in the same order, so to the last bit what a full call gives.
+MOMENT_COLUMNS = (ISE, ITAE, ITSE, ISU)
+WINDOW_COLUMNS = (PEAK, T10, T90, T_OUT)
 
 # Lanes of a block for the bulk of a batch. Eight keeps a block's delay history
 # small enough to stay in cache for long delays (10^4 samples: 640 kB) and costs
@@ -114,8 +123,9 @@ def _wrap(i, length):  # type: ignore[no-untyped-def]
 
 @njit(cache=True, error_model="numpy")
 def _simulate(  # type: ignore[no-untyped-def]
-    # compile-time constants: orders, lanes per block, predictor or not
-    nx, nm, lanes, predictor,
+    # compile-time constants: orders, lanes per block, predictor or not, and whether
+    # to compute the other integrals and the step-response figures (``switches``)
+    nx, nm, lanes, predictor, moments, window,
     # ideal (True) or filtered derivative; the candidates law[first:first + count]
     ideal, first, count, law,
     # plant: Φ (row-major, see ``matrix_coefficients``), Γ0, Γ1, C, CA, CB, m, fractional;
@@ -141,6 +151,8 @@ def _simulate(  # type: ignore[no-untyped-def]
     literally(nm)
     literally(lanes)
     literally(predictor)
+    literally(moments)
+    literally(window)
     XP = STATES  # plant states
     XM = XP + nx  # model states
     XMD = XM + nm  # delayed-model states
@@ -325,11 +337,12 @@ def _simulate(  # type: ignore[no-untyped-def]
                 et = r - y
                 ae = abs(et)
                 S[S_IAE, j] += w * ae if ok else 0.0
-                S[S_ISE, j] += w * et * et if ok else 0.0
-                S[S_ITAE, j] += w * t * ae if ok else 0.0
-                S[S_ITSE, j] += w * t * et * et if ok else 0.0
                 S[S_IAU, j] += wu * abs(uj) if ok else 0.0
-                S[S_ISU, j] += wu * uj * uj if ok else 0.0
+                if moments:
+                    S[S_ISE, j] += w * et * et if ok else 0.0
+                    S[S_ITAE, j] += w * t * ae if ok else 0.0
+                    S[S_ITSE, j] += w * t * et * et if ok else 0.0
+                    S[S_ISU, j] += wu * uj * uj if ok else 0.0
                 clamp = (excess != 0.0) & (ki * e * excess > 0.0)
                 S[INTEG, j] = integ + (0.0 if clamp else dt * e)
                 v_new = uj + d
@@ -341,15 +354,16 @@ def _simulate(  # type: ignore[no-untyped-def]
                 S[Y, j] = y
                 S[U, j] = uj
                 # step-response figures over the reference-to-disturbance window
-                win = ok & in_window
-                yn = sign * y / r_abs
-                S[PEAK_ROW, j] = yn if (win & (yn > peak)) else peak
-                S[T10_ROW, j] = ((t if at_ref else t - dt * (yn - 0.1) / (yn - prev))
-                                 if (win & np.isnan(t10) & (yn >= 0.1)) else t10)
-                S[T90_ROW, j] = ((t if at_ref else t - dt * (yn - 0.9) / (yn - prev))
-                                 if (win & np.isnan(t90) & (yn >= 0.9)) else t90)
-                S[T_OUT_ROW, j] = t if (win & (abs(yn - 1.0) > 0.02)) else t_out
-                S[YN_PREV, j] = yn if win else prev
+                if window:
+                    win = ok & in_window
+                    yn = sign * y / r_abs
+                    S[PEAK_ROW, j] = yn if (win & (yn > peak)) else peak
+                    S[T10_ROW, j] = ((t if at_ref else t - dt * (yn - 0.1) / (yn - prev))
+                                     if (win & np.isnan(t10) & (yn >= 0.1)) else t10)
+                    S[T90_ROW, j] = ((t if at_ref else t - dt * (yn - 0.9) / (yn - prev))
+                                     if (win & np.isnan(t90) & (yn >= 0.9)) else t90)
+                    S[T_OUT_ROW, j] = t if (win & (abs(yn - 1.0) > 0.02)) else t_out
+                    S[YN_PREV, j] = yn if win else prev
                 # advance plant, model and delayed model exactly over [t_k, t_k+1)
                 v0_held = S[V0, j]
                 v0 = v_new if p_cur else v0_held
@@ -408,15 +422,23 @@ def _simulate(  # type: ignore[no-untyped-def]
         for j in range(nb):
             row = start + j
             acc[row, IAE] = S[S_IAE, j] * dt
-            acc[row, ISE] = S[S_ISE, j] * dt
-            acc[row, ITAE] = S[S_ITAE, j] * dt
-            acc[row, ITSE] = S[S_ITSE, j] * dt
             acc[row, IAU] = S[S_IAU, j] * dt
-            acc[row, ISU] = S[S_ISU, j] * dt
-            acc[row, PEAK] = S[PEAK_ROW, j]
-            acc[row, T10] = S[T10_ROW, j]
-            acc[row, T90] = S[T90_ROW, j]
-            acc[row, T_OUT] = S[T_OUT_ROW, j]
+            if moments:
+                acc[row, ISE] = S[S_ISE, j] * dt
+                acc[row, ITAE] = S[S_ITAE, j] * dt
+                acc[row, ITSE] = S[S_ITSE, j] * dt
+                acc[row, ISU] = S[S_ISU, j] * dt
+            else:
+                for c in MOMENT_COLUMNS:
+                    acc[row, c] = np.nan
+            if window:
+                acc[row, PEAK] = S[PEAK_ROW, j]
+                acc[row, T10] = S[T10_ROW, j]
+                acc[row, T90] = S[T90_ROW, j]
+                acc[row, T_OUT] = S[T_OUT_ROW, j]
+            else:
+                for c in WINDOW_COLUMNS:
+                    acc[row, c] = np.nan
             div_step[row] = int(S[DIV, j])
 
 
@@ -455,6 +477,15 @@ def _specialization(constants: tuple[Any, ...], args: tuple[Any, ...]) -> Callab
 SHARED_DELAY = (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.bool_))
 
 
+def switches(columns: Collection[int] | None) -> tuple[bool, bool]:
+    """(moments, window): the groups a call must compute to fill ``columns`` of the
+    accumulators (None: all of them)."""
+    if columns is None:
+        return True, True
+    wanted = set(columns)
+    return bool(wanted & set(MOMENT_COLUMNS)), bool(wanted & set(WINDOW_COLUMNS))
+
+
 def blocks(n: int) -> list[tuple[int, int, int]]:
     """(lanes, first, count) of the blocks a batch of n candidates runs in."""
     body = n - n % VECTOR_LANES
@@ -469,7 +500,8 @@ def blocks(n: int) -> list[tuple[int, int, int]]:
 
 def run_batch(law: Any, loop: tuple[Any, ...], ideal: bool, options: tuple[Any, ...],
               abandon: tuple[Any, ...], acc: Any, div_step: Any, stop_step: Any,
-              trace_y: Any, trace_u: Any, sources: tuple[Any, Any] = SHARED_DELAY) -> None:
+              trace_y: Any, trace_u: Any, sources: tuple[Any, Any] = SHARED_DELAY,
+              detail: tuple[bool, bool] = (True, True)) -> None:
     """Simulate every row of ``law`` (n, 7); fill acc (n, 10), div_step (n,),
     stop_step (n,) and the traces.
 
@@ -479,7 +511,8 @@ def run_batch(law: Any, loop: tuple[Any, ...], ideal: bool, options: tuple[Any, 
     ``Simulator``), ``abandon`` the early-abandoning arguments (thresholds,
     accumulator columns and weights of the running cost, check interval), and
     ``sources`` which delay table row each candidate starts at and whether it
-    moves one row per step (``SHARED_DELAY``: row 0 for all).
+    moves one row per step (``SHARED_DELAY``: row 0 for all). ``detail`` is what
+    ``switches`` gives for the accumulator columns the caller needs.
     """
     pphi, p_g0, p_g1, p_c, p_ca, p_cb, p_m, p_frac, predictor, *model = loop
     nx = p_c.shape[0]
@@ -488,5 +521,5 @@ def run_batch(law: Any, loop: tuple[Any, ...], ideal: bool, options: tuple[Any, 
     for lanes, first, count in blocks(law.shape[0]):
         args = (bool(ideal), first, count, law, *plant, *model, *options, *abandon,
                 acc, div_step, stop_step, trace_y, trace_u)
-        constants = (nx, nm, lanes, bool(predictor))
+        constants = (nx, nm, lanes, bool(predictor), *(bool(d) for d in detail))
         _specialization(constants, args)(*constants, *args)

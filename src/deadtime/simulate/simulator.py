@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any, NamedTuple
 
@@ -17,6 +17,7 @@ from deadtime.simulate.kernel import (
     VECTOR_LANES,
     matrix_coefficients,
     run_batch,
+    switches,
 )
 from deadtime.simulate.scenario import Scenario
 from deadtime.structures.base import CW, KD, Structure
@@ -210,17 +211,21 @@ class Simulator:
             end = k_dist
         return start, end
 
-    def run(self, gains: ArrayLike, *, trace: bool = False,
-            abandon: Abandon | None = None) -> KernelOutput:
+    def run(self, gains: ArrayLike, *, trace: bool = False, abandon: Abandon | None = None,
+            columns: Collection[int] | None = None) -> KernelOutput:
         """Simulate all gains (n, d) of the structure in one compiled call.
 
         With ``abandon`` a candidate stops as soon as its running cost exceeds its
         threshold (``stop_step`` says where); the others run exactly as without.
+        ``columns``: the accumulator columns the caller needs (None: all); the
+        kernel may skip others (they are NaN then), which makes a step cheaper,
+        and those it gives are the same to the last bit.
         """
-        return self._run(gains, trace, abandon, self._statics[0], SHARED_DELAY)
+        return self._run(gains, trace, abandon, self._statics[0], SHARED_DELAY, columns)
 
     def _run(self, gains: ArrayLike, trace: bool, abandon: Abandon | None,
-             loop: tuple[Any, ...], sources: tuple[Any, Any]) -> KernelOutput:
+             loop: tuple[Any, ...], sources: tuple[Any, Any],
+             outputs: Collection[int] | None = None) -> KernelOutput:
         law = np.ascontiguousarray(self.structure.law(gains))
         if self.structure.derivative == "ideal" and (law[:, CW] != 0.0).any():
             raise DeadtimeError("a derivative set-point weight needs derivative='filtered'")
@@ -252,7 +257,8 @@ class Simulator:
             args = (np.ascontiguousarray(abandon.thresholds, dtype=float),
                     np.ascontiguousarray(columns, dtype=np.int64),
                     np.ascontiguousarray(weights, dtype=float), ABANDON_CHECK)
-        run_batch(law, loop, ideal, options, args, acc, div, stop, ty, tu, sources)
+        run_batch(law, loop, ideal, options, args, acc, div, stop, ty, tu, sources,
+                  switches(None if trace else outputs))
         if trace:
             for i in np.flatnonzero(div >= 0):
                 ty[i, div[i]:] = np.nan
@@ -317,14 +323,15 @@ class DelayLanes:
                    and replace(sim.scenario, plant_delay=None) == bare
                    for sim in simulators[1:])
 
-    def run(self, gains: ArrayLike, which: ArrayLike,
-            abandon: Abandon | None = None) -> KernelOutput:
-        """Row i of gains (n, d) at the delay of ``simulators[which[i]]``."""
+    def run(self, gains: ArrayLike, which: ArrayLike, abandon: Abandon | None = None,
+            columns: Collection[int] | None = None) -> KernelOutput:
+        """Row i of gains (n, d) at the delay of ``simulators[which[i]]`` (``columns`` as
+        in ``Simulator.run``)."""
         index = np.asarray(which, dtype=np.int64)
         if index.ndim != 1 or np.any(index < 0) or np.any(index >= len(self.simulators)):
             raise ValueError("which must be indices of the simulators, one per row")
         return self.simulators[0]._run(gains, False, abandon, self._loop,
-                                       (self._rows[index], self._varying[index]))
+                                       (self._rows[index], self._varying[index]), columns)
 
 
 def kernel_key(plant: Plant, structure: Structure) -> tuple[int, int, bool]:
@@ -334,14 +341,15 @@ def kernel_key(plant: Plant, structure: Structure) -> tuple[int, int, bool]:
     return plant.order, model.order if uses else plant.order, uses
 
 
-def warm_kernels(job: tuple[Plant, Structure, int]) -> None:
-    """Compile (or load from the disk cache) the kernel code a loop uses for n candidates.
+def warm_kernels(job: tuple[Plant, Structure, int, Collection[int] | None]) -> None:
+    """Compile (or load from the disk cache) the kernel code a loop uses for n candidates
+    that need these accumulator columns (None: all).
 
     A study maps this over its distinct loops before its runs, so that its
     workers compile different specializations side by side instead of each
     compiling all of them (about 4 s each), then find them in the cache.
     """
-    plant, structure, n = job
+    plant, structure, n, columns = job
     sim = Simulator(plant, structure, Scenario(t_final=0.05, dt=0.01, disturbance_time=0.02))
     low, high = np.array(structure.bounds).T
-    sim.run(structure.expand(np.tile((low + high) / 2.0, (n, 1))))
+    sim.run(structure.expand(np.tile((low + high) / 2.0, (n, 1))), columns=columns)
