@@ -343,3 +343,79 @@ def test_absurd_gains_cover_nothing_and_get_a_clear_error_for_their_interval(kd:
     assert coverage.share[0] == 0.0 and coverage.roots[0] == -1
     with pytest.raises(DeadtimeError, match="far too large"):
         stability_interval(G2, structure, gains)
+
+
+def _walked_coverage(count0, w, phase, direction, horizon, low, high):
+    """coverage_of's definition, in Python: every crossing delay up to the horizon,
+    sorted, and the root count walked along them segment by segment."""
+    from bisect import bisect_right
+
+    items = []
+    for wi, ph, d in zip(w.tolist(), phase.tolist(), direction.tolist(), strict=True):
+        for k in range(0 if ph <= 0.0 else 1,
+                       math.floor((horizon * wi + ph) / (2.0 * math.pi)) + 1):
+            items.append(((2.0 * math.pi * k - ph) / wi, d))
+    items.sort(key=lambda item: item[0])
+    starts = [0.0] + [d for d, _ in items]
+    counts = [0]
+    for _, d in items:
+        counts.append(counts[-1] + 2 * d)
+    offset = count0 - counts[bisect_right(starts, 0.0) - 1]
+    counts = [c + offset for c in counts]
+    roots = counts[bisect_right(starts, low) - 1]
+    ends = [*starts[1:], max(horizon, high)]
+    if high <= low:
+        share = 1.0 if roots == 0 and all(d != low for d, _ in items) else 0.0
+    else:
+        stable = 0.0
+        for s, e, c in zip(starts, ends, counts, strict=True):
+            if c == 0:
+                stable += max(min(e, high) - max(s, low), 0.0)
+        share = stable / (high - low)
+    gap = 0.0
+    if share == 0.0:
+        gap = math.inf
+        for s, e, c in zip(starts, [*starts[1:], horizon], counts, strict=True):
+            if c == 0 and e > s:
+                gap = min(gap, low - e) if e <= low else (
+                    min(gap, s - high) if s >= high else 0.0)
+    return share, gap, roots
+
+
+def test_coverage_from_the_range_alone_equals_the_walk_of_every_crossing() -> None:
+    # coverage_of reads only the crossing delays up to the range's end when part of
+    # the range is stable; share, gap and roots must be those of the walk along every
+    # delay up to the horizon, to the last bit: tuned and random candidates, and ranges
+    # that start, end or sit exactly at a crossing delay, or hold none.
+    from deadtime.analysis.delay_kernels import coverage_of
+    from deadtime.analysis.delay_stability import _count_at_zero, _crossing_frequencies
+
+    compared = partly = 0
+    for plant in (G1, G2, get_plant("exp(-2s)/(s(s+1)^2)")):
+        for key in ("pipd", "sp-pipd", "msp-pipd"):
+            structure = make_structure(key, derivative="filtered")
+            rng = np.random.default_rng(8)
+            low, high = np.array(structure.bounds).T
+            full = structure.expand(low + (high - low) * rng.random((20, len(low))) ** 2)
+            terms = CharacteristicTerms(plant, structure, full)
+            found = _crossing_frequencies(terms)
+            theta = plant.delay
+            for i in range(terms.size):
+                w, phase, direction = found[i]
+                count0 = _count_at_zero(terms, i)[0]
+                delays = sorted((2 * math.pi * k - p) / f for f, p in zip(w, phase, strict=True)
+                                for k in range(0 if p <= 0 else 1, 3))
+                edges = [(d, d + 0.5) for d in delays[:2]] + [(d - 0.5, d) for d in delays[:2]]
+                edges += [(d, d) for d in delays[:1]]
+                for lo, hi in [(0.8 * theta, 1.2 * theta), (theta, theta),
+                               (0.5 * theta, 2.0 * theta), *edges]:
+                    if lo <= 0.0:
+                        continue
+                    horizon = 3.0 * max(hi, theta)
+                    ours = coverage_of(count0, w, phase, direction, horizon, lo, hi)
+                    reference = _walked_coverage(count0, w, phase, direction, horizon, lo, hi)
+                    assert (float(ours[0]), float(ours[1]), int(ours[2])) == reference, (
+                        plant, key, i, lo, hi)
+                    compared += 1
+                    partly += 0.0 < reference[0] < 1.0
+    assert compared >= 700 and partly >= 50

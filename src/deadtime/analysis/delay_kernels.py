@@ -310,6 +310,59 @@ def walk_to(count, w, phase, direction, delay):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True)
+def _share_within(count_at_zero, w, phase, direction, horizon, low, high):  # type: ignore[no-untyped-def]
+    """``coverage_of``'s share and roots at ``low`` (0 < low ≤ high < horizon) from the
+    crossing delays up to ``high`` alone: the roots at low are the count at 0 walked
+    through the delays in (0, low] (in any order: a sum of integers), and the share
+    sums the stable segments' lengths between the delays in (low, high), sorted, as
+    ``coverage_of`` does (the segments it adds outside the range add exact zeros), so
+    both are the same to the last bit without listing the delays up to the horizon."""
+    roots = count_at_zero
+    inside = False
+    n_in = 0
+    for i in range(w.shape[0]):
+        first = 0 if phase[i] <= 0.0 else 1
+        last = math.floor((horizon * w[i] + phase[i]) / (2.0 * math.pi))
+        for k in range(first, last + 1):
+            delay = (2.0 * math.pi * k - phase[i]) / w[i]  # as crossing_delays has it
+            if delay > high:
+                break
+            if delay <= low:
+                roots += 2 * direction[i] if delay > 0.0 else 0
+                inside |= delay == low
+            elif delay < high:
+                n_in += 1
+    if high <= low:  # one delay: stable there, and not at a crossing
+        return (1.0 if roots == 0 and not inside else 0.0), roots
+    delays = np.empty(n_in)
+    dirs = np.empty(n_in, dtype=np.int64)
+    n = 0
+    for i in range(w.shape[0]):
+        first = 0 if phase[i] <= 0.0 else 1
+        last = math.floor((horizon * w[i] + phase[i]) / (2.0 * math.pi))
+        for k in range(first, last + 1):
+            delay = (2.0 * math.pi * k - phase[i]) / w[i]
+            if delay >= high:
+                break
+            if delay > low:
+                delays[n] = delay
+                dirs[n] = direction[i]
+                n += 1
+    order = np.argsort(delays, kind="mergesort")
+    count = roots
+    start = low
+    stable = 0.0
+    for j in order:
+        if count == 0:
+            stable += max(min(delays[j], high) - max(start, low), 0.0)
+        count += 2 * dirs[j]
+        start = delays[j]
+    if count == 0:
+        stable += max(high - max(start, low), 0.0)
+    return stable / (high - low), roots
+
+
+@njit(cache=True)
 def coverage_of(count_at_zero, w, phase, direction, horizon, low, high):  # type: ignore[no-untyped-def]
     """(stable share of [low, high], distance from it to the nearest stable delay in
     [0, horizon] when none of it is stable (inf: none; 0 otherwise), roots at ``low``)
@@ -317,6 +370,10 @@ def coverage_of(count_at_zero, w, phase, direction, horizon, low, high):  # type
     gap inf, roots −1 when they are too many to walk)."""
     if crossing_count(w, phase, horizon) > MAX_CROSSING_DELAYS:
         return 0.0, np.inf, -1
+    if 0.0 < low <= high < horizon:  # only the gap needs the delays beyond the range
+        share, roots = _share_within(count_at_zero, w, phase, direction, horizon, low, high)
+        if share > 0.0:
+            return share, 0.0, roots
     delays, _, dirs = crossing_delays(w, phase, direction, horizon)
     m = delays.shape[0]
     starts = np.empty(m + 1)  # segment starts: 0, then every crossing delay
