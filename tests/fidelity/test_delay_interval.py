@@ -419,3 +419,57 @@ def test_coverage_from_the_range_alone_equals_the_walk_of_every_crossing() -> No
                     compared += 1
                     partly += 0.0 < reference[0] < 1.0
     assert compared >= 700 and partly >= 50
+
+
+def _libm_scan(a0, a1, b0, model_delay, w_k):
+    """scan_crossings with every point's g from libm's cos and sin (``_parts``)."""
+    import cmath
+
+    from deadtime.analysis.delay_kernels import LADDER, _illinois, _log_ratio, _parts, _scan_points
+    from deadtime.analysis.delay_stability import _BAND_MARGIN
+
+    points, _ = _scan_points(a0, a1, b0, model_delay, w_k, LADDER, _BAND_MARGIN)
+    g = []
+    for w in points.tolist():
+        ra, ia, rb, ib = _parts(a0, a1, b0, model_delay, w)
+        g.append((ra * ra + ia * ia) - (rb * rb + ib * ib))
+    found = []
+    for i in range(len(points) - 1):
+        if np.sign(g[i]) * np.sign(g[i + 1]) < 0.0:
+            left, right = float(points[i]), float(points[i + 1])
+            f_left = _log_ratio(a0, a1, b0, model_delay, left)
+            f_right = _log_ratio(a0, a1, b0, model_delay, right)
+            root = (_illinois(a0, a1, b0, model_delay, left, right, f_left, f_right)
+                    if np.sign(f_left) * np.sign(f_right) < 0.0
+                    else (left if abs(f_left) <= abs(f_right) else right))
+            ra, ia, rb, ib = _parts(a0, a1, b0, model_delay, root)
+            found.append((root, cmath.phase(-complex(ra, ia) / complex(rb, ib)),
+                          1 if g[i] < 0.0 else -1))
+    return found
+
+
+def test_the_scan_s_tabled_phases_give_libm_s_crossings_to_the_last_bit() -> None:
+    # The fine points read cos and sin of their phase from tables and fall back on
+    # libm near g = 0: every crossing (ω, phase, direction) must be the one a scan
+    # with libm's values at every point finds.
+    from deadtime.analysis.delay_kernels import LADDER, scan_crossings
+    from deadtime.analysis.delay_stability import _BAND_MARGIN
+
+    compared = crossings = 0
+    for plant in (G1, G2, get_plant("exp(-0.5s)/((s-1)(s+2)(s+3))"),
+                  get_plant("exp(-2s)/(s(s+1)^2)")):
+        for key in ("sp-pipd", "msp-pipd"):
+            structure = make_structure(key, model_plant=plant)
+            rng = np.random.default_rng(9)
+            low, high = np.array(structure.bounds).T
+            full = structure.expand(low + (high - low) * rng.random((15, len(low))) ** 2)
+            terms = CharacteristicTerms(plant, structure, full)
+            for i in np.flatnonzero(terms.retarded):
+                w_k = terms.tail(int(i))[0]
+                args = (terms.a0[i], terms.a1[i], terms.b0[i], terms.model_delay)
+                w, phase, direction = scan_crossings(*args, w_k, LADDER, _BAND_MARGIN)
+                ours = list(zip(w.tolist(), phase.tolist(), direction.tolist(), strict=True))
+                assert ours == _libm_scan(*args, w_k), (plant, key, i)
+                compared += 1
+                crossings += len(ours)
+    assert compared >= 100 and crossings >= 500

@@ -29,6 +29,15 @@ from deadtime.errors import DeadtimeError
 # The fixed log ladder, 1e-6 to 1e12 rad/s (ω_K above it is refused by the caller).
 LADDER = 10.0 ** (np.arange(-600, 1201) / 100.0)
 FINE_STEPS_PER_RIPPLE = 64  # a step of π/(32 θm): 64 points per period 2π/θm
+# The fine point k·step has the phase ω·θm = k·2π/64: its cos and sin repeat with k
+# and are read from these tables (see ``scan_crossings``).
+FINE_COS = np.cos(np.arange(FINE_STEPS_PER_RIPPLE) * (2.0 * np.pi / FINE_STEPS_PER_RIPPLE))
+FINE_SIN = np.sin(np.arange(FINE_STEPS_PER_RIPPLE) * (2.0 * np.pi / FINE_STEPS_PER_RIPPLE))
+# |g(tabled) − g(libm)| ≤ 32ε(1 + ω·θm)·S at a fine point (the phase computed as
+# fl(fl(step·k)·θm) is within 4.4ε·ω·θm of k·2π/64, both trig values within an ulp;
+# S = (|Re A0| + |Im A0| + |Re A1| + |Im A1|)² + |B0|²): a point whose tabled g is
+# within this many ε(1 + ω·θm)·S of zero is recomputed with libm (8× that bound).
+_TABLE_GUARD = 256.0 * np.finfo(np.float64).eps
 _ILLINOIS_STEPS = 30
 _ILLINOIS_TOL = 1e-12
 # Fine scan steps walked at most (a crossing scan up to ω_K with model delay θm may
@@ -125,7 +134,8 @@ def within_reach(w_k, model_delay, ladder):  # type: ignore[no-untyped-def]
 def _scan_points(a0, a1, b0, model_delay, w_k, ladder, margin):  # type: ignore[no-untyped-def]
     """The points walked: the flagged ladder cells' ends and the fine steps inside,
     from the last ladder point below which no crossing can be (with integral action
-    A(0) = 0 < |B(0)|: usually several decades of the ladder) up to ω_K."""
+    A(0) = 0 < |B(0)|: usually several decades of the ladder) up to ω_K; and each
+    point's fine step index k (the point is k·step), −1 for a ladder point."""
     n_log = np.searchsorted(ladder, w_k)  # log points below ω_K, then ω_K itself
     first = 0  # the bounds are monotone in ω: bisect for the last ladder point they clear
     top = n_log
@@ -160,6 +170,7 @@ def _scan_points(a0, a1, b0, model_delay, w_k, ladder, margin):  # type: ignore[
                 total += max(math.floor(coarse[c + 1] / step)
                              - math.ceil(coarse[c] / step) + 1, 0)
     points = np.empty(total)
+    index = np.empty(total, dtype=np.int64)
     n = 0
     for c in range(size - 1):
         if not (flag[c] or flag[c + 1]):
@@ -167,26 +178,51 @@ def _scan_points(a0, a1, b0, model_delay, w_k, ladder, margin):  # type: ignore[
         lo, hi = coarse[c], coarse[c + 1]
         if n == 0 or lo > points[n - 1]:
             points[n] = lo
+            index[n] = -1
             n += 1
         if fine:
             for k in range(math.ceil(lo / step), math.floor(hi / step) + 1):
                 w = step * k
                 if w > points[n - 1] and w < hi:
                     points[n] = w
+                    index[n] = k
                     n += 1
         points[n] = hi
+        index[n] = -1
         n += 1
-    return points[:n]
+    return points[:n], index[:n]
 
 
 @njit(cache=True, error_model="numpy")
 def scan_crossings(a0, a1, b0, model_delay, w_k, ladder, margin):  # type: ignore[no-untyped-def]
-    """(ω, arg(−A/B), direction) of every crossing of one candidate below ω_K."""
-    points = _scan_points(a0, a1, b0, model_delay, w_k, ladder, margin)
+    """(ω, arg(−A/B), direction) of every crossing of one candidate below ω_K.
+
+    Only the sign of g = |A|² − |B|² at the points is used (the crossings are refined
+    from libm values): at a fine point g uses the tabled cos and sin of its phase
+    (libm's are 2/3 of a point's cost), and is recomputed with libm's where it is
+    within the tables' error bound of zero, so every sign, and every crossing, is
+    what libm's cos and sin give."""
+    points, index = _scan_points(a0, a1, b0, model_delay, w_k, ladder, margin)
     g = np.empty(points.shape[0])  # |A|² − |B|²: the sign of log|A| − log|B|, no logs
     for i in range(points.shape[0]):
-        ra, ia, rb, ib = _parts(a0, a1, b0, model_delay, points[i])
-        g[i] = (ra * ra + ia * ia) - (rb * rb + ib * ib)
+        w = points[i]
+        k = index[i]
+        if k < 0:
+            ra, ia, rb, ib = _parts(a0, a1, b0, model_delay, w)
+            g[i] = (ra * ra + ia * ia) - (rb * rb + ib * ib)
+            continue
+        r0, i0 = _at_jw(a0, w)
+        r1, i1 = _at_jw(a1, w)
+        rb, ib = _at_jw(b0, w)
+        c, sn = FINE_COS[k % FINE_STEPS_PER_RIPPLE], -FINE_SIN[k % FINE_STEPS_PER_RIPPLE]
+        ra, ia = r0 + (r1 * c - i1 * sn), i0 + (r1 * sn + i1 * c)
+        value = (ra * ra + ia * ia) - (rb * rb + ib * ib)
+        size = abs(r0) + abs(i0) + abs(r1) + abs(i1)
+        if abs(value) <= _TABLE_GUARD * (1.0 + w * model_delay) * (size * size
+                                                                    + rb * rb + ib * ib):
+            ra, ia, rb, ib = _parts(a0, a1, b0, model_delay, w)
+            value = (ra * ra + ia * ia) - (rb * rb + ib * ib)
+        g[i] = value
     found = 0
     for i in range(points.shape[0] - 1):
         if np.sign(g[i]) * np.sign(g[i + 1]) < 0.0:
