@@ -131,7 +131,8 @@ def test_a_study_warms_one_job_per_kernel_specialization() -> None:
         and j[3] is not None)
     # In a full test run this specialization is compiled already: forget it first, so
     # that only the warm-up can bring it back.
-    key = (2, 2, 1, True, False, False)  # orders, lanes, predictor, moments, window
+    # orders, lanes, predictor, ideal derivative, moments, window
+    key = (2, 2, 1, True, structure.derivative == "ideal", False, False)
     kernel._ENTRY_POINTS.pop(key, None)
     warm_kernels((plant, structure, n, columns))
     assert key in kernel._ENTRY_POINTS

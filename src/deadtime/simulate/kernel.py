@@ -30,8 +30,8 @@ run, and its partial cost is a lower bound of the full one.
 Layout (why it is fast): candidates are simulated in blocks of ``lanes`` side by
 side, and one step of one candidate is a single pass of straight-line code over
 a table ``S[row, lane]`` that holds every per-candidate quantity. The plant and
-model orders, the lane count, whether there is a predictor and which outputs
-beyond IAE and ∫|u| a call needs (``switches``) are compile-time
+model orders, the lane count, whether there is a predictor, the derivative's form
+and which outputs beyond IAE and ∫|u| a call needs (``switches``) are compile-time
 constants (one specialization per combination, cached on disk), so the small
 matrix products unroll and the lane loop is the innermost loop, which the
 compiler vectorizes. Each lane reads its plant delay (Γ0, Γ1, whole samples m)
@@ -123,11 +123,12 @@ def _wrap(i, length):  # type: ignore[no-untyped-def]
 
 @njit(cache=True, error_model="numpy")
 def _simulate(  # type: ignore[no-untyped-def]
-    # compile-time constants: orders, lanes per block, predictor or not, and whether
-    # to compute the other integrals and the step-response figures (``switches``)
-    nx, nm, lanes, predictor, moments, window,
-    # ideal (True) or filtered derivative; the candidates law[first:first + count]
-    ideal, first, count, law,
+    # compile-time constants: orders, lanes per block, predictor or not, ideal (True)
+    # or filtered derivative, and whether to compute the other integrals and the
+    # step-response figures (``switches``)
+    nx, nm, lanes, predictor, ideal, moments, window,
+    # the candidates law[first:first + count]
+    first, count, law,
     # plant: Φ (row-major, see ``matrix_coefficients``), Γ0, Γ1, C, CA, CB, m, fractional;
     # Γ0, Γ1, m, fractional are tables of delays (rows), and candidate i reads row
     # src_row[i] (+ k at step k when src_varying[i]: a time-varying delay, K + 1 rows);
@@ -151,6 +152,7 @@ def _simulate(  # type: ignore[no-untyped-def]
     literally(nm)
     literally(lanes)
     literally(predictor)
+    literally(ideal)
     literally(moments)
     literally(window)
     XP = STATES  # plant states
@@ -314,8 +316,8 @@ def _simulate(  # type: ignore[no-untyped-def]
                 e = r - yf
                 e2 = pred * (ymeas - ymd)
                 base = kpr * r - kpy * yf + ki * integ - kc1 * ym
-                # both derivative forms, then a select: a branch would stop the
-                # vectorizer, and one compiled kernel serves both
+                # both derivative forms, then a select on the compile-time constant:
+                # the form not taken is dead code (the filtered one has a division)
                 q = (dq + c_now * (d - kc2 * e2) + c1 * S[V1, j] + c0 * S[V0, j]
                      + pred * (qm - cm1 * S[W1, j] - cm0 * S[W0, j]))
                 inv_now = S[INV_NOW, j]
@@ -519,7 +521,7 @@ def run_batch(law: Any, loop: tuple[Any, ...], ideal: bool, options: tuple[Any, 
     nm = model[4].shape[0]  # the model's C
     plant = (pphi, p_g0, p_g1, p_c, p_ca, p_cb, p_m, p_frac, *sources)
     for lanes, first, count in blocks(law.shape[0]):
-        args = (bool(ideal), first, count, law, *plant, *model, *options, *abandon,
+        args = (first, count, law, *plant, *model, *options, *abandon,
                 acc, div_step, stop_step, trace_y, trace_u)
-        constants = (nx, nm, lanes, bool(predictor), *(bool(d) for d in detail))
+        constants = (nx, nm, lanes, bool(predictor), bool(ideal), *(bool(d) for d in detail))
         _specialization(constants, args)(*constants, *args)

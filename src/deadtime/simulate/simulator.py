@@ -20,7 +20,7 @@ from deadtime.simulate.kernel import (
     switches,
 )
 from deadtime.simulate.scenario import Scenario
-from deadtime.structures.base import CW, KD, Structure
+from deadtime.structures.base import CW, Structure
 
 FloatArray = NDArray[np.float64]
 
@@ -241,7 +241,9 @@ class Simulator:
         div = np.empty(n, dtype=np.int64)
         ty, tu = (np.zeros((n, steps + 1)), np.zeros((n, steps + 1))) if trace else _NO_TRACE
         options = self._statics[1]
-        ideal = self.structure.derivative == "ideal" and bool((law[:, KD] != 0.0).any())
+        # (a compile-time constant of the kernel: a row with Kd = 0 gives the same bits
+        # either way, so it is the structure's alone)
+        ideal = self.structure.derivative == "ideal"
         stop = np.empty(n, dtype=np.int64)
         if abandon is None:
             args = (_NO_THRESHOLDS, _NO_COLUMNS, _NO_WEIGHTS, 1)
