@@ -231,7 +231,11 @@ def render(job: tuple[StudyResult, list[FigureJob], Path]) -> dict[str, list[Pat
     """Draw and save some of the figures (a worker's share); skips figures without data."""
     result, jobs, folder = job
     out = {}
-    with one_blas_thread():  # the other workers draw too
+    # Titles at a fixed height: matplotlib's automatic placement measures every tick
+    # label once more on each save, only to move a title clear of ticks on top or an
+    # offset text, which these figures do not have (a quarter of the save time;
+    # the images are the same pixel for pixel).
+    with one_blas_thread(), rc_context({"axes.titley": 1.0}):  # the other workers draw too
         for stem, builder, args in jobs:
             fig = BUILDERS[builder](result, *args)  # type: ignore[operator]
             if fig is not None:
