@@ -260,11 +260,11 @@ class BatchCost:
         columns, weights = self._abandoning
         return Abandon(np.asarray(thresholds, dtype=float), columns, weights)
 
-    def score(self, out: KernelOutput,
-              abandoning: bool) -> tuple[FloatArray, NDArray[np.bool_]]:
+    def score(self, out: KernelOutput, abandoning: bool,
+              count: bool = True) -> tuple[FloatArray, NDArray[np.bool_]]:
         """F of the candidates of a kernel run of this cost's loop, and which were
         abandoned (run with thresholds): their value is the running cost, a lower
-        bound of F above the threshold."""
+        bound of F above the threshold. ``count``: add them to this cost's ``log``."""
         if self.objective.uses_accumulators_only:
             value = self.objective.combine_accumulators(out, self.scenario, self._base)
         else:
@@ -274,7 +274,8 @@ class BatchCost:
         stopped = np.zeros(n, dtype=bool)
         if abandoning and out.stop_step is not None:
             stopped = out.stop_step >= 0
-            self.log.count(n, out.stop_step, self.scenario.steps + 1)
+            if count:
+                self.log.count(n, out.stop_step, self.scenario.steps + 1)
             if stopped.any():
                 columns, weights = self._abandoning
                 lower = np.zeros(n)

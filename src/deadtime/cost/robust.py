@@ -104,6 +104,16 @@ class RobustCost:
         out = yield KernelCall(self._lanes, np.tile(self.structure.expand(x), (len(which), 1)),
                                np.repeat(np.asarray(which, dtype=np.int64), n), abandon,
                                pool, first.objective.columns)
+        if first.objective.uses_accumulators_only:
+            # F row by row from the integrals, which the lanes' members share (the
+            # same objective and scenario but for the delay): one scoring for all
+            # rows; each member's abandoning log counts its own rows
+            flat, flat_stopped = first.score(out, abandon is not None, count=False)
+            if abandon is not None and out.stop_step is not None:
+                for j, m in enumerate(which):
+                    self.members[m].log.count(n, out.stop_step[j * n:(j + 1) * n],
+                                              first.scenario.steps + 1)
+            return flat.reshape(len(which), n), flat_stopped.reshape(len(which), n)
         values, stopped = np.zeros((len(which), n)), np.zeros((len(which), n), dtype=bool)
         for j, m in enumerate(which):
             rows = slice(j * n, (j + 1) * n)
@@ -328,14 +338,14 @@ class GuaranteedRobustCost:
             coverage = yield CoverageCall(self.plant, self.structure,
                                           self.structure.expand(x[idx]), *self._range)
             covered = coverage.share == 1.0
-            penalty = self.penalty(coverage)
             simulated = ~np.isnan(out[idx])
             todo = idx[covered & ~simulated]
             if todo.size:
                 sub = None if thresholds is None else np.asarray(thresholds, float)[todo]
                 out[todo] = (yield from self._members.scored_plan(x[todo], sub, self._order))[0]
-            out[idx[~covered]] = penalty[~covered]
-            self.log.rejected += int((~covered).sum())
+            if not covered.all():
+                out[idx[~covered]] = self.penalty(coverage)[~covered]
+                self.log.rejected += int((~covered).sum())
         self.log.evaluated += n
         return out
 
