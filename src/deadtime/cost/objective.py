@@ -132,6 +132,8 @@ class Objective:
         for name, w in self.weights.items():
             total += w * out.acc[:, ACCUMULATED[name]]
         diverged = out.div_step >= 0
+        if not diverged.any():
+            return total
         return _penalize(total, diverged, np.where(diverged, out.div_step * scenario.dt, np.nan),
                          scenario, base)
 
@@ -191,6 +193,10 @@ class BatchCost:
     _base: float = field(init=False, repr=False, compare=False)
     _abandoning: tuple[NDArray[np.int64], FloatArray] = field(init=False, repr=False,
                                                               compare=False)
+    # the objective's kernel outputs and whether they are integrals only, built once
+    # (a sequential optimizer's run asks for them at every evaluation)
+    _columns: frozenset[int] | None = field(init=False, repr=False, compare=False)
+    _integrals_only: bool = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if self.scenario.reference == 0.0 and any(
@@ -200,6 +206,8 @@ class BatchCost:
         object.__setattr__(self, "_sim", Simulator(self.plant, self.structure, self.scenario))
         object.__setattr__(self, "_base", self.objective.penalty_base(self.scenario))
         object.__setattr__(self, "_abandoning", self.objective.abandoning)
+        object.__setattr__(self, "_columns", self.objective.columns)
+        object.__setattr__(self, "_integrals_only", self.objective.uses_accumulators_only)
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -236,7 +244,7 @@ class BatchCost:
         once per candidate, and the Python around a call is a share of its time."""
         full = self.structure.expand(np.atleast_2d(free))
         abandon = self.abandon(thresholds)
-        return self.score(self._sim.run(full, abandon=abandon, columns=self.objective.columns),
+        return self.score(self._sim.run(full, abandon=abandon, columns=self._columns),
                           abandon is not None)
 
     def plan(self, free: ArrayLike, thresholds: ArrayLike | None = None) -> Plan[FloatArray]:
@@ -250,7 +258,7 @@ class BatchCost:
         """``evaluate`` as a plan (its kernel call in ``pool``, see ``KernelCall``)."""
         abandon = self.abandon(thresholds)
         out = yield KernelCall(self._sim, self.structure.expand(np.atleast_2d(free)),
-                               abandon=abandon, pool=pool, columns=self.objective.columns)
+                               abandon=abandon, pool=pool, columns=self._columns)
         return self.score(out, abandon is not None)
 
     def abandon(self, thresholds: ArrayLike | None) -> Abandon | None:
@@ -265,7 +273,7 @@ class BatchCost:
         """F of the candidates of a kernel run of this cost's loop, and which were
         abandoned (run with thresholds): their value is the running cost, a lower
         bound of F above the threshold. ``count``: add them to this cost's ``log``."""
-        if self.objective.uses_accumulators_only:
+        if self._integrals_only:
             value = self.objective.combine_accumulators(out, self.scenario, self._base)
         else:
             value = self.objective.combine(Metrics.from_kernel(out, self._sim), self.scenario,

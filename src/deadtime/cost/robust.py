@@ -103,8 +103,8 @@ class RobustCost:
         abandon = first.abandon(None if budgets is None else np.tile(budgets, len(which)))
         out = yield KernelCall(self._lanes, np.tile(self.structure.expand(x), (len(which), 1)),
                                np.repeat(np.asarray(which, dtype=np.int64), n), abandon,
-                               pool, first.objective.columns)
-        if first.objective.uses_accumulators_only:
+                               pool, first._columns)
+        if first._integrals_only:
             # F row by row from the integrals, which the lanes' members share (the
             # same objective and scenario but for the delay): one scoring for all
             # rows; each member's abandoning log counts its own rows

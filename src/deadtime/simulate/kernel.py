@@ -55,7 +55,8 @@ an unstable plant's modes cancel in y − ymd exactly.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Collection
+from collections.abc import Callable
+from functools import lru_cache
 from typing import Any
 
 import llvmlite.binding as llvm  # type: ignore[import-untyped]
@@ -479,7 +480,8 @@ def _specialization(constants: tuple[Any, ...], args: tuple[Any, ...]) -> Callab
 SHARED_DELAY = (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.bool_))
 
 
-def switches(columns: Collection[int] | None) -> tuple[bool, bool]:
+@lru_cache(maxsize=64)  # called per kernel call with a cost's own (frozen) set
+def switches(columns: frozenset[int] | None) -> tuple[bool, bool]:
     """(moments, window): the groups a call must compute to fill ``columns`` of the
     accumulators (None: all of them)."""
     if columns is None:

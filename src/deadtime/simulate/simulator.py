@@ -260,7 +260,7 @@ class Simulator:
                     np.ascontiguousarray(columns, dtype=np.int64),
                     np.ascontiguousarray(weights, dtype=float), ABANDON_CHECK)
         run_batch(law, loop, ideal, options, args, acc, div, stop, ty, tu, sources,
-                  switches(None if trace else outputs))
+                  switches(None if trace or outputs is None else frozenset(outputs)))
         if trace:
             for i in np.flatnonzero(div >= 0):
                 ty[i, div[i]:] = np.nan

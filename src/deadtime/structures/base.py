@@ -119,12 +119,12 @@ class Structure:
     def expand(self, free: ArrayLike) -> FloatArray:
         """Free gains (n, d_free) → all gains (n, d) with the fixed ones filled in."""
         x = np.asarray(free, dtype=float)
-        if x.ndim != 2 or x.shape[1] != len(self.free_names):
+        free_columns, fixed_columns, fixed_values = self._expansion
+        if x.ndim != 2 or x.shape[1] != free_columns.size:
             raise DeadtimeError(
                 f"{self.key}: expected free gains of shape (n, {len(self.free_names)}) "
                 f"for {self.free_names}, got {x.shape}"
             )
-        free_columns, fixed_columns, fixed_values = self._expansion
         full = np.empty((x.shape[0], len(self.gain_names)))
         full[:, free_columns] = x
         full[:, fixed_columns] = fixed_values
