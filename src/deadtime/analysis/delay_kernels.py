@@ -294,12 +294,24 @@ def single_delay_crossings(xs, p, q, g):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True)
+def _crossing_indices(w, phase, horizon):  # type: ignore[no-untyped-def]
+    """The k of the crossing delays (2πk − φ)/ω in [0, horizon] at frequency ω, phase φ:
+    range(first, last + 1)."""
+    return (0 if phase <= 0.0 else 1), math.floor((horizon * w + phase) / (2.0 * math.pi))
+
+
+@njit(cache=True)
+def _crossing_delay(k, w, phase):  # type: ignore[no-untyped-def]
+    """The k-th crossing delay at frequency ω, phase φ: every caller computes it so."""
+    return (2.0 * math.pi * k - phase) / w
+
+
+@njit(cache=True)
 def crossing_count(w, phase, horizon):  # type: ignore[no-untyped-def]
     """How many crossing delays θ = (2πk − φ)/ω lie in [0, horizon]."""
     total = 0
     for i in range(w.shape[0]):
-        first = 0 if phase[i] <= 0.0 else 1
-        last = math.floor((horizon * w[i] + phase[i]) / (2.0 * math.pi))
+        first, last = _crossing_indices(w[i], phase[i], horizon)
         total += max(last - first + 1, 0)
     return total
 
@@ -316,10 +328,9 @@ def crossing_delays(w, phase, direction, horizon):  # type: ignore[no-untyped-de
     dirs = np.empty(total, dtype=np.int64)
     n = 0
     for i in range(w.shape[0]):
-        first = 0 if phase[i] <= 0.0 else 1
-        last = math.floor((horizon * w[i] + phase[i]) / (2.0 * math.pi))
+        first, last = _crossing_indices(w[i], phase[i], horizon)
         for k in range(first, last + 1):
-            delays[n] = (2.0 * math.pi * k - phase[i]) / w[i]
+            delays[n] = _crossing_delay(k, w[i], phase[i])
             freq[n] = w[i]
             dirs[n] = direction[i]
             n += 1
@@ -357,10 +368,9 @@ def _share_within(count_at_zero, w, phase, direction, horizon, low, high):  # ty
     inside = False
     n_in = 0
     for i in range(w.shape[0]):
-        first = 0 if phase[i] <= 0.0 else 1
-        last = math.floor((horizon * w[i] + phase[i]) / (2.0 * math.pi))
+        first, last = _crossing_indices(w[i], phase[i], horizon)
         for k in range(first, last + 1):
-            delay = (2.0 * math.pi * k - phase[i]) / w[i]  # as crossing_delays has it
+            delay = _crossing_delay(k, w[i], phase[i])
             if delay > high:
                 break
             if delay <= low:
@@ -374,10 +384,9 @@ def _share_within(count_at_zero, w, phase, direction, horizon, low, high):  # ty
     dirs = np.empty(n_in, dtype=np.int64)
     n = 0
     for i in range(w.shape[0]):
-        first = 0 if phase[i] <= 0.0 else 1
-        last = math.floor((horizon * w[i] + phase[i]) / (2.0 * math.pi))
+        first, last = _crossing_indices(w[i], phase[i], horizon)
         for k in range(first, last + 1):
-            delay = (2.0 * math.pi * k - phase[i]) / w[i]
+            delay = _crossing_delay(k, w[i], phase[i])
             if delay >= high:
                 break
             if delay > low:
