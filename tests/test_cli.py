@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -140,3 +141,19 @@ def test_importing_deadtime_leaves_the_matplotlib_backend_alone() -> None:
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout
     assert out.strip() == "pdf"
+
+
+def test_a_reader_that_goes_away_ends_the_command_quietly() -> None:
+    # `deadtime ... | head -1`: the pipe closes before the command has printed all it
+    # has; it stops without an error message (before: "deadtime: error: Broken pipe").
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "deadtime.cli", "simulate", "--plant", "G2", "--structure",
+         "msp-pipd", "--gains", G2_HBO, "--t-final", "5"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    assert proc.stdout is not None and proc.stderr is not None
+    proc.stdout.close()  # the reader is gone before the first line
+    with proc.stderr:
+        err = proc.stderr.read().decode()
+    assert proc.wait(timeout=120) == 1
+    assert err == ""

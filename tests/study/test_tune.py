@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +13,10 @@ import pytest
 from deadtime import G2, ModifiedSmithPredictor, Scenario, tune
 from deadtime.cli import main
 from deadtime.cost import BatchCost, Objective
+from deadtime.cost.delay_range import DelayRobustness
+from deadtime.delay.profiles import ConstantDelay, SineDelay
 from deadtime.optimize import HBO
+from deadtime.report.tune import delay_cases, tune_response_figure
 
 
 def test_tune_cli_writes_gains_history_and_figures(tmp_path: Path,
@@ -77,6 +81,72 @@ def test_tune_api_is_reproducible_and_respects_fixed_gains() -> None:
     free = structure.free_from_mapping(a.gains)
     assert cost(free)[0] == a.fun == a.optimization.history.best[-1]
     assert cost.metrics(free).at(0).to_dict() == a.metrics.to_dict()  # NaN → None
+
+
+@pytest.mark.parametrize(("extra", "said"), [
+    ([], ""),
+    (["--robust", "delays=-10%,10%"], " (worst case over the --robust set)"),
+    (["--robust", "delays=-10%,10%", "--aggregate", "mean"], " (mean over the --robust set)"),
+])
+def test_tune_cli_says_what_its_f_is_of(extra: list[str], said: str, tmp_path: Path,
+                                        capsys: pytest.CaptureFixture[str]) -> None:
+    code = main(["tune", "--plant", "G1", "--structure", "pipd", "--optimizer", "random",
+                 "--pop", "4", "--iterations", "1", "--t-final", "20", "--out",
+                 str(tmp_path / "run"), *extra])
+    first = capsys.readouterr().out.splitlines()[0]
+    result = json.loads((tmp_path / "run" / "result.json").read_text())
+    assert code == 0 and first.endswith(f"F = {result['F']:.6g}{said}")
+
+
+def _legend_costs(axes: object) -> dict[str, float]:
+    """Legend label → the F it states (the reference line has none)."""
+    out = {}
+    for line in axes.get_lines():  # type: ignore[attr-defined]
+        label = line.get_label()
+        if ", F = " in label:
+            name, value = label.rsplit(", F = ", 1)
+            out[name] = float(value)
+    return out
+
+
+def test_tune_response_figure_shows_every_delay_a_robust_tuning_covered() -> None:
+    structure = ModifiedSmithPredictor()
+    scenario = Scenario(t_final=40.0, dt=0.02)
+    weights = {"iae": 10.0, "iau": 1.0}
+    sine = SineDelay(5.0, 0.5, 20.0)
+    result = tune(G2, structure, HBO(pop_size=5), scenario=scenario, max_iter=2, seed=3,
+                  objective=Objective(weights=weights), robust_deltas=(-0.2, 0.0, 0.1),
+                  robust_profiles=(sine,))
+    cases = delay_cases(G2, scenario, deltas=(-0.2, 0.0, 0.1), profiles=(sine,))
+    assert [c.plant_delay for _, c in cases] == [ConstantDelay(4.0), ConstantDelay(5.5), sine]
+    fig = tune_response_figure(result, scenario, weights, cases)
+    ax_y, ax_u = fig.axes
+    costs = _legend_costs(ax_y)
+    assert list(costs) == ["nominal θ = 5 s", "θ = 4 s (-20 %)", "θ = 5.5 s (+10 %)",
+                           sine.describe()]
+    # each curve's F is that controller's F at that delay, computed independently ...
+    free = structure.free_from_mapping(result.gains)
+    for (_, delay), stated in zip([(None, None), *[(n, c.plant_delay) for n, c in cases]],
+                                  costs.values(), strict=True):
+        at = scenario if delay is None else replace(scenario, plant_delay=delay)
+        expected = BatchCost(G2, structure, at, Objective(weights=weights))(free)[0]
+        assert stated == pytest.approx(expected, rel=1e-4)  # the label's 5 digits
+    # ... the worst of them is what the tuning minimized (they are its whole set), and
+    # the title says so
+    assert max(costs.values()) == pytest.approx(result.fun, rel=1e-4)
+    assert f"F = {result.fun:.5g}: the worst case" in fig.texts[0].get_text()
+    assert len(ax_u.get_lines()) == 4 and len(ax_y.get_lines()) == 5  # + the reference
+
+
+def test_delay_cases_of_a_delay_range_are_its_ends_and_profiles() -> None:
+    scenario = Scenario(t_final=40.0)
+    robustness = DelayRobustness.parse("-20%:+30%", profiles=(
+        "sine:mean=100%,amplitude=10%,period=30",))
+    cases = delay_cases(G2, scenario, delay_range=robustness)
+    assert [label for label, _ in cases[:2]] == ["θ = 4 s (-20 %)", "θ = 6.5 s (+30 %)"]
+    assert [c.plant_delay for _, c in cases[:2]] == [ConstantDelay(4.0), ConstantDelay(6.5)]
+    assert cases[2][1].plant_delay == robustness.delay_profiles(5.0)[0]
+    assert delay_cases(G2, scenario) == []  # a nominal tuning has no other delays
 
 
 def test_plant_from_python_control_and_controller_export() -> None:

@@ -7,6 +7,7 @@ traceback; an internal error (a bug) keeps its traceback.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 
@@ -19,7 +20,9 @@ __all__ = ["UsageError", "build_parser", "main"]
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = Parser(prog="deadtime", description=__doc__)
+    parser = Parser(prog="deadtime", description=(
+        "Tune controllers for processes with dead time (exact delays, no Padé). A mistake "
+        "in the input ends with exit status 2 and one line on stderr."))
     parser.add_argument("--version", action="version", version=f"deadtime {__version__}")
     sub = parser.add_subparsers(dest="command", parser_class=Parser, metavar="COMMAND")
     loop.register(sub)
@@ -63,6 +66,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except WorkerDied as exc:
         print(f"deadtime: {exc}", file=sys.stderr)
         return 1
+    except BrokenPipeError:
+        # whoever read stdout has gone (`deadtime tune ... | head -1`): stop quietly, as
+        # Unix tools do; stdout onto devnull, or the interpreter's last flush fails again
+        _silence_stdout()
+        return 1
     except KeyboardInterrupt:
         print("deadtime: interrupted", file=sys.stderr)
         return 130
@@ -70,3 +78,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"deadtime: error: {exc.strerror or exc}: {exc.filename or ''}".rstrip(": "),
               file=sys.stderr)
         return 2
+
+
+def _silence_stdout() -> None:
+    try:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    except (OSError, ValueError):  # no file descriptor (stdout replaced in-process)
+        pass

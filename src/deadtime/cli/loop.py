@@ -184,10 +184,12 @@ def tune(args: argparse.Namespace) -> int:
 
     robust = loop_robustness(plant, structure, result.gains)
     paths = write_tune_outputs(result, scenario, out, seed=args.seed, robustness=robust,
-                               delay_range=robustness, weights={"iae": w1, "iau": w2})
+                               delay_range=robustness, weights={"iae": w1, "iau": w2},
+                               deltas=deltas or (), profiles=profiles,
+                               aggregate=args.aggregate)
     gains = ", ".join(f"{k} = {v:.5g}" for k, v in result.gains.items())
     print(f"{structure.describe()} on {plant}, {optimizer.name}: F = {result.fun:.6g}"
-          + (f" (worst case over {robustness.describe()})" if robustness else ""))
+          + _tuned_over(robustness, args))
     print(f"  gains: {gains}")
     print(f"  robustness: {robust.summary()}")
     print(f"  {result.optimization.message}")
@@ -195,6 +197,14 @@ def tune(args: argparse.Namespace) -> int:
     for text in robust.warnings(_asked_delays(plant, scenario, robustness, deltas, profiles)):
         print(f"deadtime: warning: {text}", file=sys.stderr)
     return 0
+
+
+def _tuned_over(robustness: Any, args: argparse.Namespace) -> str:
+    """What F is of, beside it, for a tuning over delays ("" for a nominal one)."""
+    what = "worst case" if args.aggregate == "max" else "mean"
+    if robustness is not None:
+        return f" ({what} over {robustness.describe()})"
+    return f" ({what} over the --robust set)" if args.robust else ""
 
 
 def _delay_robustness(args: argparse.Namespace, plant: Any) -> Any:

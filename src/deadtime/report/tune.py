@@ -2,26 +2,112 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
+from dataclasses import replace
 from pathlib import Path
 
 from matplotlib.figure import Figure
 
 from deadtime.analysis.robustness import LoopRobustness
 from deadtime.campaign.keys import scenario_content
+from deadtime.cost import Metrics, Objective
 from deadtime.cost.delay_range import DelayRobustness
+from deadtime.delay.profiles import ConstantDelay, DelayProfile
 from deadtime.files import write_csv, write_json
+from deadtime.plant.model import Plant
 from deadtime.report.figures import SIZE, save
-from deadtime.simulate import Response, simulate
+from deadtime.simulate import Response, Simulator
 from deadtime.simulate.scenario import Scenario
 from deadtime.tuning.tune import TuneResult
 
 
 def response_figure(response: Response, title: str, label: str) -> Figure:
     """One controller's output and control signal (``deadtime tune``, the app)."""
+    return responses_figure([(label, response)], title)
+
+
+def responses_figure(cases: Sequence[tuple[str, Response]], title: str) -> Figure:
+    """One controller's output and control signal in one or more scenarios (the first
+    drawn bolder: the one it was tuned at; the others: other true delays)."""
     fig = Figure(figsize=SIZE)
-    response.plot(fig.subplots(2, 1, sharex=True), labels=[label])
-    fig.suptitle(title)
+    ax_y, ax_u = fig.subplots(2, 1, sharex=True)
+    first = cases[0][1]
+    ax_y.plot(first.t, first.r, "k--", lw=1, label="r")
+    for i, (label, response) in enumerate(cases):
+        width = 1.4 if i == 0 else 1.0
+        ax_y.plot(response.t, response.y[0], lw=width, label=label)
+        ax_u.plot(response.t, response.u[0], lw=width, label=label)
+    ax_y.set_ylabel("output y")
+    ax_u.set_ylabel("control u")
+    ax_u.set_xlabel("time [s]")
+    for ax in (ax_y, ax_u):
+        ax.grid(True, alpha=0.3)
+    ax_y.legend(loc="best", fontsize=8)
+    fig.suptitle(title, fontsize=11 if "\n" in title else None)
     return fig
+
+
+def delay_cases(plant: Plant, scenario: Scenario, delay_range: DelayRobustness | None = None,
+                deltas: Sequence[float] = (), profiles: Sequence[DelayProfile] = ()
+                ) -> list[tuple[str, Scenario]]:
+    """The other true delays a delay-robust tuning covered, as scenarios for its response
+    figure: the two ends of the delay range (or of the set of delay errors) and each
+    delay profile; none for a nominal tuning."""
+    theta = plant.delay
+    if delay_range is not None:
+        ends = list(delay_range.bounds(theta))
+        profiles = delay_range.delay_profiles(theta)
+    else:
+        ends = [theta * (1.0 + min(deltas)), theta * (1.0 + max(deltas))] if deltas else []
+    cases = []
+    for end in dict.fromkeys(ends):  # unique, in order
+        if end != theta:
+            share = f" ({100.0 * (end / theta - 1.0):+.0f} %)" if theta > 0.0 else ""
+            cases.append((f"θ = {end:.4g} s{share}",
+                          replace(scenario, plant_delay=ConstantDelay(end))))
+    cases += [(p.describe(), replace(scenario, plant_delay=p)) for p in profiles]
+    return cases
+
+
+def scored_response(result: TuneResult, scenario: Scenario,
+                    weights: Mapping[str, float] | None) -> tuple[Response, str]:
+    """The tuned controller's traced response in ``scenario`` and what its legend says of
+    it: F under ``weights`` (nothing without them), or that it diverged."""
+    sim = Simulator(result.plant, result.structure, scenario)
+    gains = sim.gains_array(result.gains)
+    out = sim.run(gains, trace=True)
+    response = Response.from_kernel(sim, gains, out)
+    if response.diverged[0]:
+        return response, "diverged"
+    if weights is None:
+        return response, ""
+    metrics = Metrics.from_kernel(out, sim)
+    cost = Objective(weights=dict(weights)).combine(metrics, scenario)[0]
+    return response, f"F = {float(cost):.5g}"
+
+
+def tune_response_figure(result: TuneResult, scenario: Scenario,
+                         weights: Mapping[str, float] | None,
+                         cases: Sequence[tuple[str, Scenario]] = (),
+                         aggregate: str = "max") -> Figure:
+    """``deadtime tune``'s response figure: the tuned scenario, and with ``cases``
+    (``delay_cases``) the same controller at the other true delays it was tuned for,
+    each with its own F; the title gives the F tuned for (their worst case or mean)."""
+    title = f"{result.structure.describe()} on {result.plant}"
+    if not cases:
+        response, _ = scored_response(result, scenario, None)
+        return responses_figure([(f"{result.structure.title}, F = {result.fun:.5g}",
+                                  response)], title)
+    theta = result.plant.delay
+    tuned = ("nominal θ = " + f"{theta:g} s" if scenario.plant_delay is None
+             else scenario.plant_delay.describe())
+    drawn = []
+    for label, case in [(tuned, scenario), *cases]:
+        response, note = scored_response(result, case, weights)
+        drawn.append((f"{label}, {note}" if note else label, response))
+    what = "worst case" if aggregate == "max" else "mean"
+    return responses_figure(drawn, f"{title}\nF = {result.fun:.5g}: the {what} over the "
+                                   "delays it was tuned for")
 
 
 def tune_result_content(result: TuneResult, scenario: Scenario, seed: int | None = None, *,
@@ -65,8 +151,13 @@ def tune_result_content(result: TuneResult, scenario: Scenario, seed: int | None
 def write_tune_outputs(result: TuneResult, scenario: Scenario, out: Path,
                        seed: int | None = None, *, robustness: LoopRobustness | None = None,
                        delay_range: DelayRobustness | None = None,
-                       weights: dict[str, float] | None = None) -> list[Path]:
-    """result.json, history.csv, response.{png,svg}, convergence.{png,svg} under ``out``."""
+                       weights: dict[str, float] | None = None,
+                       deltas: Sequence[float] = (),
+                       profiles: Sequence[DelayProfile] = (),
+                       aggregate: str = "max") -> list[Path]:
+    """result.json, history.csv, response.{png,svg}, convergence.{png,svg} under ``out``;
+    for a tuning over delays (``delay_range``, or the delay errors ``deltas`` and
+    ``profiles``) the response figure shows it at the ends and the profiles too."""
     out.mkdir(parents=True, exist_ok=True)
     history = result.optimization.history
     write_json(out / "result.json", tune_result_content(
@@ -76,9 +167,10 @@ def write_tune_outputs(result: TuneResult, scenario: Scenario, out: Path,
         {"nit": int(i), "nfev": int(n), "best_F": float(b)}
         for i, n, b in zip(history.nit, history.nfev, history.best, strict=True)
     ])
-    response = simulate(result.plant, result.structure, result.gains, scenario)
-    fig = response_figure(response, f"{result.structure.describe()} on {result.plant}",
-                          f"{result.structure.title}, F = {result.fun:.5g}")
+    fig = tune_response_figure(
+        result, scenario, weights, delay_cases(result.plant, scenario, delay_range, deltas,
+                                               profiles),
+        delay_range.aggregate if delay_range is not None else aggregate)
     paths = save(fig, out, "response")
     fig = Figure(figsize=SIZE)
     ax = fig.subplots()
