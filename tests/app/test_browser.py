@@ -99,6 +99,36 @@ def test_a_bad_plant_is_shown_inline_and_the_server_keeps_answering(
     page.close()
 
 
+def test_a_delay_range_draws_the_loop_at_its_ends_with_their_f(
+        browser: Any, url: str, capsys: pytest.CaptureFixture[str]) -> None:
+    from deadtime.cli import main
+
+    page, console = open_page(browser, url)
+    page.fill("#delay_range", "-20%:+30%")
+    settle(page)
+    names = page.evaluate("document.getElementById('plot-y').data.map((t) => t.name)")
+    assert names[:2] == ["r", "y"] and len(names) == 4
+    text = ",".join(f"{k}={v!r}" for k, v in _gains(page).items())
+    for name, theta, share in zip(names[2:], (4.0, 6.5), ("-20", "+30"), strict=True):
+        assert name.startswith(f"θ = {theta:g} s ({share} %) F ")
+        # the F it shows is what `deadtime simulate` gives at that constant delay
+        assert main(["simulate", "--plant", "G2", "--structure", "msp-pipd", "--gains", text,
+                     "--weights", "10,1", "--plant-delay-profile", f"constant:value={theta}",
+                     "--json"]) == 0
+        expected = float(json.loads(capsys.readouterr().out)["F"])
+        assert float(name.rsplit("F ", 1)[1]) == pytest.approx(expected, rel=1e-3)  # 4 digits
+    assert len(page.evaluate("document.getElementById('plot-u').data")) == 3
+    page.fill("#delay_range", "6:4")
+    settle(page)
+    assert "inverted" in page.inner_text("[data-error-for='delay_range']")
+    page.fill("#delay_range", "")
+    settle(page)
+    assert page.inner_text("[data-error-for='delay_range']") == ""
+    assert len(page.evaluate("document.getElementById('plot-y').data")) == 2
+    assert console.errors == []
+    page.close()
+
+
 def _tune(page: Any, iterations: int = 6, pop: int = 10) -> None:
     page.fill("#iterations", str(iterations))
     page.fill("#pop_size", str(pop))

@@ -231,3 +231,39 @@ def test_deadtime_app_without_its_extras_says_how_to_get_them(
     assert main(["app"]) == 2
     err = capsys.readouterr().err
     assert 'pip install -e ".[app]"' in err and "uvicorn" in err
+
+
+def test_the_page_shows_the_loop_at_the_ends_of_its_delay_range() -> None:
+    from dataclasses import replace
+
+    from deadtime.cost import BatchCost, Objective
+    from deadtime.delay.profiles import ConstantDelay
+    from deadtime.structures import make_structure
+
+    config = LoopConfig.from_page(_page(delay_range="-20%:+30%"))
+    data = evaluate(config)
+    ends = data["range_ends"]
+    assert [e["theta"] for e in ends] == [4.0, 6.5] and [e["percent"] for e in ends] == [
+        pytest.approx(-20.0), pytest.approx(30.0)]
+    # each end's F is the loop's F at that constant true delay, computed on its own
+    structure = make_structure("msp-pipd")
+    free = structure.free_from_mapping(MSP)
+    for end in ends:
+        cost = BatchCost(get_plant("G2"), structure,
+                         replace(config.scenario, plant_delay=ConstantDelay(end["theta"])),
+                         Objective.paper(10, 1))
+        assert end["F"] == pytest.approx(cost(free)[0], rel=1e-12) and not end["diverged"]
+        assert len(end["y"]) == len(data["response"]["t"]) == len(end["u"])
+    assert ends[0]["y"] != data["response"]["y"] != ends[1]["y"]
+    assert evaluate(LoopConfig.from_page(_page()))["range_ends"] == []  # no range, no ends
+
+
+@pytest.mark.parametrize(("text", "fragment"), [
+    ("20", "expected LOW:HIGH"),
+    ("-120%:+20%", "delay <= 0"),
+    ("3:1", "inverted"),
+])
+def test_a_bad_delay_range_is_named(text: str, fragment: str) -> None:
+    with pytest.raises(FieldError) as caught:
+        LoopConfig.from_page(_page(delay_range=text))
+    assert caught.value.field == "delay_range" and fragment in str(caught.value)

@@ -62,21 +62,9 @@ def check_request(data: dict[str, Any]) -> TuneRequest:
 
 
 def _robustness(request: TuneRequest, plant: Any) -> Any:
-    from deadtime.app.loop import FieldError
-    from deadtime.cost.delay_range import DelayRobustness
-    from deadtime.errors import DeadtimeError
+    from deadtime.app.loop import parse_delay_range
 
-    if not request.delay_range:
-        return None
-    try:
-        robustness = DelayRobustness.parse(request.delay_range)
-        low, _ = robustness.bounds(plant.delay)
-    except DeadtimeError as exc:
-        raise FieldError("delay_range", str(exc)) from None
-    if low <= 0.0:
-        raise FieldError("delay_range", f"{request.delay_range} reaches a delay <= 0 for "
-                                        f"θ = {plant.delay:g} s")
-    return robustness
+    return parse_delay_range(request.delay_range, plant)
 
 
 def run_tuning(request: TuneRequest, progress: Any = None,

@@ -6,7 +6,8 @@ field is checked here with the project's own validators (the safe plant parser,
 by the field's name, never an exception out of the server. ``evaluate`` then
 gives the response, the costs, the margins with the exact delay-stability
 interval, and the loop's Bode data, exactly as ``deadtime simulate`` and
-``deadtime margins`` compute them.
+``deadtime margins`` compute them, and with a delay range filled in, the
+response and F at its two ends.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from deadtime.cost.delay_range import DelayRobustness
 from deadtime.errors import DeadtimeError
 from deadtime.plant.model import Plant
 from deadtime.simulate.scenario import Scenario
@@ -66,6 +68,8 @@ class LoopConfig:
     gains: dict[str, float]
     scenario: Scenario
     weights: dict[str, float]
+    # the page's "robust over delays" range (None: empty); the plot shows its ends too
+    delay_range: DelayRobustness | None = None
 
     @classmethod
     def from_page(cls, data: Any) -> LoopConfig:
@@ -155,7 +159,23 @@ class LoopConfig:
         w2 = _number(data, "w2", 1.0, "weights")
         if not (math.isfinite(w1) and math.isfinite(w2) and w1 >= 0 and w2 >= 0 and w1 + w2 > 0):
             raise FieldError("weights", "weights must be finite, >= 0 and not both 0")
-        return cls(plant, structure, gains, scenario, {"iae": w1, "iau": w2})
+        return cls(plant, structure, gains, scenario, {"iae": w1, "iau": w2},
+                   parse_delay_range(str(data.get("delay_range") or ""), plant))
+
+
+def parse_delay_range(text: str, plant: Plant) -> DelayRobustness | None:
+    """The page's "robust over delays" field (empty: None), checked against the plant."""
+    text = text.strip()
+    if not text:
+        return None
+    try:
+        robustness = DelayRobustness.parse(text)
+        low, _ = robustness.bounds(plant.delay)
+    except DeadtimeError as exc:
+        raise FieldError("delay_range", str(exc)) from None
+    if low <= 0.0:
+        raise FieldError("delay_range", f"{text} reaches a delay <= 0 for θ = {plant.delay:g} s")
+    return robustness
 
 
 def _scenario_field(message: str) -> str:
@@ -177,18 +197,46 @@ def _finite(x: float) -> float | None:
     return float(x) if math.isfinite(x) else None
 
 
-def evaluate(config: LoopConfig) -> dict[str, Any]:
-    """Response, costs, margins, stability interval and Bode data of the loop."""
-    from deadtime.analysis import loop_response, loop_robustness
+def _simulated(config: LoopConfig, scenario: Scenario) -> tuple[Any, Any, float]:
+    """The loop's traced response in ``scenario``, its metrics and its F."""
     from deadtime.cost import Metrics, Objective
     from deadtime.simulate import Response, Simulator
 
-    sim = Simulator(config.plant, config.structure, config.scenario)
+    sim = Simulator(config.plant, config.structure, scenario)
     g = sim.gains_array(config.gains)
     out = sim.run(g, trace=True)
-    response = Response.from_kernel(sim, g, out)
     metrics = Metrics.from_kernel(out, sim)
-    cost = float(Objective(config.weights).combine(metrics, config.scenario)[0])
+    cost = float(Objective(config.weights).combine(metrics, scenario)[0])
+    return Response.from_kernel(sim, g, out), metrics, cost
+
+
+def _at_range_ends(config: LoopConfig, step: int) -> list[dict[str, Any]]:
+    """The loop at the two ends of the page's delay range (constant true delays, the
+    model keeping its own), as ``deadtime tune --delay-range`` tunes for them."""
+    from dataclasses import replace
+
+    from deadtime.delay.profiles import ConstantDelay
+
+    if config.delay_range is None:
+        return []
+    theta = config.plant.delay
+    rows = []
+    for end in dict.fromkeys(config.delay_range.bounds(theta)):
+        response, metrics, cost = _simulated(
+            config, replace(config.scenario, plant_delay=ConstantDelay(end)))
+        rows.append({"theta": end,
+                     "percent": 100.0 * (end / theta - 1.0) if theta > 0.0 else None, "F": cost,
+                     "diverged": bool(metrics.diverged[0]),
+                     "y": _thin(response.y[0], step), "u": _thin(response.u[0], step)})
+    return rows
+
+
+def evaluate(config: LoopConfig) -> dict[str, Any]:
+    """Response, costs, margins, stability interval and Bode data of the loop (and its
+    responses at the ends of the page's delay range)."""
+    from deadtime.analysis import loop_response, loop_robustness
+
+    response, metrics, cost = _simulated(config, config.scenario)
     step = max(1, math.ceil(response.t.size / PLOT_POINTS))
     robust = loop_robustness(config.plant, config.structure, config.gains, points=20_001)
     m = robust.margins
@@ -219,6 +267,7 @@ def evaluate(config: LoopConfig) -> dict[str, Any]:
         },
         "bode": {"w": w.tolist(), "mag_db": [_finite(x) for x in mag],
                  "phase_deg": [_finite(x) for x in phase]},
+        "range_ends": _at_range_ends(config, step),
     }
 
 

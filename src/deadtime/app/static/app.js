@@ -16,6 +16,7 @@ const SCENARIO = ["t_final", "dt", "reference", "reference_time", "disturbance",
                   "disturbance_time", "u_min", "u_max", "noise_std"];
 const fmt = (x, digits = 5) => (x === null || x === undefined) ? "–"
   : (Math.abs(x) === Infinity ? (x > 0 ? "∞" : "−∞") : Number(x).toPrecision(digits));
+const short = (x, digits) => String(Number(Number(x).toPrecision(digits)));  // no trailing zeros
 
 // ------------------------------------------------------------------ controls
 
@@ -78,7 +79,7 @@ function page() {
     plant: $("plant").value, structure: key, gains, fixed,
     model: $("model").value, model_delay: $("model_delay").value,
     derivative: $("derivative").value, filter_n: $("filter_n").value,
-    scenario, w1: $("w1").value, w2: $("w2").value,
+    scenario, w1: $("w1").value, w2: $("w2").value, delay_range: $("delay_range").value,
   };
 }
 
@@ -123,11 +124,19 @@ function drawResponse(data) {
     { x: r.t, y: r.r, name: "r", line: { color: "#888", dash: "dot", width: 1 } },
     { x: r.t, y: r.y, name: "y", line: { color: "#1f6fb2", width: 2 } },
   ];
+  // the same loop at the ends of the "robust over delays" range, as it is tuned for them
+  const ends = (data.range_ends || []).map((e) => ({
+    ...e, name: `θ = ${short(e.theta, 4)} s` + (e.percent === null ? "" : ` (${e.percent > 0 ? "+" : ""}${short(e.percent, 3)} %)`)
+      + (e.diverged ? " diverged" : ` F ${fmt(e.F, 4)}`) }));
+  ends.forEach((e, i) => traces.push({ x: r.t, y: e.y, name: e.name,
+                                       line: { color: ["#7fb0dc", "#0b3d6b"][i % 2], width: 1 } }));
   state.pins.forEach((p, i) => traces.push({ x: p.t, y: p.y, name: `pinned ${i + 1} (F ${fmt(p.F, 4)})`,
                                              line: { dash: "dash", width: 1.5 } }));
   const yPlot = Plotly.react("plot-y", traces, { ...LAYOUT, title: { text: "output", x: 0.02 },
                                                  xaxis: { title: { text: "t [s]" } } }, CONFIG);
   const uTraces = [{ x: r.t, y: r.u, name: "u", line: { color: "#b35a1f", width: 1.5 } }];
+  ends.forEach((e, i) => uTraces.push({ x: r.t, y: e.u, name: e.name,
+                                        line: { color: ["#e0a070", "#6b300b"][i % 2], width: 1 } }));
   state.pins.forEach((p, i) => uTraces.push({ x: p.t, y: p.u, name: `pinned ${i + 1}`,
                                               line: { dash: "dash", width: 1 } }));
   Plotly.react("plot-u", uTraces, { ...LAYOUT, title: { text: "controller output", x: 0.02 } }, CONFIG);
@@ -252,7 +261,7 @@ function onMessage(event) {
       break;
     case "tuned":
       tuningEnded(`tuned: F = ${fmt(msg.F, 8)}` + ($("delay_range").value.trim()
-        ? " (the worst case over the delay range; the cards show the nominal delay)" : "")
+        ? " (the worst case over the delay range; the cards show the nominal delay, the plot its ends too)" : "")
         + ` — ${msg.message}`);
       setGains(msg.gains);
       $("dl-result").classList.remove("disabled");
@@ -296,7 +305,8 @@ $("catalog").addEventListener("change", () => {
 $("plant").addEventListener("change", newStructureOrPlant);
 $("plant").addEventListener("input", changed);
 $("structure").addEventListener("change", newStructureOrPlant);
-for (const id of [...SCENARIO, "delay_profile", "w1", "w2", "model", "model_delay", "filter_n"]) {
+for (const id of [...SCENARIO, "delay_profile", "w1", "w2", "model", "model_delay", "filter_n",
+                  "delay_range"]) {
   $(id).addEventListener("input", changed);
 }
 $("derivative").addEventListener("change", changed);
