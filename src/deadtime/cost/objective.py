@@ -221,6 +221,21 @@ class BatchCost:
     def dim(self) -> int:
         return len(self.names)
 
+    @property
+    def simulator(self) -> Simulator:
+        """The discretized loop it simulates (built once)."""
+        return self._sim
+
+    @property
+    def columns(self) -> frozenset[int] | None:
+        """The kernel outputs its F reads (``Objective.columns``; None: all)."""
+        return self._columns
+
+    @property
+    def integrals_only(self) -> bool:
+        """Whether its F comes from the kernel's integrals alone (no Metrics)."""
+        return self._integrals_only
+
     def metrics(self, free: ArrayLike) -> Metrics:
         return evaluate_metrics(self._sim, self.structure.expand(np.atleast_2d(free)))
 

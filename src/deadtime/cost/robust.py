@@ -55,7 +55,7 @@ class RobustCost:
         if len(names) != 1:
             raise DeadtimeError("every scenario of a robust cost must tune the same gains")
         object.__setattr__(self, "members", tuple(self.members))
-        sims = [m._sim for m in self.members]
+        sims = [m.simulator for m in self.members]
         same_cost = all(m.objective == self.members[0].objective for m in self.members)
         object.__setattr__(self, "_lanes", DelayLanes(tuple(sims))
                            if same_cost and len(sims) > 1 and DelayLanes.fit(sims) else None)
@@ -103,8 +103,8 @@ class RobustCost:
         abandon = first.abandon(None if budgets is None else np.tile(budgets, len(which)))
         out = yield KernelCall(self._lanes, np.tile(self.structure.expand(x), (len(which), 1)),
                                np.repeat(np.asarray(which, dtype=np.int64), n), abandon,
-                               pool, first._columns)
-        if first._integrals_only:
+                               pool, first.columns)
+        if first.integrals_only:
             # F row by row from the integrals, which the lanes' members share (the
             # same objective and scenario but for the delay): one scoring for all
             # rows; each member's abandoning log counts its own rows
