@@ -243,8 +243,8 @@ def test_the_page_shows_the_loop_at_the_ends_of_its_delay_range() -> None:
     config = LoopConfig.from_page(_page(delay_range="-20%:+30%"))
     data = evaluate(config)
     ends = data["range_ends"]
-    assert [e["theta"] for e in ends] == [4.0, 6.5] and [e["percent"] for e in ends] == [
-        pytest.approx(-20.0), pytest.approx(30.0)]
+    assert [e["theta"] for e in ends] == [4.0, 6.5]
+    assert [e["label"] for e in ends] == ["θ = 4 s (-20 %)", "θ = 6.5 s (+30 %)"]
     # each end's F is the loop's F at that constant true delay, computed on its own
     structure = make_structure("msp-pipd")
     free = structure.free_from_mapping(MSP)

@@ -13,10 +13,10 @@ import pytest
 from deadtime import G2, ModifiedSmithPredictor, Scenario, tune
 from deadtime.cli import main
 from deadtime.cost import BatchCost, Objective
-from deadtime.cost.delay_range import DelayRobustness
+from deadtime.cost.delay_range import DelayRobustness, delay_cases
 from deadtime.delay.profiles import ConstantDelay, SineDelay
 from deadtime.optimize import HBO
-from deadtime.report.tune import delay_cases, tune_response_figure
+from deadtime.report.tune import tune_response_figure
 
 
 def test_tune_cli_writes_gains_history_and_figures(tmp_path: Path,

@@ -213,19 +213,15 @@ def _simulated(config: LoopConfig, scenario: Scenario) -> tuple[Any, Any, float]
 def _at_range_ends(config: LoopConfig, step: int) -> list[dict[str, Any]]:
     """The loop at the two ends of the page's delay range (constant true delays, the
     model keeping its own), as ``deadtime tune --delay-range`` tunes for them."""
-    from dataclasses import replace
-
-    from deadtime.delay.profiles import ConstantDelay
+    from deadtime.cost.delay_range import delay_cases
 
     if config.delay_range is None:
         return []
-    theta = config.plant.delay
     rows = []
-    for end in dict.fromkeys(config.delay_range.bounds(theta)):
-        response, metrics, cost = _simulated(
-            config, replace(config.scenario, plant_delay=ConstantDelay(end)))
-        rows.append({"theta": end,
-                     "percent": 100.0 * (end / theta - 1.0) if theta > 0.0 else None, "F": cost,
+    for label, scenario in delay_cases(config.plant, config.scenario, config.delay_range):
+        response, metrics, cost = _simulated(config, scenario)
+        assert scenario.plant_delay is not None
+        rows.append({"label": label, "theta": scenario.plant_delay.max_delay, "F": cost,
                      "diverged": bool(metrics.diverged[0]),
                      "y": _thin(response.y[0], step), "u": _thin(response.u[0], step)})
     return rows

@@ -10,13 +10,16 @@ relative to the plant's nominal delay; profiles may give delays in percent of it
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
 from typing import Literal
 
 import numpy as np
 
-from deadtime.delay import DelayProfile, parse_profile
+from deadtime.delay import ConstantDelay, DelayProfile, parse_profile
 from deadtime.errors import DeadtimeError
+from deadtime.plant.model import Plant
+from deadtime.simulate.scenario import Scenario
 
 Aggregate = Literal["max", "mean"]
 MAX_GRID = 101
@@ -123,3 +126,26 @@ class DelayRobustness:
 
     def delay_profiles(self, nominal: float) -> tuple[DelayProfile, ...]:
         return tuple(parse_profile(text, nominal) for text in self.profiles)
+
+
+def delay_cases(plant: Plant, scenario: Scenario, delay_range: DelayRobustness | None = None,
+                deltas: Sequence[float] = (), profiles: Sequence[DelayProfile] = ()
+                ) -> list[tuple[str, Scenario]]:
+    """The other true delays a tuning over delays covered, labelled, as scenarios to show
+    it in: the two ends of the delay range (or of the set of delay errors ``deltas``)
+    as constant delays, and each delay profile; none for a nominal tuning (the
+    response figure of ``deadtime tune``, the app's plots)."""
+    theta = plant.delay
+    if delay_range is not None:
+        ends = list(delay_range.bounds(theta))
+        profiles = delay_range.delay_profiles(theta)
+    else:
+        ends = [theta * (1.0 + min(deltas)), theta * (1.0 + max(deltas))] if deltas else []
+    cases = []
+    for end in dict.fromkeys(ends):  # unique, in order
+        if end != theta:
+            share = f" ({100.0 * (end / theta - 1.0):+.0f} %)" if theta > 0.0 else ""
+            cases.append((f"θ = {end:.4g} s{share}",
+                          replace(scenario, plant_delay=ConstantDelay(end))))
+    cases += [(p.describe(), replace(scenario, plant_delay=p)) for p in profiles]
+    return cases

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import replace
 from pathlib import Path
 
 from matplotlib.figure import Figure
@@ -11,10 +10,9 @@ from matplotlib.figure import Figure
 from deadtime.analysis.robustness import LoopRobustness
 from deadtime.campaign.keys import scenario_content
 from deadtime.cost import Metrics, Objective
-from deadtime.cost.delay_range import DelayRobustness
-from deadtime.delay.profiles import ConstantDelay, DelayProfile
+from deadtime.cost.delay_range import DelayRobustness, delay_cases
+from deadtime.delay.profiles import DelayProfile
 from deadtime.files import write_csv, write_json
-from deadtime.plant.model import Plant
 from deadtime.report.figures import SIZE, save
 from deadtime.simulate import Response, Simulator
 from deadtime.simulate.scenario import Scenario
@@ -45,28 +43,6 @@ def responses_figure(cases: Sequence[tuple[str, Response]], title: str) -> Figur
     ax_y.legend(loc="best", fontsize=8)
     fig.suptitle(title, fontsize=11 if "\n" in title else None)
     return fig
-
-
-def delay_cases(plant: Plant, scenario: Scenario, delay_range: DelayRobustness | None = None,
-                deltas: Sequence[float] = (), profiles: Sequence[DelayProfile] = ()
-                ) -> list[tuple[str, Scenario]]:
-    """The other true delays a delay-robust tuning covered, as scenarios for its response
-    figure: the two ends of the delay range (or of the set of delay errors) and each
-    delay profile; none for a nominal tuning."""
-    theta = plant.delay
-    if delay_range is not None:
-        ends = list(delay_range.bounds(theta))
-        profiles = delay_range.delay_profiles(theta)
-    else:
-        ends = [theta * (1.0 + min(deltas)), theta * (1.0 + max(deltas))] if deltas else []
-    cases = []
-    for end in dict.fromkeys(ends):  # unique, in order
-        if end != theta:
-            share = f" ({100.0 * (end / theta - 1.0):+.0f} %)" if theta > 0.0 else ""
-            cases.append((f"θ = {end:.4g} s{share}",
-                          replace(scenario, plant_delay=ConstantDelay(end))))
-    cases += [(p.describe(), replace(scenario, plant_delay=p)) for p in profiles]
-    return cases
 
 
 def scored_response(result: TuneResult, scenario: Scenario,

@@ -16,7 +16,6 @@ const SCENARIO = ["t_final", "dt", "reference", "reference_time", "disturbance",
                   "disturbance_time", "u_min", "u_max", "noise_std"];
 const fmt = (x, digits = 5) => (x === null || x === undefined) ? "–"
   : (Math.abs(x) === Infinity ? (x > 0 ? "∞" : "−∞") : Number(x).toPrecision(digits));
-const short = (x, digits) => String(Number(Number(x).toPrecision(digits)));  // no trailing zeros
 
 // ------------------------------------------------------------------ controls
 
@@ -126,8 +125,7 @@ function drawResponse(data) {
   ];
   // the same loop at the ends of the "robust over delays" range, as it is tuned for them
   const ends = (data.range_ends || []).map((e) => ({
-    ...e, name: `θ = ${short(e.theta, 4)} s` + (e.percent === null ? "" : ` (${e.percent > 0 ? "+" : ""}${short(e.percent, 3)} %)`)
-      + (e.diverged ? " diverged" : ` F ${fmt(e.F, 4)}`) }));
+    ...e, name: e.label + (e.diverged ? " diverged" : ` F ${fmt(e.F, 4)}`) }));
   ends.forEach((e, i) => traces.push({ x: r.t, y: e.y, name: e.name,
                                        line: { color: ["#7fb0dc", "#0b3d6b"][i % 2], width: 1 } }));
   state.pins.forEach((p, i) => traces.push({ x: p.t, y: p.y, name: `pinned ${i + 1} (F ${fmt(p.F, 4)})`,
