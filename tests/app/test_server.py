@@ -135,6 +135,11 @@ def test_a_tuning_reports_progress_and_its_result_json_loads(tmp_path: Path) -> 
         assert loaded.gains == tuned["gains"] and loaded.delay_range == (4.5, 5.5)
         assert loaded.weights == {"iae": 10.0, "iau": 1.0}
         assert loaded.structure.fixed == {"Kc2": 0.05}
+        # F at the nominal delay and at the range's ends; the worst is the tuned F
+        rows = json.loads(body.content)["over_delays"]
+        assert [r["label"] for r in rows] == ["nominal θ = 5 s", "θ = 4.5 s (-10 %)",
+                                              "θ = 5.5 s (+10 %)"]
+        assert max(r["F"] for r in rows) <= tuned["F"] * (1 + 1e-12)
 
 
 def test_a_bad_tuning_request_is_an_error_not_a_crash() -> None:

@@ -10,13 +10,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from deadtime import G2, ModifiedSmithPredictor, Scenario, tune
+from deadtime import G2, ModifiedSmithPredictor, Scenario, get_plant, tune
 from deadtime.cli import main
 from deadtime.cost import BatchCost, Objective
 from deadtime.cost.delay_range import DelayRobustness, delay_cases
 from deadtime.delay.profiles import ConstantDelay, SineDelay
 from deadtime.optimize import HBO
-from deadtime.report.tune import tune_response_figure
+from deadtime.report.tune import run_cases, tune_response_figure
 
 
 def test_tune_cli_writes_gains_history_and_figures(tmp_path: Path,
@@ -33,6 +33,7 @@ def test_tune_cli_writes_gains_history_and_figures(tmp_path: Path,
     assert result["gains"]["Kc1"] == 0.0 and result["gains"]["Kc2"] == 0.0
     assert 0.0 <= result["gains"]["Kp1"] <= 8.0
     assert result["nfev"] == 6 + 5 * 3
+    assert result["over_delays"] is None  # a nominal tuning
     with (out / "history.csv").open() as handle:
         rows = list(csv.DictReader(handle))
     assert [int(r["nit"]) for r in rows] == [0, 1, 2, 3]
@@ -98,6 +99,28 @@ def test_tune_cli_says_what_its_f_is_of(extra: list[str], said: str, tmp_path: P
     assert code == 0 and first.endswith(f"F = {result['F']:.6g}{said}")
 
 
+def test_tune_cli_gives_f_at_each_delay_it_tuned_for(tmp_path: Path,
+                                                     capsys: pytest.CaptureFixture[str]) -> None:
+    from deadtime.structures import make_structure
+
+    code = main(["tune", "--plant", "G1", "--structure", "pipd", "--optimizer", "random",
+                 "--pop", "4", "--iterations", "1", "--t-final", "20", "--weights", "10,1",
+                 "--robust", "delays=-10%,0,10%", "--out", str(tmp_path / "run")])
+    lines = capsys.readouterr().out.splitlines()
+    result = json.loads((tmp_path / "run" / "result.json").read_text())
+    rows = result["over_delays"]
+    assert code == 0 and [r["label"] for r in rows] == [
+        "nominal θ = 4 s", "θ = 3.6 s (-10 %)", "θ = 4.4 s (+10 %)"]
+    structure = make_structure("pipd")
+    free = structure.free_from_mapping(result["gains"])
+    for row, theta in zip(rows, (4.0, 3.6, 4.4), strict=True):
+        at = Scenario(t_final=20.0, plant_delay=ConstantDelay(theta))
+        expected = BatchCost(get_plant("G1"), structure, at, Objective.paper(10, 1))(free)[0]
+        assert row["F"] == pytest.approx(expected, rel=1e-12)
+        assert f"F = {row['F']:.5g} at {row['label']}" in lines[1]
+    assert max(r["F"] for r in rows) == pytest.approx(result["F"], rel=1e-12)
+
+
 def _legend_costs(axes: object) -> dict[str, float]:
     """Legend label → the F it states (the reference line has none)."""
     out = {}
@@ -119,21 +142,23 @@ def test_tune_response_figure_shows_every_delay_a_robust_tuning_covered() -> Non
                   robust_profiles=(sine,))
     cases = delay_cases(G2, scenario, deltas=(-0.2, 0.0, 0.1), profiles=(sine,))
     assert [c.plant_delay for _, c in cases] == [ConstantDelay(4.0), ConstantDelay(5.5), sine]
-    fig = tune_response_figure(result, scenario, weights, cases)
+    runs = run_cases(result, scenario, weights, cases)
+    fig = tune_response_figure(result, runs)
     ax_y, ax_u = fig.axes
     costs = _legend_costs(ax_y)
     assert list(costs) == ["nominal θ = 5 s", "θ = 4 s (-20 %)", "θ = 5.5 s (+10 %)",
-                           sine.describe()]
+                           sine.describe()] == [r.label for r in runs]
     # each curve's F is that controller's F at that delay, computed independently ...
     free = structure.free_from_mapping(result.gains)
-    for (_, delay), stated in zip([(None, None), *[(n, c.plant_delay) for n, c in cases]],
-                                  costs.values(), strict=True):
+    for (_, delay), run, stated in zip([(None, None), *[(n, c.plant_delay) for n, c in cases]],
+                                       runs, costs.values(), strict=True):
         at = scenario if delay is None else replace(scenario, plant_delay=delay)
         expected = BatchCost(G2, structure, at, Objective(weights=weights))(free)[0]
+        assert run.cost == pytest.approx(expected, rel=1e-12)
         assert stated == pytest.approx(expected, rel=1e-4)  # the label's 5 digits
     # ... the worst of them is what the tuning minimized (they are its whole set), and
     # the title says so
-    assert max(costs.values()) == pytest.approx(result.fun, rel=1e-4)
+    assert max(r.cost for r in runs) == pytest.approx(result.fun, rel=1e-12)
     assert f"F = {result.fun:.5g}: the worst case" in fig.texts[0].get_text()
     assert len(ax_u.get_lines()) == 4 and len(ax_y.get_lines()) == 5  # + the reference
 

@@ -73,8 +73,9 @@ def run_tuning(request: TuneRequest, progress: Any = None,
     from deadtime.analysis import loop_robustness
     from deadtime.app.loop import LoopConfig
     from deadtime.cost import Objective
+    from deadtime.cost.delay_range import delay_cases
     from deadtime.optimize import make_optimizer
-    from deadtime.report.tune import tune_result_content
+    from deadtime.report.tune import run_cases, tune_result_content
     from deadtime.tuning import tune
 
     config = LoopConfig.from_page(request.page)
@@ -92,8 +93,10 @@ def run_tuning(request: TuneRequest, progress: Any = None,
                   objective=objective, max_iter=request.iterations, seed=request.seed,
                   callback=callback)
     robust = loop_robustness(config.plant, config.structure, result.gains)
+    runs = run_cases(result, config.scenario, config.weights,
+                     delay_cases(config.plant, config.scenario, robustness))
     content = tune_result_content(result, config.scenario, request.seed, robustness=robust,
-                                  delay_range=robustness, weights=config.weights)
+                                  delay_range=robustness, weights=config.weights, runs=runs)
     return {"gains": result.gains, "F": result.fun, "result": content,
             "message": result.optimization.message}
 

@@ -134,9 +134,10 @@ def simulate(args: argparse.Namespace) -> int:
 
 
 def tune(args: argparse.Namespace) -> int:
+    from deadtime.cost.delay_range import delay_cases
     from deadtime.optimize import make_optimizer
     from deadtime.plant import get_plant
-    from deadtime.report.tune import write_tune_outputs
+    from deadtime.report.tune import run_cases, write_tune_outputs
     from deadtime.tuning import tune
 
     out = Path(args.out)
@@ -183,13 +184,17 @@ def tune(args: argparse.Namespace) -> int:
     from deadtime.analysis import loop_robustness
 
     robust = loop_robustness(plant, structure, result.gains)
+    weights = {"iae": w1, "iau": w2}
+    runs = run_cases(result, scenario, weights,
+                     delay_cases(plant, scenario, robustness, deltas or (), profiles))
     paths = write_tune_outputs(result, scenario, out, seed=args.seed, robustness=robust,
-                               delay_range=robustness, weights={"iae": w1, "iau": w2},
-                               deltas=deltas or (), profiles=profiles,
+                               delay_range=robustness, weights=weights, runs=runs,
                                aggregate=args.aggregate)
     gains = ", ".join(f"{k} = {v:.5g}" for k, v in result.gains.items())
     print(f"{structure.describe()} on {plant}, {optimizer.name}: F = {result.fun:.6g}"
           + _tuned_over(robustness, args))
+    if len(runs) > 1:
+        print("  " + "; ".join(f"{r.note()} at {r.label}" for r in runs))
     print(f"  gains: {gains}")
     print(f"  robustness: {robust.summary()}")
     print(f"  {result.optimization.message}")

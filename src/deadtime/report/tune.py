@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 from matplotlib.figure import Figure
@@ -10,8 +11,7 @@ from matplotlib.figure import Figure
 from deadtime.analysis.robustness import LoopRobustness
 from deadtime.campaign.keys import scenario_content
 from deadtime.cost import Metrics, Objective
-from deadtime.cost.delay_range import DelayRobustness, delay_cases
-from deadtime.delay.profiles import DelayProfile
+from deadtime.cost.delay_range import DelayRobustness
 from deadtime.files import write_csv, write_json
 from deadtime.report.figures import SIZE, save
 from deadtime.simulate import Response, Simulator
@@ -45,42 +45,57 @@ def responses_figure(cases: Sequence[tuple[str, Response]], title: str) -> Figur
     return fig
 
 
-def scored_response(result: TuneResult, scenario: Scenario,
-                    weights: Mapping[str, float] | None) -> tuple[Response, str]:
-    """The tuned controller's traced response in ``scenario`` and what its legend says of
-    it: F under ``weights`` (nothing without them), or that it diverged."""
-    sim = Simulator(result.plant, result.structure, scenario)
-    gains = sim.gains_array(result.gains)
-    out = sim.run(gains, trace=True)
-    response = Response.from_kernel(sim, gains, out)
-    if response.diverged[0]:
-        return response, "diverged"
-    if weights is None:
-        return response, ""
-    metrics = Metrics.from_kernel(out, sim)
-    cost = Objective(weights=dict(weights)).combine(metrics, scenario)[0]
-    return response, f"F = {float(cost):.5g}"
+@dataclass(frozen=True)
+class CaseRun:
+    """The tuned controller in one scenario: the one it was tuned in, or another true
+    delay it was tuned for (``delay_cases``)."""
+
+    label: str
+    response: Response
+    cost: float | None  # F under the tuning's weights (None without them)
+
+    @property
+    def diverged(self) -> bool:
+        return bool(self.response.diverged[0])
+
+    def note(self) -> str:
+        """What a legend or a printout says of it: its F, or that it diverged."""
+        if self.diverged:
+            return "diverged"
+        return "" if self.cost is None else f"F = {self.cost:.5g}"
+
+    def to_dict(self) -> dict[str, object]:
+        return {"label": self.label, "F": self.cost, "diverged": self.diverged}
 
 
-def tune_response_figure(result: TuneResult, scenario: Scenario,
-                         weights: Mapping[str, float] | None,
-                         cases: Sequence[tuple[str, Scenario]] = (),
+def run_cases(result: TuneResult, scenario: Scenario, weights: Mapping[str, float] | None,
+              cases: Sequence[tuple[str, Scenario]] = ()) -> list[CaseRun]:
+    """The tuned controller in ``scenario`` (labelled by its delay when there are
+    ``cases``, else by the structure), then in each of ``cases``."""
+    theta = result.plant.delay
+    tuned = (result.structure.title if not cases else f"nominal θ = {theta:g} s"
+             if scenario.plant_delay is None else scenario.plant_delay.describe())
+    runs = []
+    for label, case in [(tuned, scenario), *cases]:
+        sim = Simulator(result.plant, result.structure, case)
+        gains = sim.gains_array(result.gains)
+        out = sim.run(gains, trace=True)
+        cost = None if weights is None else float(Objective(weights=dict(weights)).combine(
+            Metrics.from_kernel(out, sim), case)[0])
+        runs.append(CaseRun(label, Response.from_kernel(sim, gains, out), cost))
+    return runs
+
+
+def tune_response_figure(result: TuneResult, runs: Sequence[CaseRun],
                          aggregate: str = "max") -> Figure:
-    """``deadtime tune``'s response figure: the tuned scenario, and with ``cases``
-    (``delay_cases``) the same controller at the other true delays it was tuned for,
+    """``deadtime tune``'s response figure: the tuned scenario, and with more ``runs``
+    (``run_cases``) the same controller at the other true delays it was tuned for,
     each with its own F; the title gives the F tuned for (their worst case or mean)."""
     title = f"{result.structure.describe()} on {result.plant}"
-    if not cases:
-        response, _ = scored_response(result, scenario, None)
+    if len(runs) == 1:
         return responses_figure([(f"{result.structure.title}, F = {result.fun:.5g}",
-                                  response)], title)
-    theta = result.plant.delay
-    tuned = ("nominal θ = " + f"{theta:g} s" if scenario.plant_delay is None
-             else scenario.plant_delay.describe())
-    drawn = []
-    for label, case in [(tuned, scenario), *cases]:
-        response, note = scored_response(result, case, weights)
-        drawn.append((f"{label}, {note}" if note else label, response))
+                                  runs[0].response)], title)
+    drawn = [(f"{r.label}, {r.note()}" if r.note() else r.label, r.response) for r in runs]
     what = "worst case" if aggregate == "max" else "mean"
     return responses_figure(drawn, f"{title}\nF = {result.fun:.5g}: the {what} over the "
                                    "delays it was tuned for")
@@ -89,8 +104,10 @@ def tune_response_figure(result: TuneResult, scenario: Scenario,
 def tune_result_content(result: TuneResult, scenario: Scenario, seed: int | None = None, *,
                         robustness: LoopRobustness | None = None,
                         delay_range: DelayRobustness | None = None,
-                        weights: dict[str, float] | None = None) -> dict[str, object]:
-    """What result.json holds (``deadtime tune``, the app, ``deadtime export`` reads it)."""
+                        weights: dict[str, float] | None = None,
+                        runs: Sequence[CaseRun] = ()) -> dict[str, object]:
+    """What result.json holds (``deadtime tune``, the app, ``deadtime export`` reads it);
+    ``runs`` (``run_cases``): F at each delay it was tuned for, when more than one."""
     opt = result.optimization
     history = opt.history
     structure = result.structure
@@ -111,6 +128,7 @@ def tune_result_content(result: TuneResult, scenario: Scenario, seed: int | None
             "seconds": list(delay_range.bounds(result.plant.delay)),
             "grid": list(delay_range.delays(result.plant.delay)),
             "profiles": list(delay_range.profiles), "aggregate": delay_range.aggregate},
+        "over_delays": [r.to_dict() for r in runs] if len(runs) > 1 else None,
         "robustness": robustness.to_dict() if robustness is not None else None,
         "gains": result.gains,
         "F": result.fun,
@@ -128,25 +146,23 @@ def write_tune_outputs(result: TuneResult, scenario: Scenario, out: Path,
                        seed: int | None = None, *, robustness: LoopRobustness | None = None,
                        delay_range: DelayRobustness | None = None,
                        weights: dict[str, float] | None = None,
-                       deltas: Sequence[float] = (),
-                       profiles: Sequence[DelayProfile] = (),
+                       runs: Sequence[CaseRun] = (),
                        aggregate: str = "max") -> list[Path]:
     """result.json, history.csv, response.{png,svg}, convergence.{png,svg} under ``out``;
-    for a tuning over delays (``delay_range``, or the delay errors ``deltas`` and
-    ``profiles``) the response figure shows it at the ends and the profiles too."""
+    for a tuning over delays, ``runs`` (``run_cases``) puts F at each of them into
+    result.json and their responses into the figure (default: the tuned scenario)."""
+    runs = list(runs) or run_cases(result, scenario, weights)
     out.mkdir(parents=True, exist_ok=True)
     history = result.optimization.history
     write_json(out / "result.json", tune_result_content(
         result, scenario, seed, robustness=robustness, delay_range=delay_range,
-        weights=weights))
+        weights=weights, runs=runs))
     write_csv(out / "history.csv", [
         {"nit": int(i), "nfev": int(n), "best_F": float(b)}
         for i, n, b in zip(history.nit, history.nfev, history.best, strict=True)
     ])
     fig = tune_response_figure(
-        result, scenario, weights, delay_cases(result.plant, scenario, delay_range, deltas,
-                                               profiles),
-        delay_range.aggregate if delay_range is not None else aggregate)
+        result, runs, delay_range.aggregate if delay_range is not None else aggregate)
     paths = save(fig, out, "response")
     fig = Figure(figsize=SIZE)
     ax = fig.subplots()
