@@ -72,9 +72,12 @@ def run_cases(result: TuneResult, scenario: Scenario, weights: Mapping[str, floa
               cases: Sequence[tuple[str, Scenario]] = ()) -> list[CaseRun]:
     """The tuned controller in ``scenario`` (labelled by its delay when there are
     ``cases``, else by the structure), then in each of ``cases``."""
-    theta = result.plant.delay
-    tuned = (result.structure.title if not cases else f"nominal θ = {theta:g} s"
-             if scenario.plant_delay is None else scenario.plant_delay.describe())
+    if not cases:
+        tuned = result.structure.title
+    elif scenario.plant_delay is None:
+        tuned = f"nominal θ = {result.plant.delay:g} s"
+    else:
+        tuned = scenario.plant_delay.describe()
     runs = []
     for label, case in [(tuned, scenario), *cases]:
         sim = Simulator(result.plant, result.structure, case)
