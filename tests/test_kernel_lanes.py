@@ -1,7 +1,7 @@
 """The kernel's lane layout does not show in results.
 
 A batch is cut into blocks of ``VECTOR_LANES`` (the last one padded) and a
-remainder of single lanes; each is compiled code of its own. A candidate's
+remainder of up to ``SCALAR_TAIL`` single lanes; each is compiled code of its own. A candidate's
 accumulators, divergence step and traces must be the same to the last bit
 wherever it lands, including next to candidates that diverge early.
 """
@@ -14,19 +14,18 @@ import pytest
 from deadtime import G2, ModifiedSmithPredictor, Plant, Scenario, make_structure
 from deadtime.delay.profiles import SineDelay
 from deadtime.simulate.batch import blocks
-from deadtime.simulate.kernel import MID_LANES, SCALAR_TAIL, VECTOR_LANES
+from deadtime.simulate.kernel import SCALAR_TAIL, VECTOR_LANES
 from deadtime.simulate.simulator import Abandon, DelayLanes, Simulator
 
-SIZES = sorted({1, SCALAR_TAIL, SCALAR_TAIL + 1, MID_LANES, MID_LANES + 1, VECTOR_LANES - 1,
+SIZES = sorted({1, SCALAR_TAIL, SCALAR_TAIL + 1, VECTOR_LANES - 1,
                 VECTOR_LANES, VECTOR_LANES + 1, VECTOR_LANES + SCALAR_TAIL,
-                VECTOR_LANES + SCALAR_TAIL + 1, VECTOR_LANES + MID_LANES,
-                2 * VECTOR_LANES + 3})
+                VECTOR_LANES + SCALAR_TAIL + 1, 2 * VECTOR_LANES + 3})
 
 
 def test_the_sizes_reach_every_kind_of_block() -> None:
     kinds = {(lanes, count == lanes) for n in SIZES for lanes, _, count in blocks(n)}
-    assert kinds >= {(1, True), (MID_LANES, True), (MID_LANES, False), (VECTOR_LANES, True),
-                     (VECTOR_LANES, False)}
+    # one lane alone and several one at a time; full and padded blocks of eight
+    assert kinds >= {(1, True), (1, False), (VECTOR_LANES, True), (VECTOR_LANES, False)}
     for n in SIZES:  # every candidate in exactly one block
         covered = [i for _, first, count in blocks(n) for i in range(first, first + count)]
         assert covered == list(range(n))
@@ -87,7 +86,7 @@ def test_a_call_that_needs_fewer_outputs_gives_the_same_bits_for_those(
 
     rng = np.random.default_rng(5)
     low, high = np.array(sim.structure.bounds).T
-    n = VECTOR_LANES + MID_LANES + 1  # a block of eight, one of four, one lane
+    n = VECTOR_LANES + 1  # a block of eight, one lane (which computes everything)
     full = sim.structure.expand(low + (high - low) * rng.random((n, len(low))))
     full[2] = sim.structure.expand((high * 50.0)[None, :])[0]  # diverges
     everything = sim.run(full)
@@ -122,18 +121,17 @@ def test_a_study_warms_one_job_per_kernel_specialization() -> None:
         "plants": ["G1", "G2"], "structures": ["pipd", "msp-pipd"], "seeds": 2,
         "optimizers": [{"name": "hbo"}, {"name": "pso"}]}})
     jobs = _warm_jobs(spec.runs())
-    # G1 is second order, G2 third; with and without the predictor; 1, 4 and 8 lanes
-    # computing the default objective's IAE and ∫|u| only, and 1 lane computing all
-    assert len(jobs) == 2 * 2 * (3 + 1)
+    # G1 is second order, G2 third; with and without the predictor; 8 lanes computing
+    # the default objective's IAE and ∫|u| only, and 1 lane computing all
+    assert len(jobs) == 2 * 2 * (1 + 1)
     assert {batch.switches(j.columns) for j in jobs} == {(False, False), (True, True)}
     plant, structure, n, columns = next(
-        j for j in jobs if j[0].order == 2 and j[1].uses_predictor and j[2] == 1
-        and j[3] is not None)
+        j for j in jobs if j[0].order == 2 and j[1].uses_predictor and j[2] == VECTOR_LANES)
     # In a full test run this specialization is compiled already: forget it first, so
     # that only the warm-up can bring it back.
     # orders (plant, model, prediction filter), lanes, predictor, ideal derivative,
     # moments, window
-    key = (2, 2, 0, 1, True, structure.derivative == "ideal", False, False)
+    key = (2, 2, 0, VECTOR_LANES, True, structure.derivative == "ideal", False, False)
     batch._ENTRY_POINTS.pop(key, None)
     batch.warm_up(batch.WarmJob(plant, structure, n, columns))
     assert key in batch._ENTRY_POINTS

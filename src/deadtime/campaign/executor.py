@@ -184,7 +184,7 @@ def execute(runs: Sequence[Run], executor: int | Executor | None = None, *,
 
     With a store each record is stored as soon as it arrives, in its own
     transaction, so a killed execution loses only the runs in flight. A pool
-    first compiles each kernel specialization on one worker (about 4 s each,
+    first compiles each kernel specialization on one worker (about 10 s each,
     then cached on disk), so workers do not all compile the same ones.
     """
     (execution,) = execute_stages([runs], executor, store=store, progress=progress,

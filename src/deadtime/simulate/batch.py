@@ -24,7 +24,6 @@ from numpy.typing import NDArray
 
 from deadtime.simulate.discretize import DelayedZOH, zoh
 from deadtime.simulate.kernel import (
-    MID_LANES,
     MOMENT_COLUMNS,
     O3_UNROLL_THRESHOLD,
     SCALAR_TAIL,
@@ -175,12 +174,16 @@ def blocks(n: int) -> list[tuple[int, int, int]]:
     """(lanes, first, count) of the blocks a batch of n candidates runs in."""
     body = n - n % VECTOR_LANES
     rest = n - body
-    if rest > MID_LANES:
+    if rest > SCALAR_TAIL:
         return [(VECTOR_LANES, 0, n)]  # the last block of eight padded
     parts = [(VECTOR_LANES, 0, body)] if body else []
     if rest:
-        parts.append((MID_LANES if rest > SCALAR_TAIL else 1, body, rest))
+        parts.append((1, body, rest))
     return parts
+
+
+# What one-lane code computes whatever a call needs: everything (``SCALAR_TAIL``).
+ONE_LANE_DETAIL = (True, True)
 
 
 # Compiled specializations by their compile-time constants. Calling a dispatcher
@@ -220,9 +223,15 @@ def run_batch(law: FloatArray, loop: LoopTables, ideal: bool, options: RunOption
     for lanes, first, count in blocks(law.shape[0]):
         args = (first, count, law, *plant, *sources, *model, *fr, *options, *abandon,
                 *outputs)
+        computed = ONE_LANE_DETAIL if lanes == 1 else detail
         constants = (nx, nm, fr.order, lanes, bool(predictor), bool(ideal),
-                     *(bool(d) for d in detail))
+                     *(bool(d) for d in computed))
         _specialization(constants, args)(*constants, *args)
+        if computed != detail:  # what a call did not ask for is NaN, whatever the block
+            rows = slice(first, first + count)
+            for wanted, group in zip(detail, (MOMENT_COLUMNS, WINDOW_COLUMNS), strict=True):
+                if not wanted:
+                    outputs.acc[rows, list(group)] = np.nan
 
 
 # ---------------------------------------------------------------------- warm-up
@@ -238,15 +247,14 @@ class WarmJob(NamedTuple):
 
 def warm_jobs(loops: Iterable[tuple[Any, Any, frozenset[int] | None]]) -> list[WarmJob]:
     """One job per kernel specialization that tuning these loops (plant, structure, the
-    columns their objective reads) needs: 1 lane, blocks of 4 and 8 for their costs,
-    and 1 lane with every output (a tuned controller's metrics)."""
+    columns their objective reads) needs: blocks of 8 for their costs and 1 lane (a
+    batch's tail, a tuned controller's metrics), which computes every output."""
     jobs: dict[tuple[object, ...], WarmJob] = {}
     for plant, structure, columns in loops:
         model = structure.model_for(plant) or plant
         key = (plant.order, model.order if structure.uses_predictor else plant.order,
                structure.error_filter.order, structure.uses_predictor, structure.derivative)
-        for n, needed in ((1, columns), (MID_LANES, columns), (VECTOR_LANES, columns),
-                          (1, None)):
+        for n, needed in ((VECTOR_LANES, columns), (1, None)):
             jobs.setdefault((*key, n, switches(needed)), WarmJob(plant, structure, n, needed))
     return list(jobs.values())
 

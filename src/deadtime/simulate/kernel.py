@@ -84,11 +84,13 @@ WINDOW_COLUMNS = (PEAK, T10, T90, T_OUT)
 # small enough to stay in cache for long delays (10^4 samples: 640 kB) and costs
 # little over wider blocks (design note 1).
 VECTOR_LANES = 8
-# The rest of a batch (n mod 8) runs in one block of four when it has 2–4
-# candidates, one lane at a time when it has one, else in a padded block of eight
-# (one lane is latency-bound; four fill one vector: design note 6).
-MID_LANES = 4
-SCALAR_TAIL = 1
+# The rest of a batch (n mod 8) runs one lane at a time when it has at most this
+# many candidates, else in a padded block of eight (one lane is latency-bound: two
+# single lanes cost about one padded block, design note 6). One-lane code always
+# computes every output (``batch.run_batch``): with two lane counts and one output
+# set for one lane, a loop needs two specializations, not four (compiling is what a
+# first run spends its time on, benchmarks/README.md "Cold start").
+SCALAR_TAIL = 2
 
 # The state update unrolls into the lane loop only within LLVM's unroll budget:
 # orders UNROLL_ORDER + 1 to TUPLE_MAX_ORDER (6–9) are compiled with a larger one
