@@ -1,6 +1,7 @@
 """deadtime's performance, side by side with the peer a Python user would write.
 
-    python benchmarks/run.py [--quick] [--json]
+    python benchmarks/run.py [--quick] [--json]     (sections 1–8)
+    python benchmarks/run.py --cold | --scale [--json]
 
 1. per-candidate cost of MSP + PI-PD on G2 (t_sim = 100 s, dt = 0.01, batch 25)
    for deadtime and for python-control + Padé(10) (``benchmarks/peer.py``), the
@@ -17,6 +18,10 @@
 8. robust tuning (MSP + PI-PD on G2, delay range ±20 %: 5 delays and one sine
    profile, exact stability pre-check) against nominal tuning, HBO and PSO, 5
    seeds in lockstep: the time ratio and where the robust run's time goes;
+9. (``--cold``, alone) the first run on a machine: ``import deadtime``, ``tune`` and
+   ``reproduce`` in fresh processes with an empty compile cache;
+10. (``--scale``, alone) the benchmark's default batch on process:2 and dask:local,
+   runs per second, and the share of an Ms-constrained run its checks take;
 5. ``deadtime reproduce`` wall times on this machine's cores: the default (5 seeds)
    with and without the robust objective and trade-off, and ``--seeds 30`` with the
    paper and tracking objectives only (skipped with --quick; several minutes).
@@ -394,6 +399,93 @@ def section_cold() -> dict[str, float]:
     return out
 
 
+def _timed(owner: object, name: str, spent: list[float]):  # type: ignore[no-untyped-def]
+    """Wrap ``owner.name`` so that its calls add their wall time to ``spent[0]``."""
+    inner = getattr(owner, name)
+
+    def timed(*args, **kwargs):  # type: ignore[no-untyped-def]
+        start = time.perf_counter()
+        try:
+            return inner(*args, **kwargs)
+        finally:
+            spent[0] += time.perf_counter() - start
+
+    setattr(owner, name, timed)
+    return inner
+
+
+def _check_overhead() -> dict[str, float]:
+    """Where an Ms-constrained tuning run of the benchmark spends its time: one lockstep
+    group of the default batch's first delayed plant (MSP + PI-PD, every Ms bound,
+    both seeds), this process alone; and the criteria measured of each controller."""
+    from deadtime.analysis import sensitivity
+    from deadtime.benchmark.batches import representative
+    from deadtime.benchmark.criteria import measure
+    from deadtime.benchmark.optimal import PAPER_STRUCTURE, OptimalSettings, optimal_campaigns
+    from deadtime.benchmark.run import prepare
+    from deadtime.campaign.executor import lockstep_groups, run_group
+    from deadtime.cost import joint
+
+    case = next(c for c in prepare(representative()) if c.plant.plant.delay > 0)
+    campaign = optimal_campaigns(case.plant, case.model, case.experiments, (1.4, 1.6, 2.0),
+                                 (PAPER_STRUCTURE,), OptimalSettings())[0]
+    group = lockstep_groups(campaign.runs())[0]
+    run_group(group)  # compiled and loaded
+    ms_time, coverage_time = [0.0], [0.0]
+    peak = _timed(sensitivity.Sensitivity, "peak", ms_time)
+    coverage = _timed(joint, "delay_coverage", coverage_time)  # every check goes through it
+    try:
+        start = time.perf_counter()
+        records = run_group(group)
+        wall = time.perf_counter() - start
+    finally:
+        sensitivity.Sensitivity.peak = peak  # type: ignore[method-assign]
+        joint.delay_coverage = coverage
+    done = [r for r in records if r.status == "done"]
+    start = time.perf_counter()
+    for r in done:
+        measure(case.plant.plant, group[0].structure, r.gains, case.experiments)
+    per_controller = (time.perf_counter() - start) / max(len(done), 1)
+    return {"group_runs": float(len(group)), "group_wall_s": wall,
+            "ms_share": ms_time[0] / wall, "coverage_share": coverage_time[0] / wall,
+            "criteria_s_per_controller": per_controller}
+
+
+def section_scale() -> dict[str, object]:
+    """10. The benchmark's scale: the default batch on process:2 and on a local Dask
+    cluster of 2 workers (warm, each from an empty store), runs per second; and the
+    share of a tuning run its Ms and delay-stability checks take."""
+    from deadtime.benchmark.batches import representative
+    from deadtime.benchmark.run import run_benchmark
+    from deadtime.campaign import open_executor
+
+    out: dict[str, object] = {}
+    for kind in ("process:2", "dask:local"):
+        with open_executor(kind) as executor:
+            result = run_benchmark("default", representative(), executor=executor)
+        out[kind] = {"runs": result.info["runs"], "seconds": result.info["seconds"],
+                     "runs_per_second": result.info["runs_per_second"]}
+    out["checks"] = _check_overhead()
+    return out
+
+
+def _print_scale(result: dict[str, object]) -> None:
+    scale = section_scale()
+    result["scale"] = scale
+    print("10. the benchmark's scale (default batch, warm)")
+    for kind in ("process:2", "dask:local"):
+        row = scale[kind]
+        assert isinstance(row, dict)
+        print(f"  {kind:<10}: {row['runs']} runs in {row['seconds']:.1f} s, "
+              f"{row['runs_per_second']:.2f} runs/s")
+    checks = scale["checks"]
+    assert isinstance(checks, dict)
+    print(f"  one Ms-constrained lockstep group ({checks['group_runs']:.0f} runs, MSP + PI-PD): "
+          f"{checks['group_wall_s']:.2f} s; Ms {checks['ms_share']:.1%} of it, exact "
+          f"stability checks {checks['coverage_share']:.1%}; criteria of one controller "
+          f"{1000 * checks['criteria_s_per_controller']:.0f} ms")
+
+
 def _print_cold(result: dict[str, object]) -> None:
     cold = section_cold()
     result["cold"] = cold
@@ -413,10 +505,13 @@ def main() -> None:
     parser.add_argument("--cold", action="store_true",
                         help="section 9 alone: the first run on a machine (minutes: every "
                              "kernel compiled from nothing)")
+    parser.add_argument("--scale", action="store_true",
+                        help="section 10 alone: the benchmark on process:2 and dask:local "
+                             "(minutes)")
     args = parser.parse_args()
     result: dict[str, object] = {}
-    if args.cold:
-        _print_cold(result)
+    if args.cold or args.scale:
+        (_print_cold if args.cold else _print_scale)(result)
         if args.json:
             print(json.dumps(result))
         return

@@ -108,6 +108,29 @@ def test_a_tuned_controller_s_cost_is_its_measured_load_iae(serial) -> None:
         assert e.criteria.load_iae == pytest.approx(best, rel=1e-9), (e.plant, e.method)
 
 
+def test_models_identified_on_workers_are_those_identified_here(batch_file) -> None:
+    # prepare() fits the models on the executor's workers: the same bits as in this
+    # process, and a plant that cannot be fitted is named in one error
+    import pickle
+    from concurrent.futures import ProcessPoolExecutor
+
+    from deadtime import DeadtimeError
+    from deadtime.benchmark.batches import BatchPlant
+    from deadtime.benchmark.run import prepare
+    from deadtime.plant import parse_plant
+
+    batch = load_batch(str(batch_file))
+    here = prepare(batch)
+    with ProcessPoolExecutor(2) as pool:
+        there = prepare(batch, executor=pool)
+        # to the bit (pickles; a file's plants have parameter NaN, which == refuses)
+        assert [(c.plant.label, pickle.dumps((c.model, c.experiments))) for c in there] == [
+            (c.plant.label, pickle.dumps((c.model, c.experiments))) for c in here]
+        bad = BatchPlant("x", "unstable", parse_plant("exp(-1s)/(s-1)"))
+        with pytest.raises(DeadtimeError, match="^unstable: "):
+            prepare([*batch, bad], executor=pool)
+
+
 def test_the_combined_objective_is_a_set_point_step_then_a_load_step(batch_file) -> None:
     # tuned for the IAE of a set-point step and, once settled, a load step: its cost
     # is the sum of the two experiments' IAE (each measured apart) up to the tails

@@ -15,7 +15,8 @@ import math
 import platform
 import time
 from collections.abc import Mapping, Sequence
-from concurrent.futures import Executor
+from concurrent.futures import Executor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -39,7 +40,7 @@ from deadtime.campaign.executor import one_blas_thread
 from deadtime.campaign.record import RunRecord
 from deadtime.campaign.spec import Campaign
 from deadtime.campaign.store import Store
-from deadtime.errors import DeadtimeError
+from deadtime.errors import DeadtimeError, WorkerDied
 from deadtime.plant.model import Plant
 
 DEFAULT_MS = (1.4, 1.6, 2.0)
@@ -226,17 +227,41 @@ def optimal_entries(case: PlantCase, settings: BenchmarkSettings,
     return out
 
 
-def prepare(batch: Sequence[BatchPlant], progress: bool = False) -> list[PlantCase]:
-    """Each plant's identified model and experiments."""
-    cases = []
-    for p in tqdm(batch, desc="models", unit="plant", disable=not progress,
-                  dynamic_ncols=True):
+def _case(p: BatchPlant) -> PlantCase:
+    """One plant's identified model and experiments."""
+    try:
+        model = identify_model(p.plant)
+    except DeadtimeError as exc:
+        raise DeadtimeError(f"{p.label}: {exc}") from None
+    return PlantCase(p, model, experiments(model))
+
+
+def prepare(batch: Sequence[BatchPlant], progress: bool = False,
+            executor: Executor | None = None) -> list[PlantCase]:
+    """Each plant's identified model and experiments, on the executor's workers when
+    there are some: the fits are independent, the same computation wherever it runs
+    (so the same bits), and the workers have nothing else to do before the campaigns,
+    which need the models."""
+    with tqdm(total=len(batch), desc="models", unit="plant", disable=not progress,
+              dynamic_ncols=True) as bar:
+        if executor is None:
+            cases = []
+            for p in batch:
+                cases.append(_case(p))
+                bar.update(1)
+            return cases
+        futures = [executor.submit(_case, p) for p in batch]
         try:
-            model = identify_model(p.plant)
-        except DeadtimeError as exc:
-            raise DeadtimeError(f"{p.label}: {exc}") from None
-        cases.append(PlantCase(p, model, experiments(model)))
-    return cases
+            for future in as_completed(futures):
+                future.result()  # the first error, at once
+                bar.update(1)
+        except BrokenProcessPool:
+            raise WorkerDied("a worker process died while identifying the models; run the "
+                             "same command again") from None
+        finally:
+            for future in futures:
+                future.cancel()
+        return [f.result() for f in futures]
 
 
 def run_benchmark(batch_name: str, batch: Sequence[BatchPlant],
@@ -247,7 +272,7 @@ def run_benchmark(batch_name: str, batch: Sequence[BatchPlant],
     while this process computes and measures the rules."""
     settings = settings or BenchmarkSettings()
     start = time.perf_counter()
-    cases = prepare(batch, progress)
+    cases = prepare(batch, progress, executor if isinstance(executor, Executor) else None)
     campaigns = [optimal_campaigns(c.plant, c.model, c.experiments, settings.ms_levels,
                                    settings.structures, settings.optimal) for c in cases]
     flat = [c for per_plant in campaigns for c in per_plant]

@@ -27,12 +27,14 @@ from deadtime.report.figures import save
 from deadtime.report.html import embed_png, folded, page, table
 
 MARKERS = "osD^v<>ph*XP"
+# matplotlib's ten, then two more, so that a full benchmark's 11 methods differ in colour
+COLORS = [f"C{i}" for i in range(10)] + ["k", "#a6761d"]
 
 
 def _styles(methods: Sequence[str]) -> dict[str, tuple[str, str]]:
     """A fixed colour and marker per method, in the order first met."""
-    colors = [f"C{i % 10}" for i in range(len(methods))]
-    return {m: (colors[i], MARKERS[i % len(MARKERS)]) for i, m in enumerate(methods)}
+    return {m: (COLORS[i % len(COLORS)], MARKERS[i % len(MARKERS)])
+            for i, m in enumerate(methods)}
 
 
 def _panels(result: BenchmarkResult, height: float
@@ -96,8 +98,9 @@ def family_figure(result: BenchmarkResult, family: str) -> Figure:
         ax.grid(True, which="both", alpha=0.3)
         if k == 0:
             ax.set_ylabel("load IAE / best at this Ms")
-    fig.axes[-1].legend(fontsize=7, loc="upper left")
-    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.14, top=0.9, wspace=0.25)
+    handles, names = fig.axes[0].get_legend_handles_labels()  # beside the panels, off the data
+    fig.legend(handles, names, fontsize=7, loc="center right")
+    fig.subplots_adjust(left=0.06, right=0.87, bottom=0.14, top=0.9, wspace=0.25)
     return fig
 
 
@@ -106,25 +109,38 @@ def winner_figure(result: BenchmarkResult) -> Figure:
     rows = winners(result)
     names = sorted({str(r["winner"]) for r in rows if r["winner"]})
     style = _method_styles(result)
-    fig = Figure(figsize=(10.0, 4.2))
-    ax = fig.add_subplot(1, 1, 1)
     families = list(dict.fromkeys(c.plant.family for c in result.cases))
     levels = list(result.settings.ms_levels)
-    spread = 0.6 / max(len(families), 1)  # each family a row within its Ms band
+    # a row per family within each Ms band, named on the axis (9 families: 27 rows)
+    fig = Figure(figsize=(10.0, min(2.2 + 0.24 * len(families) * len(levels), 11.0)))
+    ax = fig.add_subplot(1, 1, 1)
+    spread = 0.8 / max(len(families), 1)
+
+    def row(level: float, family: str) -> float:
+        return levels.index(level) + spread * (families.index(family) - (len(families) - 1) / 2)
+
     for name in names:
         mine = [r for r in rows if r["winner"] == name]
         color, marker = style.get(name, ("k", "o"))
-        x = [r["tau"] for r in mine]
-        y = [levels.index(r["ms"]) + spread * (families.index(r["family"])  # type: ignore[arg-type]
-                                               - (len(families) - 1) / 2) for r in mine]
-        ax.scatter(x, y, color=color, marker=marker, s=36, label=name)  # type: ignore[arg-type]
+        ax.scatter([float(r["tau"]) for r in mine],  # type: ignore[arg-type]
+                   [row(float(r["ms"]), str(r["family"])) for r in mine],  # type: ignore[arg-type]
+                   color=color, marker=marker, s=36, label=name)
     ax.set_yticks(range(len(levels)), [f"Ms ≤ {b:g}" for b in levels])
+    if len(families) > 1:
+        ax.set_yticks([row(b, f) for b in levels for f in families],
+                      [f for _ in levels for f in families], minor=True)
+        ax.tick_params(axis="y", which="minor", labelsize=7, length=2)
+        ax.tick_params(axis="y", which="major", pad=12 + 5 * max(map(len, families)),
+                       length=0)
+        for k in range(1, len(levels)):
+            ax.axhline(k - 0.5, color="0.6", lw=0.8)
+    ax.set_ylim(-0.5, len(levels) - 0.5)
     ax.set_xlabel("τ = L/(L + T) of the identified model")
-    ax.set_ylabel("Ms target (a row per family: " + ", ".join(families) + ")")
-    ax.set_title("Lowest load IAE at equal Ms: the winner per plant")
-    ax.grid(True, alpha=0.3)
+    ax.set_title("Lowest load IAE at equal Ms: the winner per plant (a row per family)")
+    ax.grid(True, axis="x", alpha=0.3)
     ax.legend(fontsize=8, loc="center left", bbox_to_anchor=(1.0, 0.5))
-    fig.subplots_adjust(left=0.1, right=0.8, bottom=0.13, top=0.9)
+    fig.subplots_adjust(left=0.17, right=0.8, bottom=0.08 if len(families) > 3 else 0.13,
+                        top=0.93)
     return fig
 
 
