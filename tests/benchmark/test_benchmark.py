@@ -180,7 +180,9 @@ def test_a_killed_benchmark_resumes_to_the_same_results(serial, batch_file: Path
     proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
     try:
-        deadline = time.monotonic() + 180
+        # only against a hang: on a fresh machine the first runs wait for their kernels
+        # to compile, beside another test process doing the same
+        deadline = time.monotonic() + 900
         while (time.monotonic() < deadline and stored_runs(store) < 3
                and proc.poll() is None):
             time.sleep(0.05)

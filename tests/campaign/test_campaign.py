@@ -157,7 +157,9 @@ def test_kill_and_resume_loses_nothing_and_stores_each_run_once(spec: Path,
     proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
     try:
-        deadline = time.monotonic() + 120
+        # only against a hang: on a fresh machine the first runs wait for their kernels
+        # to compile, beside another test process doing the same
+        deadline = time.monotonic() + 900
         while time.monotonic() < deadline:
             time.sleep(0.2)
             if path.exists():

@@ -62,7 +62,9 @@ def test_a_killed_study_resumes_to_the_same_results(tmp_path: Path) -> None:
     proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
     try:
-        deadline = time.monotonic() + 180
+        # only against a hang: on a fresh machine the first runs wait for their kernels
+        # to compile, beside another test process doing the same
+        deadline = time.monotonic() + 900
         while (time.monotonic() < deadline and stored_runs(store) < 4
                and proc.poll() is None):
             time.sleep(0.05)
