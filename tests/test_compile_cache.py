@@ -45,6 +45,7 @@ def test_the_warmer_starts_only_for_a_cache_without_the_analysis(tmp_path: Path,
     from deadtime import warm
 
     monkeypatch.delenv("DEADTIME_NO_WARM", raising=False)
+    monkeypatch.setattr(warm, "_STARTED", [])
     started = []
     monkeypatch.setattr(warm.subprocess, "Popen", lambda *a, **k: started.append(a) or 1)
     monkeypatch.setattr(warm, "_lock_path", lambda: tmp_path / "warm.lock")
@@ -55,3 +56,36 @@ def test_the_warmer_starts_only_for_a_cache_without_the_analysis(tmp_path: Path,
     # a warmer already running for this cache (its lock is fresh): no second one
     assert warm.warm_analysis_in_background() is None and len(started) == 1
 
+
+
+def test_a_dropped_warmer_handle_does_not_warn(tmp_path: Path, monkeypatch) -> None:
+    # `tune` drops the warmer's handle while it still compiles; under pytest's
+    # warnings-as-errors a collected running Popen was a ResourceWarning (a failure
+    # in a test that ran `tune` in-process on an empty cache)
+    import gc
+    import warnings
+    import weakref
+
+    from deadtime import warm
+
+    monkeypatch.delenv("DEADTIME_NO_WARM", raising=False)
+    monkeypatch.setattr(warm, "_STARTED", [], raising=False)
+    monkeypatch.setattr(warm, "_lock_path", lambda: tmp_path / "warm.lock")
+    monkeypatch.setattr(warm, "analysis_cache_is_cold", lambda: True)
+    real, made, raised = subprocess.Popen, [], []
+
+    def start(_cmd, **kw):  # type: ignore[no-untyped-def]
+        proc = real([sys.executable, "-c", "import time; time.sleep(3)"], **kw)
+        made.append(weakref.ref(proc))  # not a reference: the test must not hold it
+        return proc
+
+    monkeypatch.setattr(warm.subprocess, "Popen", start)
+    monkeypatch.setattr(sys, "unraisablehook", raised.append)  # errors in destructors
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert warm.warm_analysis_in_background() is not None  # and dropped at once
+        gc.collect()
+    assert not raised
+    warmer = made[0]()
+    assert warmer is not None and warmer.poll() is None  # still running, still held
+    warmer.wait(timeout=30)

@@ -25,6 +25,9 @@ import time
 from pathlib import Path
 
 LOCK_SECONDS = 600.0  # a warmer older than this is taken for dead
+# The warmers this process started: held here so that a caller dropping its handle
+# while the warmer runs does not make Popen warn (ResourceWarning), reaped when done.
+_STARTED: list[subprocess.Popen[bytes]] = []
 
 
 def _analysis_dispatchers() -> list[object]:
@@ -65,12 +68,15 @@ def warm_analysis_in_background() -> subprocess.Popen[bytes] | None:
     except OSError:
         return None
     env = os.environ | {"DEADTIME_NO_WARM": "1", "DEADTIME_WARM_LOCK": str(lock)}
+    _STARTED[:] = [w for w in _STARTED if w.poll() is None]
     try:
-        return subprocess.Popen([sys.executable, "-m", "deadtime.warm"], env=env,
-                                stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                stderr=subprocess.DEVNULL, start_new_session=True)
+        warmer = subprocess.Popen([sys.executable, "-m", "deadtime.warm"], env=env,
+                                  stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                  stderr=subprocess.DEVNULL, start_new_session=True)
     except OSError:
         return None
+    _STARTED.append(warmer)
+    return warmer
 
 
 def compile_analysis() -> None:
