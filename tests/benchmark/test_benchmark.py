@@ -127,7 +127,7 @@ def test_models_identified_on_workers_are_those_identified_here(batch_file) -> N
         assert [(c.plant.label, pickle.dumps((c.model, c.experiments))) for c in there] == [
             (c.plant.label, pickle.dumps((c.model, c.experiments))) for c in here]
         bad = BatchPlant("x", "unstable", parse_plant("exp(-1s)/(s-1)"))
-        with pytest.raises(DeadtimeError, match="^unstable: "):
+        with pytest.raises(DeadtimeError, match=r"^unstable: "):
             prepare([*batch, bad], executor=pool)
 
 

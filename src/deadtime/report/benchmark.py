@@ -129,6 +129,7 @@ def winner_figure(result: BenchmarkResult) -> Figure:
     if len(families) > 1:
         ax.set_yticks([row(b, f) for b in levels for f in families],
                       [f for _ in levels for f in families], minor=True)
+        ax.yaxis.remove_overlapping_locs = False  # the middle family sits on the Ms tick
         ax.tick_params(axis="y", which="minor", labelsize=7, length=2)
         ax.tick_params(axis="y", which="major", pad=12 + 5 * max(map(len, families)),
                        length=0)
