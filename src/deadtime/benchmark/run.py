@@ -15,8 +15,7 @@ import math
 import platform
 import time
 from collections.abc import Mapping, Sequence
-from concurrent.futures import Executor, as_completed
-from concurrent.futures.process import BrokenProcessPool
+from concurrent.futures import Executor
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -36,11 +35,11 @@ from deadtime.benchmark.optimal import (
     unusable,
 )
 from deadtime.campaign import run_campaigns
-from deadtime.campaign.executor import one_blas_thread
+from deadtime.campaign.executor import completed, one_blas_thread
 from deadtime.campaign.record import RunRecord
 from deadtime.campaign.spec import Campaign
 from deadtime.campaign.store import Store
-from deadtime.errors import DeadtimeError, WorkerDied
+from deadtime.errors import DeadtimeError
 from deadtime.plant.model import Plant
 
 DEFAULT_MS = (1.4, 1.6, 2.0)
@@ -251,16 +250,8 @@ def prepare(batch: Sequence[BatchPlant], progress: bool = False,
                 bar.update(1)
             return cases
         futures = [executor.submit(_case, p) for p in batch]
-        try:
-            for future in as_completed(futures):
-                future.result()  # the first error, at once
-                bar.update(1)
-        except BrokenProcessPool:
-            raise WorkerDied("a worker process died while identifying the models; run the "
-                             "same command again") from None
-        finally:
-            for future in futures:
-                future.cancel()
+        for _ in completed(futures):  # the first error at once, a dead worker as WorkerDied
+            bar.update(1)
         return [f.result() for f in futures]
 
 

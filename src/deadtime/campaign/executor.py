@@ -157,7 +157,7 @@ def _compile(pool: Executor, runs: Sequence[Run], show: bool) -> None:
     futures = [pool.submit(compile_analysis), *_submitted(pool, warm_up, _warm_jobs(runs))]
     with tqdm(total=len(futures), desc="compiling", unit="kernel", disable=not show,
               dynamic_ncols=True) as bar:
-        for _ in _completed(futures):
+        for _ in completed(futures):
             bar.update(1)
 
 
@@ -165,7 +165,9 @@ def _submitted(pool: Executor, fn: Callable[[T], R], items: Sequence[T]) -> list
     return [pool.submit(fn, item) for item in items]
 
 
-def _completed(futures: Sequence[Future[R]]) -> Generator[R, None, None]:
+def completed(futures: Sequence[Future[R]]) -> Generator[R, None, None]:
+    """The futures' results as they finish; a dead worker is one WorkerDied, and what
+    is left is cancelled when the caller stops (an error, or done)."""
     try:
         for future in as_completed(futures):
             yield future.result()
@@ -241,7 +243,7 @@ def execute_stages(stages: Sequence[Sequence[Run]], executor: int | Executor | N
         else:
             everything = [r for runs in pending for r in runs]
             _compile(pool, everything, show)
-            outcomes = _completed(_submitted(pool, run_group,
+            outcomes = completed(_submitted(pool, run_group,
                                              [g for stage in groups for g in stage]))
         missing = [{r.run_id for r in runs} for runs in pending]
         for k, runs in enumerate(stages):
