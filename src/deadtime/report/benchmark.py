@@ -100,7 +100,7 @@ def family_figure(result: BenchmarkResult, family: str) -> Figure:
             ax.set_ylabel("load IAE / best at this Ms")
     handles, names = fig.axes[0].get_legend_handles_labels()  # beside the panels, off the data
     fig.legend(handles, names, fontsize=7, loc="center right")
-    fig.subplots_adjust(left=0.06, right=0.87, bottom=0.14, top=0.9, wspace=0.25)
+    fig.subplots_adjust(left=0.08, right=0.87, bottom=0.14, top=0.9, wspace=0.25)
     return fig
 
 
