@@ -94,9 +94,13 @@ def test_unstable_rule_makes_the_predictor_free_of_the_unstable_pole() -> None:
     np.testing.assert_allclose(poles, [-1.0 / 1.5, -1.0 / 1.5], rtol=1e-6)
 
 
-@pytest.mark.parametrize("plant", [STABLE[0], Plant((0.4,), (1.0, 0.0), 1.53)], ids=str)
+@pytest.mark.parametrize("plant", [STABLE[0], Plant((0.4,), (1.0, 0.0), 1.53),
+                                   Plant((0.8,), (5.0, -1.0), 1.2)], ids=str)
 def test_the_filter_for_a_delay_uncertainty_is_the_smallest_that_is_robust(
         plant: Plant) -> None:
+    """Stable, integrating and unstable (whose predictor runs as one stable system, so
+    the interval does not count the model's cancelled pole: observed [0.727, 1.697] ⊇
+    [0.84, 1.56], and the loop diverges at 0.97× and 1.03× its ends)."""
     delta = 0.3 * plant.delay
     design = fsp_rule(plant, t0=plant.delay, delay_uncertainty=delta)
     assert design.tf is not None
@@ -107,14 +111,19 @@ def test_the_filter_for_a_delay_uncertainty_is_the_smallest_that_is_robust(
     # the condition is sufficient: the exact interval contains the whole ±ΔL
     iv = stability_interval(plant, design.structure, design.gains)
     assert iv.nominal_stable and iv.lo <= plant.delay - delta and iv.hi >= plant.delay + delta
-    # and at the interval's upper end the loop changes from decaying to growing
+    # and at the interval's ends the loop changes from decaying to growing
+    ends = []
     if math.isfinite(iv.hi) and iv.hi < 4 * plant.delay:
-        for theta, settles in ((0.98 * iv.hi, True), (1.03 * iv.hi, False)):
-            response = simulate(plant.with_delay(theta), design.structure, design.gains,
-                                Scenario(t_final=600.0, dt=0.01, disturbance=0.0))
-            e = np.abs(response.y[0] - 1.0)
-            assert (bool(e[-5000:].max() < e[-25000:-20000].max())
-                    and not response.diverged[0]) is settles
+        ends += [(0.98 * iv.hi, True), (1.03 * iv.hi, False)]
+    if iv.lo > 0.0:
+        ends += [(1.02 * iv.lo, True), (0.97 * iv.lo, False)]
+    assert ends
+    for theta, settles in ends:
+        response = simulate(plant.with_delay(theta), design.structure, design.gains,
+                            Scenario(t_final=600.0, dt=0.01, disturbance=0.0))
+        e = np.abs(response.y[0] - 1.0)
+        assert (bool(e[-5000:].max() < e[-25000:-20000].max())
+                and not response.diverged[0]) is settles, theta
 
 
 def test_the_ppi_is_its_smith_predictor_form() -> None:

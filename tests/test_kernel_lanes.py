@@ -129,9 +129,9 @@ def test_a_study_warms_one_job_per_kernel_specialization() -> None:
         j for j in jobs if j[0].order == 2 and j[1].uses_predictor and j[2] == VECTOR_LANES)
     # In a full test run this specialization is compiled already: forget it first, so
     # that only the warm-up can bring it back.
-    # orders (plant, model, prediction filter), lanes, predictor, ideal derivative,
-    # moments, window
-    key = (2, 2, 0, VECTOR_LANES, True, structure.derivative == "ideal", False, False)
+    # orders (plant, model, prediction filter), lanes, predictor, split predictor, ideal
+    # derivative, moments, window
+    key = (2, 2, 0, VECTOR_LANES, True, False, structure.derivative == "ideal", False, False)
     batch._ENTRY_POINTS.pop(key, None)
     batch.warm_up(batch.WarmJob(plant, structure, n, columns))
     assert key in batch._ENTRY_POINTS

@@ -485,3 +485,27 @@ def test_the_scan_s_tabled_phases_give_libm_s_crossings_to_the_last_bit() -> Non
                 compared += 1
                 crossings += len(ours)
     assert compared >= 100 and crossings >= 500
+
+
+def test_a_split_predictor_s_count_leaves_out_only_the_cancelled_model_pole() -> None:
+    # The unstable rule's FSP runs as one stable system (docs/structures.md §4b), so
+    # the model's pole at +1/T, a root of F at every θ, is no root of the loop: the
+    # library's count is Stépán's on the exact quasi-polynomial less one, at θ0 and
+    # beyond the interval, where the loop is unstable for real.
+    from deadtime.tuning.rules import fsp_rule
+
+    plant = get_plant("0.8*exp(-1.2s)/(5s-1)")
+    design = fsp_rule(plant, t0=3.0, tf=1.0)
+    gains = np.atleast_2d(design.structure.gains_from_mapping(design.gains))
+    counts = []
+    for theta in (1.2, 2.5):
+        moved = plant.with_delay(theta)
+        terms = CharacteristicTerms(moved, design.structure, gains)
+        assert terms.fixed_roots == 1
+        expected = _stepan_count(terms.a0[0], terms.a1[0], terms.b0[0],
+                                 terms.model_delay, theta)
+        assert expected is not None
+        counts.append(expected)
+        assert stability_intervals(moved, design.structure, gains)[0].unstable_roots == (
+            expected - 1)
+    assert counts[0] == 1 and counts[1] >= 3  # stable at θ0; a pair has crossed at 2.5

@@ -17,7 +17,7 @@ import pytest
 from deadtime import Plant, Scenario, simulate
 from deadtime.structures import FilteredSmithPredictor, SmithPredictor, lead_lag
 from deadtime.structures.filters import PredictionFilter
-from tests.fidelity.references import rational_step
+from tests.fidelity.references import rational_step, series_step
 
 T_D, D_AMP = 40.0, 0.3  # the load step
 
@@ -30,9 +30,9 @@ def _setpoint_and_load(n: np.ndarray, d: np.ndarray, delay: float, cr: tuple, cy
     setpoint = rational_step(np.polymul(np.polymul(cr[0], n), cy[1]),
                              np.polymul(cr[1], loop_den), t - delay)
     direct = rational_step(n, d, t - T_D - delay)
-    second_num = np.polymul(np.polymul(np.polymul(cy[0], n), n), fr.num)
-    second_den = np.polymul(np.polymul(d, loop_den), fr.den)
-    second = rational_step(second_num, second_den, t - T_D - 2 * delay)
+    # C·Gn/(1 + C·Gn), Gn and Fr in series
+    second = series_step([(np.polymul(cy[0], n), loop_den), (n, d),
+                          (np.array(fr.num), np.array(fr.den))], t - T_D - 2 * delay)
     return setpoint + D_AMP * (direct - second)
 
 
@@ -132,40 +132,86 @@ def test_an_ideal_derivative_on_the_filtered_error_is_refused() -> None:
                            fixed={"Kd": 0.0})  # no derivative action: fine
 
 
-def test_an_unstable_plant_follows_its_closed_loop_until_the_models_mode_grows() -> None:
-    """0.8·e^{−1.2s}/(5s − 1) under the rule's FSP (Fr cancels the pole at +0.2, so the
-    exact closed loop is stable): the set-point response converges at first order
-    (2.3e-3 at dt = 0.01, 1.1e-3 at 0.005: the unstable plant under Kp = 5.4 magnifies
-    the hold's error, twice the stable cases'); after the load the sampled Fr misses
-    the cancellation by O(dt), and the model's unstable mode, simulated apart from its
-    delayed copy, grows that error as dt·e^{t/5} (observed 1.0e-2 at dt = 0.01, 5.2e-3
-    at 0.005, by t = 60 s). A stable realization of the predictor S = Gn − Fr·Pn
-    would remove it; it is not built."""
+UNSTABLE = Plant((0.8,), (5.0, -1.0), 1.2)  # 0.8·e^{−1.2s}/(5s − 1)
+
+
+def _unstable_error(dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """(t, |y − exact|) of the unstable rule's FSP (T0 = 3, Tf = 1) over 100 s, a load at
+    40 s; simulating it must not warn (the predictor runs as one stable system)."""
     import warnings
 
     from deadtime.simulate.simulator import InternalStabilityWarning
     from deadtime.tuning.rules import fsp_rule
 
-    plant = Plant((0.8,), (5.0, -1.0), 1.2)
-    design = fsp_rule(plant, t0=3.0, tf=1.0)
+    design = fsp_rule(UNSTABLE, t0=3.0, tf=1.0)
     kp, ki = design.gains["Kp"], design.gains["Ki"]
     c = (np.array([kp, ki]), np.array([1.0, 0.0]))
-    errors = {}
+    scenario = Scenario(t_final=100.0, dt=dt, disturbance=D_AMP, disturbance_time=T_D)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", InternalStabilityWarning)
+        response = simulate(UNSTABLE, design.structure, design.gains, scenario)
+    assert not response.diverged[0]
+    expected = _setpoint_and_load(np.array(UNSTABLE.num), np.array(UNSTABLE.den),
+                                  UNSTABLE.delay, c, c, design.structure.error_filter,
+                                  response.t)
+    return response.t, np.abs(response.y[0] - expected)
+
+
+def test_an_unstable_plant_follows_its_exact_closed_loop_with_no_mode_left_inside() -> None:
+    """The rule's Fr cancels the pole at +0.2 in S = Gn − Fr·Pn, so the exact closed loop is
+    stable, and the predictor realized as one stable system (Gs + FIR − Hs·e^{−Ls},
+    docs/structures.md §4b) follows it at first order in dt: observed 2.26e-3 at
+    dt = 0.01 and 1.13e-3 at 0.005 over the whole run (the set-point transient: the
+    sampled PI on an unstable plant under Kc = 5.4; the stable plants' 1.5e-3 is met at
+    0.005), and after the load 2.4e-4 that does not grow. (The model and its delayed
+    copy simulated apart kept the pole inside: that error grew as dt·e^{t/5}, to 1e-2
+    by 20 s after the load.)"""
+    t, coarse = _unstable_error(0.01)
+    _, fine = _unstable_error(0.005)
+    assert coarse.max() <= 2.5e-3 and fine.max() <= 1.5e-3
+    assert 1.8 <= coarse.max() / fine.max() <= 2.2
+    after = t > T_D
+    assert coarse[after].max() <= 5e-4
+    # no growth: the last 20 s are far below the first 20 s after the load
+    assert coarse[t > 80].max() < 0.01 * coarse[after & (t <= 60)].max()
+
+
+def test_a_second_order_unstable_model_with_a_cancelling_filter_follows_its_closed_loop(
+        ) -> None:
+    """4·e^{−0.537s}/((2s − 1)(0.25s + 1)) (a fractional delay, a stable pole beside the
+    unstable one, so S splits into an FIR, Gs and Hs of order 3), a PI placing 1 + C·Gn's
+    roots at −1.5 and −1 ± j, Fr = (1 + βs)/(1 + 0.4s)² with Fr(0.5)·e^{−0.5·0.537} = 1.
+    This fast loop on an unstable plant magnifies the sampled law's error (observed
+    9.0e-3 at dt = 0.01 and 4.5e-3 at 0.005, in the set-point transient, as the Smith
+    predictor's there); what matters here is first order and that nothing grows after
+    the load (observed 4.4e-7 over the last 5 s)."""
+    import warnings
+
+    from deadtime.simulate.simulator import InternalStabilityWarning
+
+    plant = Plant((2.0,), tuple(np.polymul([2.0, -1.0], [0.25, 1.0])), 0.537)
+    p, tf = 0.5, 0.4
+    fr = lead_lag(((1 + tf * p) ** 2 * np.exp(plant.delay * p) - 1) / p, tf, 2)
+    gains = {"Kp": 1.75, "Ki": 0.75}
+    c = (np.array([1.75, 0.75]), np.array([1.0, 0.0]))
+    errors = []
     for dt in (0.01, 0.005):
         scenario = Scenario(t_final=60.0, dt=dt, disturbance=D_AMP, disturbance_time=T_D)
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            response = simulate(plant, design.structure, design.gains, scenario)
-        assert any(issubclass(w.category, InternalStabilityWarning) for w in caught)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", InternalStabilityWarning)
+            response = simulate(plant, FilteredSmithPredictor(fr=fr), gains, scenario)
         expected = _setpoint_and_load(np.array(plant.num), np.array(plant.den), plant.delay,
-                                      c, c, design.structure.error_filter, response.t)
-        error = np.abs(response.y[0] - expected)
-        before = response.t < T_D
-        assert error[before].max() <= 3e-3
-        errors[dt] = (error[response.t > 50].max(), error[(response.t > 40)
-                                                          & (response.t <= 45)].max(),
-                      error[before].max())
-    late, early, _ = errors[0.01]
-    assert 1.8 <= errors[0.01][2] / errors[0.005][2] <= 2.2
-    assert late > 5 * early  # it grows with the unstable mode (e^{10/5} ≈ 7.4)
-    assert 1.8 <= errors[0.01][0] / errors[0.005][0] <= 2.2  # and it is O(dt)
+                                      c, c, fr, response.t)
+        errors.append(np.abs(response.y[0] - expected))
+    t = response.t
+    assert errors[0].max() <= 1.2e-2
+    assert 1.8 <= errors[0].max() / errors[1].max() <= 2.2
+    assert errors[1][t > 55].max() <= 1e-5
+
+
+def test_an_unstable_model_whose_pole_fr_misses_is_refused_a_stable_realization() -> None:
+    from deadtime.simulate.simulator import InternalStabilityWarning
+
+    with pytest.warns(InternalStabilityWarning, match=r"does not cancel.*\|Fr\(p\)"):
+        simulate(UNSTABLE, FilteredSmithPredictor(fr=lead_lag(3.0, 1.0, 2)),
+                 {"Kp": 5.4, "Ki": 0.7}, Scenario(t_final=5.0))

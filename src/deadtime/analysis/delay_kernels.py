@@ -619,17 +619,19 @@ def tail_start(principal, bound, limit):  # type: ignore[no-untyped-def]
 
 @njit(cache=True, error_model="numpy")
 def loop_coverage(a0, a1, b0, model_delay, predictor, ladder, margin,  # type: ignore[no-untyped-def]
-                  tail_limit, horizon, low, high):
+                  tail_limit, horizon, low, high, fixed_roots):
     """(stable share of [low, high], gap, roots at low; see ``coverage_of``) of one
     candidate's F = A0 + A1·e^{−θm s} + B0·e^{−θ s}, everything in one compiled call;
     share 0, gap inf and roots −1 when it is neutral, has a root on the axis at θ = 0
-    or needs a scan beyond the ladder."""
+    or needs a scan beyond the ladder. ``fixed_roots``: right-half-plane roots F has
+    at every θ that the loop does not (a split predictor's cancelled model poles)."""
     degree = _degree_of(a0)
     if not (degree > _degree_of(a1) and degree > _degree_of(b0)):
         return 0.0, np.inf, -1
     count, on_axis = swept_count(polynomial_sum(a0, b0), a1, model_delay, False)
     if on_axis:
         return 0.0, np.inf, -1
+    count -= fixed_roots
     if _degree_of(b0) < 0:
         w, phase, direction = (np.zeros(0), np.zeros(0), np.zeros(0, dtype=np.int64))
     elif predictor:

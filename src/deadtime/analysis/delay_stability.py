@@ -61,6 +61,7 @@ from deadtime.analysis.delay_kernels import (
 from deadtime.errors import DeadtimeError
 from deadtime.plant.model import Plant
 from deadtime.structures.base import Structure
+from deadtime.structures.filters import cancelled_poles
 
 FloatArray = NDArray[np.float64]
 ComplexArray = NDArray[np.complex128]
@@ -204,7 +205,9 @@ class CharacteristicTerms:
 
     Without a predictor Nm = 0 and Dm = 1. A root at s = 0 that A0, A1 and B0
     share (the controller's s without integral action, the model's integrator)
-    is cancelled: no delay moves it and y does not see it.
+    is cancelled: no delay moves it and y does not see it. So are, in the counts, the
+    unstable poles of a model that Fr cancels (``fixed_roots``): F vanishes there at
+    every θ, and the predictor, realized as one stable system, does not have them.
     """
 
     def __init__(self, plant: Plant, structure: Structure, gains: FloatArray,
@@ -228,6 +231,7 @@ class CharacteristicTerms:
             mden, mnum, self.model_delay = np.ones(1), np.zeros(1), 0.0
         # the model loop is E = e0 + e1·e^{−θm s}
         fr = structure.error_filter
+        self.fixed_roots = cancelled_poles(m, fr) if structure.uses_predictor else 0
         self.a0, self.a1, self.b0, self.e0, self.e1 = loop_polynomials(
             np.ascontiguousarray(h), np.ascontiguousarray(kc1), np.ascontiguousarray(kc2),
             np.asarray(dh, dtype=float), mden, mnum, den, num,
@@ -320,16 +324,16 @@ def _model_loop_stable(terms: CharacteristicTerms, i: int) -> bool | None:
         return None
     count, on_axis = swept_count(terms.e0[i], terms.e1[i], terms.model_delay,
                                  bool(terms.integral[i]))
-    return count == 0 and not on_axis
+    return count == terms.fixed_roots and not on_axis
 
 
 def _count_at_zero(terms: CharacteristicTerms, i: int) -> tuple[int, bool]:
     """Right-half-plane roots of F(s; θ = 0) = (A0 + B0) + A1·e^{−θm s}, and whether one
     is on the axis: the polynomial's count at θm = 0, walked through the crossings in
-    θm up to the model's delay (docs/structures.md §7)."""
+    θm up to the model's delay (docs/structures.md §7), less the fixed roots."""
     principal = polynomial_sum(terms.a0[i], terms.b0[i])
     count, on_axis = swept_count(principal, terms.a1[i], terms.model_delay, False)
-    return int(count), bool(on_axis)
+    return int(count) - terms.fixed_roots, bool(on_axis)
 
 
 def _next_delay(frequencies: Frequencies, after: float) -> float:
@@ -431,7 +435,8 @@ def delay_coverage(plant: Plant, structure: Structure, gains: FloatArray,
         lo, hi = float(lows[i]), float(highs[i])
         share[i], gap[i], roots[i] = loop_coverage(
             terms.a0[i], terms.a1[i], terms.b0[i], terms.model_delay, terms.predictor,
-            LADDER, _BAND_MARGIN, _TAIL_RATIO, 3.0 * max(hi, plant.delay), lo, hi)
+            LADDER, _BAND_MARGIN, _TAIL_RATIO, 3.0 * max(hi, plant.delay), lo, hi,
+            terms.fixed_roots)
     return Coverage(share, gap, roots)
 
 

@@ -7,7 +7,8 @@ discretization, its delay as tables), ``LoopTables`` (with the predictor's model
 ``RunOptions`` (the scenario and the derivative filter), ``Abandoning`` (early
 abandoning) and ``Sources`` (which delay-table row each candidate reads). A
 specialization is compiled per combination of the kernel's compile-time
-constants (orders, lanes, predictor, derivative form, outputs); ``warm_up`` and
+constants (orders, lanes, predictor and whether it is split, derivative form,
+outputs); ``warm_up`` and
 ``warm_jobs`` compile those a set of loops needs before the runs start.
 """
 
@@ -21,6 +22,7 @@ import llvmlite.binding as llvm  # type: ignore[import-untyped]
 import numpy as np
 from numba import typeof, types
 from numpy.typing import NDArray
+from scipy.linalg import expm
 
 from deadtime.simulate.discretize import DelayedZOH, zoh
 from deadtime.simulate.kernel import (
@@ -34,6 +36,7 @@ from deadtime.simulate.kernel import (
     WINDOW_COLUMNS,
     _simulate,
 )
+from deadtime.simulate.stable_predictor import stable_predictor
 from deadtime.structures.filters import PredictionFilter
 
 FloatArray = NDArray[np.float64]
@@ -75,26 +78,51 @@ class FilterTables(NamedTuple):
 NO_FILTER = FilterTables(np.zeros(0), np.zeros(0), np.zeros(0), 1.0)
 
 
-def filter_tables(fr: PredictionFilter, dt: float) -> FilterTables:
+def filter_tables(fr: PredictionFilter, dt: float, linear: bool = False) -> FilterTables:
     """Fr discretized exactly for an input held over each sample (``NO_FILTER`` for
-    Fr = 1)."""
+    Fr = 1), or with ``linear`` for an input linear between its samples (the triangle
+    hold; for Fr on the measured y of a split predictor, docs/structures.md §4b)."""
     if fr.is_identity:
         return NO_FILTER
     a, b, c, d = fr.state_space()
     phi, gamma = zoh(a, b, dt)
+    if linear:
+        # x_{k+1} = Φx_k + Γy_k + Λ(y_{k+1} − y_k), Λ = ∫_0^dt e^{A(dt−τ)}B·τ/dt dτ; in the
+        # state ξ = x − Λy it is causal: ξ ← Φξ + (ΦΛ + Γ − Λ)y, ef = Cξ + (D + CΛ)y
+        n = a.shape[0]
+        big = np.zeros((n + 2, n + 2))
+        big[:n, :n] = a * dt
+        big[:n, n] = b * dt
+        big[n, n + 1] = 1.0
+        lam = expm(big)[:n, n + 1]
+        gamma = phi @ lam + gamma - lam
+        d = d + float(c @ lam)
     return FilterTables(np.ascontiguousarray(phi).ravel(), gamma, c, d)
+
+
+class SplitTables(NamedTuple):
+    """A predictor realized as one stable system (``stable_predictor``): the delayed
+    copy's output row and the FIR's taps (the model is then diag(Gs, Hs))."""
+
+    delayed_c: FloatArray
+    taps: FloatArray
+
+
+NO_TAPS = np.zeros(0)
 
 
 class LoopTables(NamedTuple):
     """A loop as the kernel runs it: the plant, whether a model runs in the controller,
     the model (its exact discretization, Φ as coefficients; the plant's own without a
-    predictor, which the kernel then does not read) and the prediction filter."""
+    predictor, which the kernel then does not read), the prediction filter and, for
+    an unstable model, the split predictor's tables."""
 
     plant: PlantTables
     predictor: bool
     model: DelayedZOH
     model_phi: Coefficients
     fr: FilterTables = NO_FILTER
+    split: SplitTables | None = None
 
 
 class RunOptions(NamedTuple):
@@ -216,16 +244,18 @@ def run_batch(law: FloatArray, loop: LoopTables, ideal: bool, options: RunOption
     ``ideal``: the derivative's form (True: ideal, False: filtered); ``detail``:
     what ``switches`` gives for the accumulator columns the caller needs.
     """
-    plant, predictor, m, model_phi, fr = loop
-    model = (model_phi, m.gamma, m.gamma0, m.gamma1, m.c, m.ca, m.cb, m.m, m.fractional)
+    plant, predictor, m, model_phi, fr, split = loop
+    delayed_c, taps = (m.c, NO_TAPS) if split is None else split
+    model = (model_phi, m.gamma, m.gamma0, m.gamma1, m.c, m.ca, m.cb, m.m, m.fractional,
+             delayed_c, taps)
     nx = plant.c.shape[0]
     nm = m.c.shape[0]
     for lanes, first, count in blocks(law.shape[0]):
         args = (first, count, law, *plant, *sources, *model, *fr, *options, *abandon,
                 *outputs)
         computed = ONE_LANE_DETAIL if lanes == 1 else detail
-        constants = (nx, nm, fr.order, lanes, bool(predictor), bool(ideal),
-                     *(bool(d) for d in computed))
+        constants = (nx, nm, fr.order, lanes, bool(predictor), split is not None,
+                     bool(ideal), *(bool(d) for d in computed))
         _specialization(constants, args)(*constants, *args)
         if computed != detail:  # what a call did not ask for is NaN, whatever the block
             rows = slice(first, first + count)
@@ -252,8 +282,12 @@ def warm_jobs(loops: Iterable[tuple[Any, Any, frozenset[int] | None]]) -> list[W
     jobs: dict[tuple[object, ...], WarmJob] = {}
     for plant, structure, columns in loops:
         model = structure.model_for(plant) or plant
-        key = (plant.order, model.order if structure.uses_predictor else plant.order,
-               structure.error_filter.order, structure.uses_predictor, structure.derivative)
+        split = (stable_predictor(model, structure.error_filter)
+                 if structure.uses_predictor else None)
+        order = split.order if split is not None else model.order
+        key = (plant.order, order if structure.uses_predictor else plant.order,
+               structure.error_filter.order, structure.uses_predictor, split is not None,
+               structure.derivative)
         for n, needed in ((VECTOR_LANES, columns), (1, None)):
             jobs.setdefault((*key, n, switches(needed)), WarmJob(plant, structure, n, needed))
     return list(jobs.values())
@@ -279,5 +313,5 @@ def specialization_count() -> int:
 
 
 __all__ = ["Abandoning", "FilterTables", "LoopTables", "Outputs", "PlantTables",
-           "RunOptions", "Sources", "WarmJob", "blocks", "matrix_coefficients", "run_batch",
-           "switches", "warm_jobs", "warm_up"]
+           "RunOptions", "Sources", "SplitTables", "WarmJob", "blocks", "matrix_coefficients",
+           "run_batch", "switches", "warm_jobs", "warm_up"]

@@ -83,7 +83,13 @@ def discretize(plant: Plant, dt: float, delay: float | None = None) -> DelayedZO
         )
     theta = plant.delay if delay is None else delay
     a, b, c, _ = plant.to_ss()
-    m, tau = split_delay(theta, dt)
+    return discretize_system(a, b, c, theta, dt)
+
+
+def discretize_system(a: FloatArray, b: FloatArray, c: FloatArray, delay: float,
+                      dt: float) -> DelayedZOH:
+    """``discretize`` of a state-space system C(sI − A)^{-1}B·e^{−θs} (B, C 1-D)."""
+    m, tau = split_delay(delay, dt)
     phi, gamma = zoh(a, b, dt)
     if tau == 0.0:
         gamma0, gamma1 = gamma, np.zeros_like(gamma)

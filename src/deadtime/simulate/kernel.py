@@ -21,6 +21,10 @@ Semantics (``docs/structures.md``, "Simulation semantics"), per sample t_k = k·
    prediction error e_k = y_k − ymd_k passes the filter Fr, discretized exactly
    for a held input: yf = ym + ef, ef_k = C_f·x_f + D_f·e_k, x_f ← Φ_f·x_f + Γ_f·e_k
    (a filter of order 0, Fr = 1, is the Smith predictor's yf = y + ym − ymd).
+   On an unstable model whose poles Fr cancels the predictor is split
+   (``stable_predictor``): yf = Fr·y + Gs·u + FIR − Hs·u(t − L), every part stable;
+   "model" and "delayed model" are then two copies of diag(Gs, Hs), read through
+   different C rows, and the FIR sums taps over the model input's history.
 
 Costs use the true (noise-free) error e = r − y: the trapezoid rule on the
 samples for ∫|e|, ∫e², ∫t|e|, ∫t e², and the exact integral of the held input
@@ -126,10 +130,11 @@ def _wrap(i, length):  # type: ignore[no-untyped-def]
 @njit(cache=True, error_model="numpy")
 def _simulate(  # type: ignore[no-untyped-def]
     # compile-time constants: orders (plant, model, the prediction filter Fr's, 0 for
-    # Fr = 1), lanes per block, predictor or not, ideal (True) or filtered
+    # Fr = 1), lanes per block, predictor or not, the predictor realized as one stable
+    # system (``stable_predictor``: an unstable model) or not, ideal (True) or filtered
     # derivative, and whether to compute the other integrals and the step-response
     # figures (``batch.switches``)
-    nx, nm, nf, lanes, predictor, ideal, moments, window,
+    nx, nm, nf, lanes, predictor, split, ideal, moments, window,
     # the candidates law[first:first + count]
     first, count, law,
     # plant: Φ (row-major, see ``batch.matrix_coefficients``), Γ0, Γ1, C, CA, CB, m,
@@ -139,8 +144,10 @@ def _simulate(  # type: ignore[no-untyped-def]
     # src_row of size 0: every candidate reads row 0, per step when the table has
     # more than one row
     pphi, p_g0, p_g1, p_c, p_ca, p_cb, p_m, p_frac, src_row, src_varying,
-    # model: Φ (row-major), Γ (delay-free), Γ0, Γ1 (delayed), C, CA, CB, m, fractional
-    mphi, m_g, m_g0, m_g1, m_c, m_ca, m_cb, m_m, m_frac,
+    # model: Φ (row-major), Γ (delay-free), Γ0, Γ1 (delayed), C, CA, CB, m, fractional,
+    # the delayed copy's C (the model's own but in a split predictor), the split
+    # predictor's FIR taps (tap i weighs u1e_{k−1−i}; empty otherwise)
+    mphi, m_g, m_g0, m_g1, m_c, m_ca, m_cb, m_m, m_frac, m_dc, taps,
     # the prediction filter, exact for a held input: Φ (row-major), Γ, C, D
     f_phi, f_g, f_c, f_d,
     # controller and scenario
@@ -159,6 +166,7 @@ def _simulate(  # type: ignore[no-untyped-def]
     literally(nf)
     literally(lanes)
     literally(predictor)
+    literally(split)
     literally(ideal)
     literally(moments)
     literally(window)
@@ -169,6 +177,8 @@ def _simulate(  # type: ignore[no-untyped-def]
     pc = to_fixed_tuple(p_c, nx)
     pca = to_fixed_tuple(p_ca, nx)
     mc = to_fixed_tuple(m_c, nm)
+    mdc = to_fixed_tuple(m_dc, nm)
+    n_taps = taps.shape[0]
     mca = to_fixed_tuple(m_ca, nm)
     mg = to_fixed_tuple(m_g, nm)
     mg0 = to_fixed_tuple(m_g0, nm)
@@ -185,7 +195,7 @@ def _simulate(  # type: ignore[no-untyped-def]
     p_len = np.max(p_m) + 2
     m_len = m_m + 2
     # Allocated once: a table re-allocated per block loses its constant strides.
-    S = np.empty((NEW + nx + 2 * nm + DELAY_ROWS + 2 * nx + nf * nf + 4 * nf + 1, lanes))
+    S = np.empty((NEW + nx + 2 * nm + DELAY_ROWS + 2 * nx + nf * nf + 4 * nf + 2, lanes))
     DR = NEW + nx + 2 * nm  # each lane's delay: D_NOW.. rows, then Γ0 (nx), Γ1 (nx)
     G0 = DR + DELAY_ROWS
     G1 = G0 + nx
@@ -197,6 +207,7 @@ def _simulate(  # type: ignore[no-untyped-def]
     FG = FPHI + nf * nf
     FC = FG + nf
     FD = FC + nf
+    FIR = FD + 1  # a split predictor's FIR output at the step
     lane_row = np.zeros(lanes, dtype=np.int64)  # its delay table row at step 0
     lane_tv = np.zeros(lanes, dtype=np.bool_)  # ... advancing one row per step
     lane_m = np.zeros(lanes, dtype=np.int64)  # its whole samples of delay now
@@ -295,6 +306,16 @@ def _simulate(  # type: ignore[no-untyped-def]
                 S[V1, j] = vbuf[p_read1, j]
                 S[W0, j] = wbuf[m_read0, j]
                 S[W1, j] = wbuf[m_read1, j]
+            if split:  # the FIR over the model input's past: taps outer, lanes inner
+                for j in range(lanes):
+                    S[FIR, j] = 0.0
+                for i in range(n_taps):
+                    slot = mw - 1 - i  # u1e_{k−1−i}
+                    if slot < 0:
+                        slot += m_len
+                    tap = taps[i]
+                    for j in range(lanes):
+                        S[FIR, j] += tap * wbuf[slot, j]
             n_active = 0
             for j in range(lanes):
                 # every load first and unconditionally, so the loop if-converts
@@ -317,6 +338,7 @@ def _simulate(  # type: ignore[no-untyped-def]
                 c1 = S[DR + D_C1, j]
                 c0 = S[DR + D_C0, j]
                 p_cur = S[DR + D_CUR, j] > 0.0
+                fir = S[FIR, j]
                 # outputs of plant and models
                 y = 0.0
                 dq = 0.0
@@ -329,15 +351,20 @@ def _simulate(  # type: ignore[no-untyped-def]
                 if predictor:
                     for a in range(nm):
                         ym += mc[a] * S[XM + a, j]
-                        ymd += mc[a] * S[XMD + a, j]
+                        ymd += mdc[a] * S[XMD + a, j]
                         qm += mca[a] * (S[XM + a, j] - S[XMD + a, j])
                 # the law and its limits
                 ymeas = y + nse
-                ep = ymeas - ymd  # the prediction error, through Fr unless Fr = 1
+                # the prediction error, through Fr unless Fr = 1; split: Fr acts on y
+                # and yf = Fr·y + Gs·u + FIR − Hs·u(t − L) (ym: Gs, ymd: Hs)
+                ep = ymeas if split else ymeas - ymd
                 ef = S[FD, j] * ep
                 for a in range(nf):
                     ef += S[FC + a, j] * S[XR + a, j]
-                yf = (ym + ef) if nf > 0 else (ymeas + ym - ymd)
+                if split:
+                    yf = ym + fir + ef - ymd
+                else:
+                    yf = (ym + ef) if nf > 0 else (ymeas + ym - ymd)
                 e = r - yf
                 e2 = pred * (ymeas - ymd)
                 base = kpr * r - kpy * yf + ki * integ - kc1 * ym

@@ -20,15 +20,23 @@ from deadtime.simulate.batch import (
     PlantTables,
     RunOptions,
     Sources,
+    SplitTables,
     filter_tables,
     matrix_coefficients,
     run_batch,
     switches,
 )
-from deadtime.simulate.discretize import DelayedZOH, discretize, discretize_varying
+from deadtime.simulate.discretize import (
+    DelayedZOH,
+    discretize,
+    discretize_system,
+    discretize_varying,
+)
 from deadtime.simulate.kernel import VECTOR_LANES
 from deadtime.simulate.scenario import Scenario
+from deadtime.simulate.stable_predictor import stable_predictor
 from deadtime.structures.base import CW, Structure
+from deadtime.structures.filters import cancellation_errors, cancelled_poles
 
 FloatArray = NDArray[np.float64]
 
@@ -77,36 +85,41 @@ def check_internal_stability(plant: Plant, structure: Structure) -> None:
     feedback at all, so any pole of G with Re ≥ 0 is a mode of the loop that no
     controller gain can move. The modified predictor closes that path through
     Kc2 (1 + Kc2·G·e^{-θs}); the filtered predictor feeds it back through Fr, which
-    rejects loads on an integrating plant (Fr(0) = 1) — but as simulated here
-    (yf = ym + Fr·(y − ymd), the model and its delayed copy apart) it keeps an
-    unstable model's mode inside, which only a realization of its predictor
-    S = Gn − Fr·Pn as one stable filter removes (not simulated here).
+    rejects loads on an integrating plant (Fr(0) = 1), and on an unstable model runs
+    as one stable system (``stable_predictor``) — when Fr cancels the model's
+    unstable poles, Fr(p)·e^{−Lp} = 1; otherwise the pole stays a mode of S.
     """
     if (not structure.uses_predictor or structure.signals.model_error_loop
             or plant.order == 0):
         return
-    poles = plant.poles
-    bad = poles[np.real(poles) >= -1e-12]
-    unstable = bool(np.any(np.real(bad) > 1e-12))
-    filtered = not structure.error_filter.is_identity
-    if not bad.size or (filtered and not unstable):
-        return
     import warnings
 
+    fr = structure.error_filter
+    if not fr.is_identity:
+        model = structure.model_for(plant) or plant
+        errors = cancellation_errors(model, fr)
+        if errors.size and not cancelled_poles(model, fr):
+            warnings.warn(
+                f"{structure.key}: this filtered Smith predictor is not internally stable: "
+                f"its Fr does not cancel the model's unstable poles "
+                f"{np.round(model.poles[np.real(model.poles) > 0], 6).tolist()} in "
+                f"S = Gn − Fr·Gn·e^(−Ls) (|Fr(p)·e^(−Lp) − 1| = "
+                f"{', '.join(f'{e:.3g}' for e in errors)}, needs < 1e-6), so the pole is a "
+                "mode of the controller. Use the unstable rule's filter (deadtime tune --rule "
+                "fsp; tuning.rules.fsp_filter_unstable), or msp-pipd with Kc2 > 0.",
+                InternalStabilityWarning, stacklevel=3)
+        return
+    poles = plant.poles
+    bad = poles[np.real(poles) >= -1e-12]
+    if not bad.size:
+        return
+    unstable = bool(np.any(np.real(bad) > 1e-12))
     poles_text = np.round(bad, 6).tolist()
     advice = ("Use a structure that closes the model error (msp-pipd with Kc2 > 0, or fsp-* "
               "with a filter Fr).")
-    if unstable and filtered:
-        slowest = 1.0 / float(np.min(np.real(bad[np.real(bad) > 1e-12])))
-        advice = (f"Its sampling error grows like dt·e^(t/{slowest:.3g} s) after a load: "
-                  "keep horizons short, or use msp-pipd with Kc2 > 0.")
     if unstable:
-        why = ("the model and its delayed copy are simulated apart, so the model's unstable "
-               "mode stays inside the controller" if filtered
-               else "disturbances reach the output through G·e^{-θs} without feedback")
-        text = ("this filtered Smith predictor, as simulated, is not internally stable for an "
-                "unstable plant" if filtered else
-                "this Smith predictor cannot be internally stable for an unstable plant")
+        why = "disturbances reach the output through G·e^{-θs} without feedback"
+        text = "this Smith predictor cannot be internally stable for an unstable plant"
     else:
         why = "the prediction error y − ymd integrates a load without feedback"
         text = "the classical Smith predictor leaves an offset after a load on an integrating plant"
@@ -167,9 +180,17 @@ class Simulator:
                       2 * 8 * VECTOR_LANES * (longest / dt + 2),  # plant and model rings
                       "raise dt or shorten the delay")
         plant_zoh = discretize(true_plant, dt)
-        # The predictor's model defaults to the nominal plant (its constant delay).
+        # The predictor's model defaults to the nominal plant (its constant delay). On
+        # an unstable model whose poles Fr cancels, the predictor runs split.
         model = self.structure.model_for(self.plant) or self.plant
-        model_zoh = discretize(model, dt) if self.structure.uses_predictor else plant_zoh
+        fr = self.structure.error_filter
+        stable = stable_predictor(model, fr) if self.structure.uses_predictor else None
+        split = None
+        if stable is not None:
+            model_zoh = discretize_system(stable.a, stable.b, stable.c_now, model.delay, dt)
+            split = SplitTables(np.ascontiguousarray(stable.c_delayed), stable.taps(dt))
+        else:
+            model_zoh = discretize(model, dt) if self.structure.uses_predictor else plant_zoh
         object.__setattr__(self, "_plant_zoh", plant_zoh)
         object.__setattr__(self, "_model_zoh", model_zoh)
         if delays is None:
@@ -191,7 +212,7 @@ class Simulator:
                                    plant_zoh.c, plant_zoh.ca, plant_zoh.cb, whole, fractional)
         object.__setattr__(self, "_tables", LoopTables(
             plant_tables, self.structure.uses_predictor, m, matrix_coefficients(m.phi),
-            filter_tables(self.structure.error_filter, dt)))
+            filter_tables(fr, dt, linear=split is not None), split))
         object.__setattr__(self, "_options", RunOptions(
             self.structure.filter_n, sc.dt, sc.steps, sc.reference,
             sc.index_of(sc.reference_time), sc.disturbance, sc.index_of(sc.disturbance_time),

@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from deadtime.errors import DeadtimeError
+from deadtime.plant.model import Plant
 
 FloatArray = NDArray[np.float64]
 
@@ -131,3 +132,34 @@ def lead_lag(beta: float, tf: float, order: int = 1) -> PredictionFilter:
         raise DeadtimeError(f"prediction filter: β must be finite, got {beta!r}")
     den = (tf, 1.0) if order == 1 else (tf * tf, 2.0 * tf, 1.0)
     return PredictionFilter((beta, 1.0), den)
+
+
+# A model pole is unstable when Re p > this (the internal-stability check's threshold).
+UNSTABLE = 1e-12
+# Fr cancels p when |Fr(p)·e^{−Lp} − 1| is below this; the realization then drops the
+# remaining term of S at p, (Fr(p)e^{−Lp} − 1)·Gu-residue, relatively this small.
+CANCELLATION_TOL = 1e-6
+
+
+def cancellation_errors(model: Plant, fr: PredictionFilter) -> NDArray[np.float64]:
+    """|Fr(p)·e^{−Lp} − 1| for each unstable pole p of the model (empty: none)."""
+    poles = np.asarray(model.poles, dtype=complex)
+    bad = poles[poles.real > UNSTABLE]
+    value = np.polyval(fr.num, bad) / np.polyval(fr.den, bad) * np.exp(-model.delay * bad)
+    return np.asarray(np.abs(value - 1.0), dtype=float)
+
+
+def cancelled_poles(model: Plant, fr: PredictionFilter) -> int:
+    """How many unstable poles of the model Fr cancels in S, all or none: 0 when the
+    model has none, when Fr = 1, when one is repeated or when Fr misses one."""
+    if fr.is_identity or model.order == 0:
+        return 0
+    errors = cancellation_errors(model, fr)
+    poles = np.asarray(model.poles, dtype=complex)
+    bad = poles[poles.real > UNSTABLE]
+    if not errors.size or np.any(errors > CANCELLATION_TOL):
+        return 0
+    gaps = np.abs(bad[:, None] - bad[None, :]) + np.eye(bad.size)
+    if np.any(gaps < 1e-6 * max(1.0, float(np.max(np.abs(bad))))):
+        return 0  # repeated: the cancellation would need Fr's derivatives too
+    return int(bad.size)
