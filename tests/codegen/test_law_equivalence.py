@@ -102,3 +102,31 @@ def test_export_refuses_what_cannot_run_on_measured_data() -> None:
         discrete_law(PLANT, make_structure("open-loop"), {"K": 1.0}, dt=0.01)
     with pytest.raises(DeadtimeError, match="dt"):
         discrete_law(PLANT, structure("pid"), GAINS["pid"], dt=0.0)
+
+
+def test_a_split_predictor_exports_bit_for_bit(tmp_path: Path) -> None:
+    """The unstable rule's FSP on 0.8·e^{−1.23s}/(5s − 1) (a fractional delay) runs split
+    (an FIR, Gs and Hs, Fr on y): the generated Python returns the simulator's u bit for
+    bit, the C to 1e-12, through a load and both limits."""
+    from deadtime import Plant, Scenario
+    from deadtime.tuning.rules import fsp_rule
+
+    plant = Plant((0.8,), (5.0, -1.0), 1.234)
+    design = fsp_rule(plant, t0=3.0, tf=1.0)
+    scenario = Scenario(t_final=60.0, dt=0.01, reference=1.0, reference_time=1.0,
+                        disturbance=-0.3, disturbance_time=30.0, u_min=-0.9, u_max=2.2)
+    response = simulate(plant, design.structure, design.gains, scenario)
+    u, y = response.u[0], response.y[0]
+    assert (u == scenario.u_max).sum() > 10 and (u == scenario.u_min).sum() > 10
+    r = np.where(np.arange(y.size) >= scenario.index_of(1.0), 1.0, 0.0)
+    exported_law = discrete_law(plant, design.structure, design.gains, dt=scenario.dt,
+                                u_min=scenario.u_min, u_max=scenario.u_max)
+    assert exported_law.split and len(exported_law.taps) == 124  # 1.234 s = 123.4 samples
+    controller = python_controller(exported_law).Controller()
+    exported = np.array([controller.step(float(a), float(b)) for a, b in zip(r, y, strict=True)])
+    assert np.array_equal(exported, u)
+    if compiler():
+        c_controller = CController(exported_law, tmp_path)
+        exported_c = np.array([c_controller.step(float(a), float(b))
+                               for a, b in zip(r, y, strict=True)])
+        assert np.max(np.abs(exported_c - u)) <= 1e-12

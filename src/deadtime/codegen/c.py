@@ -58,15 +58,23 @@ def _filter_parts(law: DiscreteLaw) -> dict[str, str]:
         return {"filter_state": "", "filter_consts": "", "filter_init": "",
                 "filter_advance": "", "prediction": "    double yf = y + ym - ymd;\n"}
     rows = ", ".join(_array(law.filter_phi[i * n:(i + 1) * n]) for i in range(n))
+    consts = (f"#define NR {n}\n"
+              f"static const double FR_PHI[{n}][{n}] = {{{rows}}};\n"
+              f"static const double FR_GAMMA[{n}] = {_array(law.filter_gamma)};\n"
+              f"static const double FR_C[{n}] = {_array(law.filter_c)};\n"
+              f"static const double FR_D = {_number(law.filter_d)};\n")
+    prediction = FILTERED_PREDICTION
+    if law.split:  # Fr on y; yf = Fr·y + Gs·u + FIR − Hs·u(t − L)
+        consts += f"#define NT {len(law.taps)}\n" + (
+            f"static const double TAPS[{len(law.taps)}] = {_array(law.taps)};\n"
+            if law.taps else "")
+        prediction = ("    double fir = 0.0;\n" + (FIR_SUM if law.taps else "")
+                      + SPLIT_PREDICTION)
     return {
         "filter_state": f"    double xr[{n}];   /* the prediction filter Fr */\n",
-        "filter_consts": (f"#define NR {n}\n"
-                          f"static const double FR_PHI[{n}][{n}] = {{{rows}}};\n"
-                          f"static const double FR_GAMMA[{n}] = {_array(law.filter_gamma)};\n"
-                          f"static const double FR_C[{n}] = {_array(law.filter_c)};\n"
-                          f"static const double FR_D = {_number(law.filter_d)};\n"),
+        "filter_consts": consts,
         "filter_init": "    for (int a = 0; a < NR; a++) s->xr[a] = 0.0;\n",
-        "prediction": FILTERED_PREDICTION, "filter_advance": FILTER_ADVANCE}
+        "prediction": prediction, "filter_advance": FILTER_ADVANCE}
 
 
 def _model_parts(law: DiscreteLaw) -> dict[str, str]:
@@ -83,7 +91,9 @@ def _model_parts(law: DiscreteLaw) -> dict[str, str]:
                          f"static const double GAMMA[{n}] = {_array(law.model_gamma)};\n"
                          f"static const double GAMMA0[{n}] = {_array(law.model_gamma0)};\n"
                          f"static const double GAMMA1[{n}] = {_array(law.model_gamma1)};\n"
-                         f"static const double C[{n}] = {_array(law.model_c)};\n"),
+                         f"static const double C[{n}] = {_array(law.model_c)};\n"
+                         f"static const double CD[{n}] = "
+                         f"{_array(law.delayed_c if law.split else law.model_c)};\n"),
         "init_model": INIT_MODEL, "outputs": OUTPUTS, "advance": ADVANCE,
         "model_input": MODEL_INPUT,
     }
@@ -93,6 +103,14 @@ FILTERED_PREDICTION = """    double ep = y - ymd;  /* the prediction error, thro
     double ef = FR_D * ep;
     for (int a = 0; a < NR; a++) ef += FR_C[a] * s->xr[a];
     double yf = ym + ef;
+"""
+# a split predictor (an unstable model): Fr on y, the FIR over the model input's past
+FIR_SUM = ("    for (int i = 0; i < NT; i++)\n"
+           "        fir += TAPS[i] * s->line[(s->write + LINE - 1 - i) % LINE];\n")
+SPLIT_PREDICTION = """    double ep = y;  /* Fr acts on y; ym: Gs, ymd: Hs on the delayed input */
+    double ef = FR_D * ep;
+    for (int a = 0; a < NR; a++) ef += FR_C[a] * s->xr[a];
+    double yf = ym + fir + ef - ymd;
 """
 FILTER_ADVANCE = """    {
         double new_r[NR];
@@ -111,7 +129,7 @@ INIT_MODEL = """    for (int a = 0; a < N; a++) { s->xm[a] = 0.0; s->xmd[a] = 0.
 """
 OUTPUTS = """    for (int a = 0; a < N; a++) {
         ym += C[a] * s->xm[a];
-        ymd += C[a] * s->xmd[a];
+        ymd += CD[a] * s->xmd[a];
     }
 """
 ADVANCE = """    {

@@ -12,6 +12,11 @@ predictor model's delay-free and delayed outputs (zero without a predictor):
     model: xm ← Φ xm + Γ u1e, xmd ← Φ xmd + Γ0 u1e[k−m] + Γ1 u1e[k−m−1],
            u1e = u1 − (v − u) (the model sees what drives the plant)
 
+A filtered predictor on an unstable model whose poles Fr cancels runs split, as the
+simulator does (docs/structures.md §4b): yf = ym + fir + ef − ymd with ef = Fr·y,
+ym and ymd the outputs of diag(Gs, Hs) on u1e and on u1e delayed (read through C and
+CD), fir = Σ TAPS[i]·u1e[k−1−i].
+
 with the filtered derivative D(s) = s/(1 + s/N) by backward Euler, exactly as
 the kernel (``deadtime.simulate.kernel``) does it, operation for operation, so a
 generated controller fed the simulator's y reproduces its u to the last bit.
@@ -31,7 +36,8 @@ from deadtime import __version__
 from deadtime.errors import DeadtimeError
 from deadtime.plant.model import Plant
 from deadtime.simulate.batch import filter_tables
-from deadtime.simulate.discretize import discretize
+from deadtime.simulate.discretize import discretize, discretize_system
+from deadtime.simulate.stable_predictor import stable_predictor
 from deadtime.structures.base import LAW_COLUMNS, Structure
 
 
@@ -52,6 +58,10 @@ class DiscreteLaw:
         filter_phi, filter_gamma, filter_c, filter_d: the prediction filter Fr of a
             filtered Smith predictor, exact for the held error (empty: Fr = 1);
             ``filter`` says it.
+        split: the predictor runs as one stable system (an unstable model); then
+            ``model_*`` are diag(Gs, Hs)'s, ``delayed_c`` the delayed copy's output
+            row and ``taps`` the FIR's weights, and Fr acts on y, discretized for y
+            linear between samples.
     """
 
     structure: str
@@ -78,6 +88,9 @@ class DiscreteLaw:
     filter_c: tuple[float, ...] = ()
     filter_d: float = 1.0
     filter: str = ""
+    split: bool = False
+    delayed_c: tuple[float, ...] = ()
+    taps: tuple[float, ...] = ()
 
     @property
     def model_order(self) -> int:
@@ -94,6 +107,9 @@ class DiscreteLaw:
         if not self.filter_order:
             for name in ("filter_phi", "filter_gamma", "filter_c", "filter_d", "filter"):
                 out.pop(name)
+        if not self.split:
+            for name in ("split", "delayed_c", "taps"):
+                out.pop(name)
         return out
 
     @property
@@ -108,7 +124,12 @@ class DiscreteLaw:
         if self.predictor:
             lines.append(f"predictor model: {self.model} (delay {self.model_m} samples"
                          + (" + a fraction" if self.model_fractional else "") + ")")
-        if self.filter_order:
+        if self.split:
+            lines.append(f"prediction filter: {self.filter} on y (linear between samples); "
+                         f"the predictor S = Gn - Fr*Pn as one stable system: {len(self.taps)} "
+                         "FIR taps and a stable model of order "
+                         f"{self.model_order}")
+        elif self.filter_order:
             lines.append(f"prediction filter: {self.filter} (discretized for the held error)")
         lines += [f"gains: {gains}",
                   f"sample time dt = {self.dt!r} s; derivative filtered, "
@@ -131,13 +152,17 @@ def discrete_law(plant: Plant, structure: Structure, gains: Mapping[str, float],
     if not (u_min < u_max):
         raise DeadtimeError(f"u_min must be below u_max, got [{u_min}, {u_max}]")
     full = np.asarray(structure.gains_from_mapping(gains), dtype=float).reshape(-1)
-    fr = filter_tables(structure.error_filter, dt)  # as the kernel runs it
     law = structure.law(full[None, :])[0]
     model_plant = structure.model_for(plant) or plant
+    # as the simulator builds it (``Simulator.__post_init__``)
+    split = (stable_predictor(model_plant, structure.error_filter)
+             if structure.uses_predictor else None)
+    fr = filter_tables(structure.error_filter, dt, linear=split is not None)
     empty: tuple[float, ...] = ()
     parts = (empty, empty, empty, empty, empty, 0, False)
     if structure.uses_predictor:
-        z = discretize(model_plant, dt)
+        z = (discretize(model_plant, dt) if split is None else
+             discretize_system(split.a, split.b, split.c_now, model_plant.delay, dt))
         parts = (tuple(np.ravel(z.phi).tolist()), tuple(z.gamma.tolist()),
                  tuple(z.gamma0.tolist()), tuple(z.gamma1.tolist()), tuple(z.c.tolist()),
                  int(z.m), bool(z.fractional))
@@ -153,4 +178,7 @@ def discrete_law(plant: Plant, structure: Structure, gains: Mapping[str, float],
         model=str(model_plant) if structure.uses_predictor else "",
         filter_phi=tuple(fr.phi.tolist()), filter_gamma=tuple(fr.gamma.tolist()),
         filter_c=tuple(fr.c.tolist()), filter_d=float(fr.d),
-        filter="" if structure.error_filter.is_identity else structure.error_filter.describe())
+        filter="" if structure.error_filter.is_identity else structure.error_filter.describe(),
+        split=split is not None,
+        delayed_c=() if split is None else tuple(split.c_delayed.tolist()),
+        taps=() if split is None else tuple(split.taps(dt).tolist()))

@@ -30,7 +30,7 @@ def _filter_parts(law: DiscreteLaw) -> dict[str, str]:
     if n == 0:
         return {"filter_consts": "", "filter_reset": "", "filter_advance": "",
                 "prediction": "        yf = y + ym - ymd\n"}
-    return {
+    parts = {
         "filter_consts": (
             "# prediction filter Fr, exact for the held error ep = y - ymd:\n"
             "# xr+ = FR_PHI xr + FR_GAMMA ep, ef = FR_C xr + FR_D ep, yf = ym + ef\n"
@@ -47,6 +47,23 @@ def _filter_parts(law: DiscreteLaw) -> dict[str, str]:
             "                sr += FR_PHI[a][b] * self.xr[b]\n            new_r[a] = sr\n"
             "        self.xr = new_r\n"),
     }
+    if law.split:  # Fr on y; yf = Fr·y + Gs·u + FIR − Hs·u(t − L)
+        parts["filter_consts"] = (
+            "# the predictor S = Gn - Fr*Pn as one stable system (an unstable model):\n"
+            "# yf = ym + fir + ef - ymd, ym = C xm (Gs), ymd = CD xmd (Hs, delayed input),\n"
+            "# fir = sum TAPS[i] u1e[k-1-i]; Fr on y, exact for y linear between samples:\n"
+            "# xr+ = FR_PHI xr + FR_GAMMA y, ef = FR_C xr + FR_D y\n"
+            f"NR = {n}\nFR_PHI = {_rows(law.filter_phi, n)}\n"
+            f"FR_GAMMA = {_vector(law.filter_gamma)}\nFR_C = {_vector(law.filter_c)}\n"
+            f"FR_D = {_number(law.filter_d)}\nNT = {len(law.taps)}\n"
+            f"TAPS = {_vector(law.taps)}\n")
+        parts["prediction"] = (
+            "        fir = 0.0\n        for i in range(NT):\n"
+            "            fir += TAPS[i] * self.line[(self.write + LINE - 1 - i) % LINE]\n"
+            "        ep = y\n        ef = FR_D * ep\n"
+            "        for a in range(NR):\n            ef += FR_C[a] * self.xr[a]\n"
+            "        yf = ym + fir + ef - ymd\n")
+    return parts
 
 
 def render_python(law: DiscreteLaw) -> str:
@@ -59,7 +76,8 @@ def render_python(law: DiscreteLaw) -> str:
         pred=repr(1.0 if law.predictor else 0.0), n=n, m=law.model_m,
         phi=_rows(law.model_phi, n),
         gamma=_vector(law.model_gamma), gamma0=_vector(law.model_gamma0),
-        gamma1=_vector(law.model_gamma1), c=_vector(law.model_c))
+        gamma1=_vector(law.model_gamma1), c=_vector(law.model_c),
+        cd=_vector(law.delayed_c) if law.split else "C")
 
 
 # The generated module; $names are filled in by ``render_python``.
@@ -92,13 +110,14 @@ KC2 = $kc2
 CW = $cw
 PRED = $pred
 # predictor model, exact for the held input: xm+ = PHI xm + GAMMA u1e,
-# xmd+ = PHI xmd + GAMMA0 u1e[k-M] + GAMMA1 u1e[k-M-1], ym = C xm, ymd = C xmd
+# xmd+ = PHI xmd + GAMMA0 u1e[k-M] + GAMMA1 u1e[k-M-1], ym = C xm, ymd = CD xmd
 N = $n
 PHI = $phi
 GAMMA = $gamma
 GAMMA0 = $gamma0
 GAMMA1 = $gamma1
 C = $c
+CD = $cd
 M = $m
 LINE = M + 2  # the model input's delay line: u1e[k-M-1] .. u1e[k]
 NDT = FILTER_N * DT
@@ -133,7 +152,7 @@ $filter_reset
         ymd = 0.0
         for a in range(N):
             ym += C[a] * xm[a]
-            ymd += C[a] * xmd[a]
+            ymd += CD[a] * xmd[a]
 $prediction        e = r - yf
         e2 = PRED * (y - ymd)
         base = KPR * r - KPY * yf + KI * self.integ - KC1 * ym
