@@ -12,6 +12,12 @@ consecutive points is refined by the Illinois method.
 
 Everything depends on the candidate alone (its coefficients, θm and ω_K), so
 its crossings are the same to the last bit alone or in any batch.
+
+Written with explicit loops, not array expressions or slice assignments (numba
+compiles a broadcasting setitem with its shape-error formatting, seconds each) and
+with a merge sort of its own (numba's generic argsort costs seconds more): on a
+fresh machine these kernels are compiled before a first ``tune`` can print its
+result (benchmarks/README.md, "Cold start").
 """
 
 from __future__ import annotations
@@ -147,7 +153,8 @@ def _scan_points(a0, a1, b0, model_delay, w_k, ladder, margin):  # type: ignore[
             top = mid - 1
     n_log -= first
     coarse = np.empty(n_log + 1)
-    coarse[:n_log] = ladder[first:first + n_log]
+    for i in range(n_log):
+        coarse[i] = ladder[first + i]
     coarse[n_log] = w_k
     size = coarse.shape[0]
     near = np.zeros(size, dtype=np.bool_)
@@ -277,7 +284,9 @@ def single_delay_crossings(xs, p, q, g):  # type: ignore[no-untyped-def]
         if abs(x.imag) <= 1e-9 * scale and x.real > 1e-14 * scale:
             direction[i] = int(np.sign(_slope(g, x.real)))
             keep[i] = direction[i] != 0
-    count = int(keep.sum())
+    count = 0
+    for i in range(xs.shape[0]):
+        count += 1 if keep[i] else 0
     w = np.empty(count)
     phase = np.empty(count)
     out_direction = np.empty(count, dtype=np.int64)
@@ -304,6 +313,35 @@ def _crossing_indices(w, phase, horizon):  # type: ignore[no-untyped-def]
 def _crossing_delay(k, w, phase):  # type: ignore[no-untyped-def]
     """The k-th crossing delay at frequency ω, phase φ: every caller computes it so."""
     return (2.0 * math.pi * k - phase) / w
+
+
+@njit(cache=True)
+def _stable_order(keys):  # type: ignore[no-untyped-def]
+    """The permutation that sorts ``keys``, ties in their order: what
+    np.argsort(kind="mergesort") gives (any stable sort gives the same), by bottom-up
+    merges."""
+    n = keys.shape[0]
+    order = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        order[i] = i
+    spare = np.empty(n, dtype=np.int64)
+    width = 1
+    while width < n:
+        for lo in range(0, n, 2 * width):
+            mid = min(lo + width, n)
+            hi = min(lo + 2 * width, n)
+            i, j = lo, mid
+            for k in range(lo, hi):
+                # the right run's head goes first only when strictly smaller: stable
+                if j < hi and (i >= mid or keys[order[j]] < keys[order[i]]):
+                    spare[k] = order[j]
+                    j += 1
+                else:
+                    spare[k] = order[i]
+                    i += 1
+        order, spare = spare, order
+        width *= 2
+    return order
 
 
 @njit(cache=True)
@@ -334,8 +372,15 @@ def crossing_delays(w, phase, direction, horizon):  # type: ignore[no-untyped-de
             freq[n] = w[i]
             dirs[n] = direction[i]
             n += 1
-    order = np.argsort(delays, kind="mergesort")
-    return delays[order], freq[order], dirs[order]
+    order = _stable_order(delays)
+    sorted_delays = np.empty(total)
+    sorted_freq = np.empty(total)
+    sorted_dirs = np.empty(total, dtype=np.int64)
+    for j in range(total):
+        sorted_delays[j] = delays[order[j]]
+        sorted_freq[j] = freq[order[j]]
+        sorted_dirs[j] = dirs[order[j]]
+    return sorted_delays, sorted_freq, sorted_dirs
 
 
 @njit(cache=True)
@@ -394,7 +439,7 @@ def walked_share(count_at_zero, w, phase, direction, horizon, low, high):  # typ
                 delays[n] = delay
                 dirs[n] = direction[i]
                 n += 1
-    order = np.argsort(delays, kind="mergesort")
+    order = _stable_order(delays)
     count = roots
     start = low
     stable = 0.0
@@ -497,9 +542,23 @@ def _times_rows(p, c):  # type: ignore[no-untyped-def]
 
 @njit(cache=True)
 def _plus_rows(p, q):  # type: ignore[no-untyped-def]
+    """p + q row by row (n, L1) and (n, L2), ascending coefficients."""
     out = np.zeros((p.shape[0], max(p.shape[1], q.shape[1])))
-    out[:, :p.shape[1]] += p
-    out[:, :q.shape[1]] += q
+    for r in range(p.shape[0]):
+        for k in range(p.shape[1]):
+            out[r, k] += p[r, k]
+        for k in range(q.shape[1]):
+            out[r, k] += q[r, k]
+    return out
+
+
+@njit(cache=True)
+def _scaled_rows(p, c):  # type: ignore[no-untyped-def]
+    """Row r of p (n, L) times the number c[r]."""
+    out = np.empty(p.shape)
+    for r in range(p.shape[0]):
+        for k in range(p.shape[1]):
+            out[r, k] = p[r, k] * c[r]
     return out
 
 
@@ -512,21 +571,21 @@ def loop_polynomials(h, kc1, kc2, dh, mden, mnum, den, num, fnum, fden):  # type
     n = h.shape[0]
     dh_rows = np.zeros((n, dh.shape[0]))
     for r in range(n):
-        dh_rows[r] = dh
+        for k in range(dh.shape[0]):
+            dh_rows[r, k] = dh[k]
     h_nm = _times_rows(h, mnum)
-    kc1_dh_nm = _times_rows(dh_rows, mnum)
-    for r in range(n):
-        kc1_dh_nm[r] *= kc1[r]
+    kc1_dh_nm = _scaled_rows(_times_rows(dh_rows, mnum), kc1)
     e0 = _plus_rows(_plus_rows(_times_rows(dh_rows, mden), h_nm), kc1_dh_nm)
     h_dm = _times_rows(h, mden)
     if fnum.shape[0] > 1 or fden.shape[0] > 1:  # yf = ym + Fr·(y − ymd)
         e0 = _times_rows(e0, fden)
         h_nm = _times_rows(h_nm, fnum)
         h_dm = _times_rows(h_dm, fnum)
-    kc2_e0 = e0.copy()
+    kc2_e0 = _scaled_rows(e0, kc2)
+    e1 = np.empty(h_nm.shape)  # −h·Nm
     for r in range(n):
-        kc2_e0[r] *= kc2[r]
-    e1 = -h_nm
+        for k in range(h_nm.shape[1]):
+            e1[r, k] = -h_nm[r, k]
     return (_times_rows(e0, den), _times_rows(e1, den),
             _times_rows(_plus_rows(h_dm, kc2_e0), num), e0, e1)
 
@@ -544,8 +603,10 @@ def _degree_of(p):  # type: ignore[no-untyped-def]
 def polynomial_sum(p, q):  # type: ignore[no-untyped-def]
     """p + q, ascending coefficients of any lengths."""
     out = np.zeros(max(p.shape[0], q.shape[0]))
-    out[:p.shape[0]] += p
-    out[:q.shape[0]] += q
+    for k in range(p.shape[0]):
+        out[k] += p[k]
+    for k in range(q.shape[0]):
+        out[k] += q[k]
     return out
 
 
@@ -571,7 +632,10 @@ def pair_crossings(p, q):  # type: ignore[no-untyped-def]
     pp, qq = np.zeros(width), np.zeros(width)
     pp[:p.shape[0]] = p
     qq[:q.shape[0]] = q
-    g = _squared_magnitude(pp) - _squared_magnitude(qq)
+    mag_p, mag_q = _squared_magnitude(pp), _squared_magnitude(qq)
+    g = np.empty(width)
+    for k in range(width):
+        g[k] = mag_p[k] - mag_q[k]
     return single_delay_crossings(real_polynomial_roots(g), pp, qq, g)
 
 
@@ -613,7 +677,9 @@ def swept_count(p, q, delay, divide_by_s):  # type: ignore[no-untyped-def]
 def tail_start(principal, bound, limit):  # type: ignore[no-untyped-def]
     """ω_K (see ``tail_frequency``) and the principal polynomial's roots."""
     roots = real_polynomial_roots(principal)
-    radii = np.abs(roots)
+    radii = np.empty(roots.shape[0])
+    for i in range(roots.shape[0]):
+        radii[i] = abs(roots[i])
     return tail_frequency(radii, principal[max(_degree_of(principal), 0)], bound, limit), roots
 
 
@@ -628,7 +694,9 @@ def loop_coverage(a0, a1, b0, model_delay, predictor, ladder, margin,  # type: i
     degree = _degree_of(a0)
     if not (degree > _degree_of(a1) and degree > _degree_of(b0)):
         return 0.0, np.inf, -1
-    count, on_axis = swept_count(polynomial_sum(a0, b0), a1, model_delay, False)
+    # bool(0), not False: numba types a literal False apart, and would compile
+    # swept_count a second time for it (seconds on a fresh machine)
+    count, on_axis = swept_count(polynomial_sum(a0, b0), a1, model_delay, bool(0))
     if on_axis:
         return 0.0, np.inf, -1
     count -= fixed_roots
