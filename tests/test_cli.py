@@ -157,3 +157,20 @@ def test_a_reader_that_goes_away_ends_the_command_quietly() -> None:
         err = proc.stderr.read().decode()
     assert proc.wait(timeout=120) == 1
     assert err == ""
+
+
+@pytest.mark.filterwarnings("default")
+def test_a_deadtime_warning_is_one_line_and_shown_once(capsys: pytest.CaptureFixture[str]) -> None:
+    """An FSP whose Fr misses an unstable model's pole warns; the command shows it as one
+    "deadtime: warning:" line, once, though the loop is built twice (Python's own
+    format named a generated __init__ as "<string>:6" and printed it per build)."""
+    from deadtime.cli import main
+
+    code = main(["simulate", "--plant", "0.8*exp(-1.2s)/(5s-1)", "--structure", "fsp-pi",
+                 "--fr", "(1+2.846s)/(1+0.5553s)^2", "--gains", "Kp=5.4,Ki=0.7",
+                 "--t-final", "5", "--json"])
+    err = capsys.readouterr().err
+    assert code == 0
+    lines = [line for line in err.splitlines() if "not internally stable" in line]
+    assert len(lines) == 1 and lines[0].startswith("deadtime: warning: fsp-pi: ")
+    assert "<string>" not in err and "InternalStabilityWarning" not in err

@@ -9,7 +9,9 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import warnings
 from collections.abc import Sequence
+from typing import Any, TextIO
 
 from deadtime import __version__
 from deadtime.cli import app, benchmark, loop, studies, workflow
@@ -52,7 +54,34 @@ def join_signed_values(argv: Sequence[str]) -> list[str]:
     return out
 
 
+def _warning_printer() -> Any:
+    """``warnings.showwarning`` for a command: deadtime's own warnings as one
+    "deadtime: warning: …" line each, once per distinct text (a loop built twice warns
+    twice; the source line of a generated __init__ means nothing to a user); any
+    other package's warnings as Python shows them."""
+    seen: set[str] = set()
+    default = warnings.showwarning
+
+    def show(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+             file: TextIO | None = None, line: str | None = None) -> None:
+        if not category.__module__.startswith("deadtime"):
+            default(message, category, filename, lineno, file, line)
+            return
+        text = str(message)
+        if text not in seen:
+            seen.add(text)
+            print(f"deadtime: warning: {text}", file=sys.stderr)
+
+    return show
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    with warnings.catch_warnings():  # puts showwarning back when the command ends
+        warnings.showwarning = _warning_printer()
+        return _run(argv)
+
+
+def _run(argv: Sequence[str] | None) -> int:
     try:
         parser = build_parser()
         args = parser.parse_args(join_signed_values(sys.argv[1:] if argv is None else argv))
