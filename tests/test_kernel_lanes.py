@@ -185,3 +185,33 @@ def test_delay_lanes_refuse_simulators_that_differ_in_more_than_the_delay() -> N
     assert not DelayLanes.fit([a, b])
     with pytest.raises(DeadtimeError, match="differ only in the plant's delay"):
         DelayLanes((a, b))
+
+
+def test_a_lockstep_group_uses_only_the_specializations_its_warm_up_compiles(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """What ``warm_jobs`` lists for a loop is all that tuning it in lockstep and measuring
+    the results needs (the metrics of a group's 3 results ran in a block of eight with
+    every output, a specialization no job compiled: on a fresh machine every worker
+    compiled it during its runs)."""
+    from deadtime import Objective
+    from deadtime.optimize import HBO
+    from deadtime.simulate import batch
+    from deadtime.tuning import tune_many
+
+    used: list[tuple[object, ...]] = []
+    real = batch._specialization
+
+    def recording(constants: tuple[object, ...], args: tuple[object, ...]):  # type: ignore[no-untyped-def]
+        used.append(constants)
+        return real(constants, args)
+
+    monkeypatch.setattr(batch, "_specialization", recording)
+    structure = ModifiedSmithPredictor()
+    objective = Objective()
+    for job in batch.warm_jobs([(G2, structure, objective.columns)]):
+        batch.warm_up(job)
+    warmed = set(used)
+    used.clear()
+    tune_many(G2, structure, HBO(pop_size=9), [1, 2, 3], objective=objective,
+              scenario=Scenario(t_final=20.0, dt=0.05, disturbance_time=10.0), max_iter=2)
+    assert used and set(used) <= warmed

@@ -198,8 +198,20 @@ def switches(columns: frozenset[int] | None) -> tuple[bool, bool]:
     return bool(wanted & set(MOMENT_COLUMNS)), bool(wanted & set(WINDOW_COLUMNS))
 
 
-def blocks(n: int) -> list[tuple[int, int, int]]:
-    """(lanes, first, count) of the blocks a batch of n candidates runs in."""
+# Every output for at most this many candidates (a tuning's or a lockstep group's
+# results, a figure's traces): one lane at a time, the specialization a loop has
+# anyway, instead of a block of eight with every output, which only this would need —
+# a specialization more per loop shape to compile on a fresh machine (each worker of a
+# study compiled six of them during its runs: benchmarks/README.md, "Cold start").
+# Same bits either way (tests/test_kernel_lanes.py).
+FULL_OUTPUT_ONE_LANE = LOCKSTEP_RUNS
+
+
+def blocks(n: int, detail: tuple[bool, bool] = (False, False)) -> list[tuple[int, int, int]]:
+    """(lanes, first, count) of the blocks a batch of n candidates runs in, computing
+    ``detail`` (``switches``)."""
+    if all(detail) and n <= FULL_OUTPUT_ONE_LANE:
+        return [(1, 0, n)] if n else []
     body = n - n % VECTOR_LANES
     rest = n - body
     if rest > SCALAR_TAIL:
@@ -250,7 +262,7 @@ def run_batch(law: FloatArray, loop: LoopTables, ideal: bool, options: RunOption
              delayed_c, taps)
     nx = plant.c.shape[0]
     nm = m.c.shape[0]
-    for lanes, first, count in blocks(law.shape[0]):
+    for lanes, first, count in blocks(law.shape[0], detail):
         args = (first, count, law, *plant, *sources, *model, *fr, *options, *abandon,
                 *outputs)
         computed = ONE_LANE_DETAIL if lanes == 1 else detail

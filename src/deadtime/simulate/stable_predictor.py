@@ -30,6 +30,7 @@ from deadtime.structures.filters import UNSTABLE, PredictionFilter, cancelled_po
 
 FloatArray = NDArray[np.float64]
 
+
 def _series(model: Plant, fr: PredictionFilter) -> tuple[FloatArray, FloatArray, FloatArray]:
     """(A, B, C) of Fr·Gn: the model's canonical states, then Fr's driven by its output."""
     a, b, c, _ = model.to_ss()
