@@ -143,18 +143,22 @@ class Execution:
     skipped: int
 
 
-def _warm_jobs(runs: Sequence[Run]) -> list[Any]:
-    """One warm-up job per kernel specialization the runs need (``batch.warm_jobs``)."""
-    return warm_jobs((run.plant, run.structure, run.objective.columns) for run in runs)
+def _warm_jobs(runs: Sequence[Run], single: Sequence[tuple[Any, Any]] = ()) -> list[Any]:
+    """One warm-up job per kernel specialization the runs need (``batch.warm_jobs``), and
+    the loops ``single`` simulated one controller at a time."""
+    return warm_jobs(((run.plant, run.structure, run.objective.columns) for run in runs),
+                     single)
 
 
-def _compile(pool: Executor, runs: Sequence[Run], show: bool) -> None:
+def _compile(pool: Executor, runs: Sequence[Run], show: bool,
+             single: Sequence[tuple[Any, Any]] = ()) -> None:
     """Every kernel specialization the runs need, compiled (or loaded from the disk
     cache) across the workers before the runs start, the delay-analysis kernels (the
     exact stability checks) first: the longest job. A bar says "compiling" meanwhile."""
     from deadtime.warm import compile_analysis
 
-    futures = [pool.submit(compile_analysis), *_submitted(pool, warm_up, _warm_jobs(runs))]
+    futures = [pool.submit(compile_analysis),
+               *_submitted(pool, warm_up, _warm_jobs(runs, single))]
     with tqdm(total=len(futures), desc="compiling", unit="kernel", disable=not show,
               dynamic_ncols=True) as bar:
         for _ in completed(futures):
@@ -196,7 +200,8 @@ def execute(runs: Sequence[Run], executor: int | Executor | None = None, *,
 
 def execute_stages(stages: Sequence[Sequence[Run]], executor: int | Executor | None = None,
                    *, store: Store | None = None, progress: bool | None = None,
-                   description: str = "runs") -> Generator[Execution, None, None]:
+                   description: str = "runs", warm: Sequence[tuple[Any, Any]] = (),
+                   ) -> Generator[Execution, None, None]:
     """``execute`` for several sets of runs submitted at once, yielding each set's
     Execution (in order) as soon as its last run is in, while the later sets keep
     the workers busy: the caller can work on the first results meanwhile.
@@ -206,7 +211,8 @@ def execute_stages(stages: Sequence[Sequence[Run]], executor: int | Executor | N
     (the same content and seed) is computed once, for the first of them: each
     Execution counts as ``computed`` the runs computed for it and as ``skipped`` those
     read back from the store, so that the counts of all stages add up to the
-    distinct runs.
+    distinct runs. ``warm``: loops (plant, structure) the caller will simulate itself, a
+    controller at a time, compiled with the runs' specializations on the pool.
     """
     stored: dict[str, RunRecord] = {}
     if store is not None:
@@ -242,7 +248,7 @@ def execute_stages(stages: Sequence[Sequence[Run]], executor: int | Executor | N
             outcomes = (run_group(g) for stage in groups for g in stage)
         else:
             everything = [r for runs in pending for r in runs]
-            _compile(pool, everything, show)
+            _compile(pool, everything, show, warm)
             outcomes = completed(_submitted(pool, run_group,
                                              [g for stage in groups for g in stage]))
         missing = [{r.run_id for r in runs} for runs in pending]
@@ -283,16 +289,17 @@ def run_campaign(campaign: Campaign, executor: int | Executor | None = None, *,
 
 
 def run_campaigns(campaigns: Sequence[Campaign], executor: int | Executor | None = None, *,
-                  store: Store | None = None,
-                  progress: bool | None = None) -> Generator[Execution, None, None]:
-    """``run_campaign`` for several campaigns at once (``execute_stages``): each one's
-    Execution as soon as it is complete, the later ones running meanwhile."""
+                  store: Store | None = None, progress: bool | None = None,
+                  warm: Sequence[tuple[Any, Any]] = ()) -> Generator[Execution, None, None]:
+    """``run_campaign`` for several campaigns at once (``execute_stages``; ``warm`` as
+    there): each one's Execution as soon as it is complete, the later ones running
+    meanwhile."""
     stages = [c.runs() for c in campaigns]
     if store is not None:
         for campaign, runs in zip(campaigns, stages, strict=True):
             store.plan(campaign, runs)
     return execute_stages(stages, executor, store=store, progress=progress,
-                          description=" + ".join(c.name for c in campaigns))
+                          description=" + ".join(c.name for c in campaigns), warm=warm)
 
 
 @contextmanager

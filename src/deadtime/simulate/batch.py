@@ -287,21 +287,30 @@ class WarmJob(NamedTuple):
     columns: frozenset[int] | None
 
 
-def warm_jobs(loops: Iterable[tuple[Any, Any, frozenset[int] | None]]) -> list[WarmJob]:
+def warm_jobs(loops: Iterable[tuple[Any, Any, frozenset[int] | None]],
+              single: Iterable[tuple[Any, Any]] = ()) -> list[WarmJob]:
     """One job per kernel specialization that tuning these loops (plant, structure, the
     columns their objective reads) needs: blocks of 8 for their costs and 1 lane (a
-    batch's tail, a tuned controller's metrics), which computes every output."""
+    batch's tail, a tuned controller's metrics), which computes every output; and for
+    the loops ``single`` (plant, structure), only ever simulated a few controllers at a
+    time (a study's rule-tuned references), the 1-lane one alone."""
     jobs: dict[tuple[object, ...], WarmJob] = {}
-    for plant, structure, columns in loops:
+
+    def add(plant: Any, structure: Any, n: int, needed: frozenset[int] | None) -> None:
         model = structure.model_for(plant) or plant
         split = (stable_predictor(model, structure.error_filter)
                  if structure.uses_predictor else None)
         order = split.order if split is not None else model.order
         key = (plant.order, order if structure.uses_predictor else plant.order,
                structure.error_filter.order, structure.uses_predictor, split is not None,
-               structure.derivative)
-        for n, needed in ((VECTOR_LANES, columns), (1, None)):
-            jobs.setdefault((*key, n, switches(needed)), WarmJob(plant, structure, n, needed))
+               structure.derivative, n, switches(needed))
+        jobs.setdefault(key, WarmJob(plant, structure, n, needed))
+
+    for plant, structure, columns in loops:
+        add(plant, structure, VECTOR_LANES, columns)
+        add(plant, structure, 1, None)
+    for plant, structure in single:
+        add(plant, structure, 1, None)
     return list(jobs.values())
 
 

@@ -146,7 +146,7 @@ def compensator_rows(study: Campaign, campaigns: Sequence[Campaign],
                     plant_entry.label, name, "tuned", best.fun,
                     float(np.median([r.fun for r in done])), (len(mine), len(done)), ms, lo,
                     hi, "" if fr.is_identity else fr.describe(), gains=dict(best.gains)))
-        for name, design in _rules(plant):
+        for name, design in compensator_rules(plant):
             if isinstance(design, str):
                 rows.append(CompensatorRow(plant_entry.label, name, "rule", math.nan,
                                            math.nan, (0, 0), math.nan, math.nan, math.nan,
@@ -162,7 +162,7 @@ def compensator_rows(study: Campaign, campaigns: Sequence[Campaign],
     return rows
 
 
-def _rules(plant: Plant) -> list[tuple[str, CompensatorDesign | str]]:
+def compensator_rules(plant: Plant) -> list[tuple[str, CompensatorDesign | str]]:
     """The FSP rule (its defaults, and its filter for ±20 % of the model's delay) and
     the PPI on the plant's FOPDT model, or why a rule does not apply."""
     def designs() -> list[tuple[str, CompensatorDesign]]:

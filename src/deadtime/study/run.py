@@ -24,7 +24,11 @@ from deadtime.cost.loop import Loop
 from deadtime.delay import SineDelay
 from deadtime.plant.model import Plant
 from deadtime.structures import PID, Structure, make_structure
-from deadtime.study.compensators import compensator_campaigns, compensator_rows
+from deadtime.study.compensators import (
+    compensator_campaigns,
+    compensator_rows,
+    compensator_rules,
+)
 from deadtime.study.paper import PAPER_GAINS, paper_plant_name
 from deadtime.study.result import (
     MarginsRow,
@@ -44,6 +48,18 @@ def evaluate(result: StudyResult, plant: Plant, structure: Structure,
     run = Loop(plant, structure, gains, result.scenario).evaluate()
     return ObjectiveCosts({name: run.cost(result.objective(name)) for name in result.objectives},
                       run.metrics)
+
+
+def reference_loops(campaign: Campaign) -> list[tuple[Plant, Structure]]:
+    """The loops this process simulates itself after the runs (the classical baselines'
+    PID, the compensator rules' loops on each plant's FOPDT model), so that the pool
+    compiles their kernels beside the runs' instead of this process after them (six
+    specializations, ~60 s of a cold ``reproduce``)."""
+    loops: list[tuple[Plant, Structure]] = [(e.value, PID()) for e in campaign.plants]
+    if campaign.report.compensator_ms:
+        loops += [(e.value, design.structure) for e in campaign.plants
+                  for _, design in compensator_rules(e.value) if not isinstance(design, str)]
+    return loops
 
 
 def classical_baselines(result: StudyResult) -> list[ReferenceController]:
@@ -130,7 +146,8 @@ def run_study(campaign: Campaign, executor: int | Executor | None = None, *,
     # the trade-off's and the compensators' runs keep the workers busy while this
     # process derives the rows of the study's own results
     executions = run_campaigns([campaign] + ([tradeoff] if tradeoff else []) + compensators,
-                               executor, store=store, progress=progress)
+                               executor, store=store, progress=progress,
+                               warm=reference_loops(campaign))
     try:
         execution = next(executions)
         result.records = list(execution.records)
