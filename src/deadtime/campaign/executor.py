@@ -337,8 +337,15 @@ def _dask(arg: str) -> Iterator[Executor]:
         raise DeadtimeError("the Dask executor needs the extra: pip install "
                             "'deadtime[dask]'") from None
     if arg == "local":
-        with LocalCluster(n_workers=resolve_workers(0), threads_per_worker=1, processes=True,
-                          dashboard_address=None) as cluster, Client(cluster) as client:
+        import dask
+
+        # Dask's statistical profiler samples each worker's stack every 10 ms, taking the
+        # GIL from the run: the default benchmark on 2 workers 283.6 s with it, 248.4 s
+        # without (benchmarks/README.md, section 10). Nobody reads its profile here.
+        with dask.config.set({"distributed.worker.profile.enabled": False}), \
+                LocalCluster(n_workers=resolve_workers(0), threads_per_worker=1,
+                             processes=True, dashboard_address=None) as cluster, \
+                Client(cluster) as client:
             yield client.get_executor()
     elif arg.startswith("tcp://"):
         try:
