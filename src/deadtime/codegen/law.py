@@ -35,9 +35,7 @@ import numpy as np
 from deadtime import __version__
 from deadtime.errors import DeadtimeError
 from deadtime.plant.model import Plant
-from deadtime.simulate.batch import filter_tables
-from deadtime.simulate.discretize import discretize, discretize_system
-from deadtime.simulate.stable_predictor import stable_predictor
+from deadtime.simulate.batch import NO_FILTER, predictor_tables
 from deadtime.structures.base import LAW_COLUMNS, Structure
 
 
@@ -154,15 +152,11 @@ def discrete_law(plant: Plant, structure: Structure, gains: Mapping[str, float],
     full = np.asarray(structure.gains_from_mapping(gains), dtype=float).reshape(-1)
     law = structure.law(full[None, :])[0]
     model_plant = structure.model_for(plant) or plant
-    # as the simulator builds it (``Simulator.__post_init__``)
-    split = (stable_predictor(model_plant, structure.error_filter)
-             if structure.uses_predictor else None)
-    fr = filter_tables(structure.error_filter, dt, linear=split is not None)
     empty: tuple[float, ...] = ()
     parts = (empty, empty, empty, empty, empty, 0, False)
-    if structure.uses_predictor:
-        z = (discretize(model_plant, dt) if split is None else
-             discretize_system(split.a, split.b, split.c_now, model_plant.delay, dt))
+    fr, split = NO_FILTER, None
+    if structure.uses_predictor:  # as the simulator builds it
+        z, fr, split = predictor_tables(model_plant, structure.error_filter, dt)
         parts = (tuple(np.ravel(z.phi).tolist()), tuple(z.gamma.tolist()),
                  tuple(z.gamma0.tolist()), tuple(z.gamma1.tolist()), tuple(z.c.tolist()),
                  int(z.m), bool(z.fractional))
@@ -180,5 +174,5 @@ def discrete_law(plant: Plant, structure: Structure, gains: Mapping[str, float],
         filter_c=tuple(fr.c.tolist()), filter_d=float(fr.d),
         filter="" if structure.error_filter.is_identity else structure.error_filter.describe(),
         split=split is not None,
-        delayed_c=() if split is None else tuple(split.c_delayed.tolist()),
-        taps=() if split is None else tuple(split.taps(dt).tolist()))
+        delayed_c=() if split is None else tuple(split.delayed_c.tolist()),
+        taps=() if split is None else tuple(split.taps.tolist()))

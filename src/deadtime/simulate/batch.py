@@ -24,7 +24,7 @@ from numba import typeof, types
 from numpy.typing import NDArray
 from scipy.linalg import expm
 
-from deadtime.simulate.discretize import DelayedZOH, zoh
+from deadtime.simulate.discretize import DelayedZOH, discretize, discretize_system, zoh
 from deadtime.simulate.kernel import (
     MOMENT_COLUMNS,
     O3_UNROLL_THRESHOLD,
@@ -109,6 +109,29 @@ class SplitTables(NamedTuple):
 
 
 NO_TAPS = np.zeros(0)
+
+
+class PredictorTables(NamedTuple):
+    """A predictor's model and filter as the kernel runs them (and the export writes
+    them): the model's discretization, Fr's, and the split predictor's tables (None
+    unless split)."""
+
+    model: DelayedZOH
+    fr: FilterTables
+    split: SplitTables | None
+
+
+def predictor_tables(model: Any, fr: PredictionFilter, dt: float) -> PredictorTables:
+    """The model discretized exactly and Fr for the held error, or, on an unstable model
+    whose poles Fr cancels, the predictor split into stable parts (diag(Gs, Hs), the
+    FIR's taps) with Fr on y, linear between samples (docs/structures.md §4b)."""
+    split = stable_predictor(model, fr)
+    if split is None:
+        return PredictorTables(discretize(model, dt), filter_tables(fr, dt), None)
+    return PredictorTables(
+        discretize_system(split.a, split.b, split.c_now, model.delay, dt),
+        filter_tables(fr, dt, linear=True),
+        SplitTables(np.ascontiguousarray(split.c_delayed), split.taps(dt)))
 
 
 class LoopTables(NamedTuple):
@@ -334,5 +357,6 @@ def specialization_count() -> int:
 
 
 __all__ = ["Abandoning", "FilterTables", "LoopTables", "Outputs", "PlantTables",
-           "RunOptions", "Sources", "SplitTables", "WarmJob", "blocks", "matrix_coefficients",
-           "run_batch", "switches", "warm_jobs", "warm_up"]
+           "PredictorTables", "RunOptions", "Sources", "SplitTables", "WarmJob", "blocks",
+           "matrix_coefficients", "predictor_tables", "run_batch", "switches", "warm_jobs",
+           "warm_up"]

@@ -13,6 +13,7 @@ from deadtime.errors import DeadtimeError
 from deadtime.plant.model import Plant
 from deadtime.simulate.batch import (
     NO_ABANDONING,
+    NO_FILTER,
     SHARED_DELAY,
     Abandoning,
     LoopTables,
@@ -20,21 +21,14 @@ from deadtime.simulate.batch import (
     PlantTables,
     RunOptions,
     Sources,
-    SplitTables,
-    filter_tables,
     matrix_coefficients,
+    predictor_tables,
     run_batch,
     switches,
 )
-from deadtime.simulate.discretize import (
-    DelayedZOH,
-    discretize,
-    discretize_system,
-    discretize_varying,
-)
+from deadtime.simulate.discretize import DelayedZOH, discretize, discretize_varying
 from deadtime.simulate.kernel import VECTOR_LANES
 from deadtime.simulate.scenario import Scenario
-from deadtime.simulate.stable_predictor import stable_predictor
 from deadtime.structures.base import CW, Structure
 from deadtime.structures.filters import cancellation_errors, cancelled_poles
 
@@ -183,14 +177,11 @@ class Simulator:
         # The predictor's model defaults to the nominal plant (its constant delay). On
         # an unstable model whose poles Fr cancels, the predictor runs split.
         model = self.structure.model_for(self.plant) or self.plant
-        fr = self.structure.error_filter
-        stable = stable_predictor(model, fr) if self.structure.uses_predictor else None
-        split = None
-        if stable is not None:
-            model_zoh = discretize_system(stable.a, stable.b, stable.c_now, model.delay, dt)
-            split = SplitTables(np.ascontiguousarray(stable.c_delayed), stable.taps(dt))
+        if self.structure.uses_predictor:
+            model_zoh, fr_tables, split = predictor_tables(model, self.structure.error_filter,
+                                                           dt)
         else:
-            model_zoh = discretize(model, dt) if self.structure.uses_predictor else plant_zoh
+            model_zoh, fr_tables, split = plant_zoh, NO_FILTER, None
         object.__setattr__(self, "_plant_zoh", plant_zoh)
         object.__setattr__(self, "_model_zoh", model_zoh)
         if delays is None:
@@ -212,7 +203,7 @@ class Simulator:
                                    plant_zoh.c, plant_zoh.ca, plant_zoh.cb, whole, fractional)
         object.__setattr__(self, "_tables", LoopTables(
             plant_tables, self.structure.uses_predictor, m, matrix_coefficients(m.phi),
-            filter_tables(fr, dt, linear=split is not None), split))
+            fr_tables, split))
         object.__setattr__(self, "_options", RunOptions(
             self.structure.filter_n, sc.dt, sc.steps, sc.reference,
             sc.index_of(sc.reference_time), sc.disturbance, sc.index_of(sc.disturbance_time),
