@@ -186,9 +186,6 @@ def _simulate(  # type: ignore[no-untyped-def]
     trace = trace_y.shape[1] > 0
     has_noise = noise.shape[0] > 0
     has_thr = thr.shape[0] > 0
-    n_w = wcols.shape[1]
-    terms_per_row = wcols.shape[0] > 1
-    shared = src_row.shape[0] == 0
     shared_tv = p_m.shape[0] > 1
     # Ring buffers of length m + 2 hold v_{k-m-1} .. v_k; unwritten slots are zero
     # (the loop is at rest before t = 0).
@@ -229,39 +226,12 @@ def _simulate(  # type: ignore[no-untyped-def]
 
     for start in range(first, first + count, lanes):
         nb = min(lanes, first + count - start)  # lanes past nb are padding: inactive
-        S[:] = 0.0
-        vbuf[:] = 0.0
-        wbuf[:] = 0.0
-        for j in range(nb):
-            for c in range(7):
-                S[c, j] = law[start + j, c]
-            S[ACTIVE, j] = 1.0
-            stop_step[start + j] = -1
-        block_tv = False
-        for j in range(lanes):  # padding lanes take the first candidate's delay
-            row = start + (j if j < nb else 0)
-            lane_row[j] = 0 if shared else src_row[row]
-            lane_tv[j] = shared_tv if shared else src_varying[row]
-            block_tv |= lane_tv[j]
-        for j in range(lanes):
-            S[PEAK_ROW, j] = -np.inf
-            S[T10_ROW, j] = np.nan
-            S[T90_ROW, j] = np.nan
-            S[T_OUT_ROW, j] = np.nan
-            S[DIV, j] = -1.0
-            S[INV_LAG, j] = 1.0
-            S[INV_NOW, j] = 1.0
-            if ideal:
-                d_lag = 1.0 + S[KD, j] * beta
-                d_now = 1.0 + S[KD, j] * (beta + p_cb)
-                S[INV_LAG, j] = 1.0 / d_lag if abs(d_lag) >= 1e-12 else np.nan
-                S[INV_NOW, j] = 1.0 / d_now if abs(d_now) >= 1e-12 else np.nan
-            for a in range(nf * nf):
-                S[FPHI + a, j] = f_phi[a]
-            for a in range(nf):
-                S[FG + a, j] = f_g[a]
-                S[FC + a, j] = f_c[a]
-            S[FD, j] = f_d
+        # the cold parts of a step are helpers typed without the compile-time constants
+        # (``x != 0``, ``x + 0`` drop a literal type), compiled once for every
+        # specialization: what each one compiles is the step itself
+        block_tv = _start_block(S, vbuf, wbuf, law, start, nb, src_row, src_varying,
+                                shared_tv, lane_row, lane_tv, stop_step, ideal != 0, beta,
+                                p_cb, f_phi, f_g, f_c, f_d, FPHI + 0)
         pw = 0
         mw = 0
         for k in range(n_steps + 1):
@@ -272,24 +242,8 @@ def _simulate(  # type: ignore[no-untyped-def]
             w = 0.5 if (k == 0 or k == n_steps) else 1.0  # trapezoid weights
             wu = 0.0 if k == n_steps else 1.0  # the held input ends at t_K
             if k == 0 or block_tv:  # each lane's delay now, as rows of S
-                for j in range(lanes):
-                    if k > 0 and not lane_tv[j]:
-                        continue
-                    g = lane_row[j] + (k if lane_tv[j] else 0)
-                    m_k = p_m[g]
-                    p_frac_k = p_frac[g]
-                    p_now = m_k == 0 and not p_frac_k  # zero delay: u enters dy/dt now
-                    lane_m[j] = m_k
-                    S[DR + D_NOW, j] = 1.0 if p_now else 0.0
-                    S[DR + D_CNOW, j] = p_cb if p_now else 0.0
-                    S[DR + D_C1, j] = p_cb if p_frac_k else 0.0
-                    S[DR + D_C0, j] = p_cb if (not p_frac_k and not p_now) else 0.0
-                    # with m = 0 the advance reads this step's input, known only in the
-                    # lane loop
-                    S[DR + D_CUR, j] = 1.0 if m_k == 0 else 0.0
-                    for a in range(nx):
-                        S[G0 + a, j] = p_g0[g, a]
-                        S[G1 + a, j] = p_g1[g, a]
+                _delay_rows(S, k, lane_row, lane_tv, lane_m, p_m, p_frac, p_g0, p_g1, p_cb,
+                            DR + 0)
             m_read0 = _wrap(mw + 2, m_len)
             m_read1 = _wrap(mw + 1, m_len)
             m_cur = m_m == 0
@@ -455,49 +409,158 @@ def _simulate(  # type: ignore[no-untyped-def]
                 vbuf[pw, j] = S[V_NEW, j]
                 wbuf[mw, j] = S[W_NEW, j]
             if trace:
-                for j in range(nb):
-                    if S[ACTIVE, j] > 0.0:
-                        trace_y[start + j, k] = S[Y, j]
-                        trace_u[start + j, k] = S[U, j]
+                _record_trace(S, start, nb, k, trace_y, trace_u)
             if has_thr and k % check == check - 1:
-                # The running cost, summed as the cost layer sums F (same terms, same
-                # order): every increment is non-negative and rounding is monotone,
-                # so it never exceeds the F a complete run would give.
-                for j in range(nb):
-                    if S[ACTIVE, j] > 0.0:
-                        running = 0.0
-                        row = start + j if terms_per_row else 0
-                        for q in range(n_w):
-                            wq = wvals[row, q]
-                            if wq != 0.0:
-                                running += wq * (S[S_IAE + wcols[row, q], j] * dt)
-                        if running > thr[start + j]:
-                            S[ACTIVE, j] = 0.0
-                            stop_step[start + j] = k
-                            n_active -= 1
+                n_active -= _abandon(S, start, nb, k, dt, thr, wcols, wvals, stop_step)
             if k == n_steps or n_active == 0:
                 break
             pw = _wrap(pw + 1, p_len)
             mw = _wrap(mw + 1, m_len)
 
-        for j in range(nb):
-            row = start + j
-            acc[row, IAE] = S[S_IAE, j] * dt
-            acc[row, IAU] = S[S_IAU, j] * dt
-            if moments:
-                acc[row, ISE] = S[S_ISE, j] * dt
-                acc[row, ITAE] = S[S_ITAE, j] * dt
-                acc[row, ITSE] = S[S_ITSE, j] * dt
-                acc[row, ISU] = S[S_ISU, j] * dt
-            else:
-                for c in MOMENT_COLUMNS:
-                    acc[row, c] = np.nan
-            if window:
-                acc[row, PEAK] = S[PEAK_ROW, j]
-                acc[row, T10] = S[T10_ROW, j]
-                acc[row, T90] = S[T90_ROW, j]
-                acc[row, T_OUT] = S[T_OUT_ROW, j]
-            else:
-                for c in WINDOW_COLUMNS:
-                    acc[row, c] = np.nan
-            div_step[row] = int(S[DIV, j])
+        _finish_block(S, start, nb, dt, moments != 0, window != 0, acc, div_step)
+
+
+# ---------------------------------------------------------------- the cold parts
+# What runs once per block, or per step only in some calls, lives in these helpers.
+# The kernel passes them no compile-time constant (so numba types them once for every
+# specialization and a new specialization compiles only the step: ~30 % less to
+# compile, benchmarks/README.md "Cold start"); each computes exactly what the same
+# lines inside the kernel computed. Row offsets (FPHI, DR) come as arguments, the
+# lane count is S's width, the filter order f_g's length, the plant order p_g0's.
+
+
+@njit(cache=True)
+def _start_block(S, vbuf, wbuf, law, start, nb, src_row, src_varying, shared_tv,  # type: ignore[no-untyped-def]
+                 lane_row, lane_tv, stop_step, ideal, beta, p_cb, f_phi, f_g, f_c, f_d,
+                 fphi):
+    """Reset the lane table and the delay histories for the block of candidates
+    law[start:start + nb] (padding lanes past nb stay inactive) and return whether
+    some lane's delay varies in time. ``fphi``: the first row of the filter's
+    coefficients (Φ, then Γ, C and D)."""
+    lanes = S.shape[1]
+    nf = f_g.shape[0]
+    fg = fphi + nf * nf
+    fc = fg + nf
+    fd = fc + nf
+    S.fill(0.0)
+    vbuf.fill(0.0)
+    wbuf.fill(0.0)
+    for j in range(nb):
+        for c in range(7):
+            S[c, j] = law[start + j, c]
+        S[ACTIVE, j] = 1.0
+        stop_step[start + j] = -1
+    shared = src_row.shape[0] == 0
+    block_tv = False
+    for j in range(lanes):  # padding lanes take the first candidate's delay
+        row = start + (j if j < nb else 0)
+        lane_row[j] = 0 if shared else src_row[row]
+        lane_tv[j] = shared_tv if shared else src_varying[row]
+        block_tv |= lane_tv[j]
+    for j in range(lanes):
+        S[PEAK_ROW, j] = -np.inf
+        S[T10_ROW, j] = np.nan
+        S[T90_ROW, j] = np.nan
+        S[T_OUT_ROW, j] = np.nan
+        S[DIV, j] = -1.0
+        S[INV_LAG, j] = 1.0
+        S[INV_NOW, j] = 1.0
+        if ideal:
+            d_lag = 1.0 + S[KD, j] * beta
+            d_now = 1.0 + S[KD, j] * (beta + p_cb)
+            S[INV_LAG, j] = 1.0 / d_lag if abs(d_lag) >= 1e-12 else np.nan
+            S[INV_NOW, j] = 1.0 / d_now if abs(d_now) >= 1e-12 else np.nan
+        for a in range(nf * nf):
+            S[fphi + a, j] = f_phi[a]
+        for a in range(nf):
+            S[fg + a, j] = f_g[a]
+            S[fc + a, j] = f_c[a]
+        S[fd, j] = f_d
+    return block_tv
+
+
+@njit(cache=True)
+def _delay_rows(S, k, lane_row, lane_tv, lane_m, p_m, p_frac, p_g0, p_g1, p_cb, dr):  # type: ignore[no-untyped-def]
+    """Each lane's plant delay at step k as rows of S from row ``dr`` (at k = 0 every
+    lane, later only the lanes whose delay varies in time)."""
+    nx = p_g0.shape[1]
+    g0 = dr + DELAY_ROWS
+    g1 = g0 + nx
+    for j in range(S.shape[1]):
+        if k > 0 and not lane_tv[j]:
+            continue
+        g = lane_row[j] + (k if lane_tv[j] else 0)
+        m_k = p_m[g]
+        p_frac_k = p_frac[g]
+        p_now = m_k == 0 and not p_frac_k  # zero delay: u enters dy/dt now
+        lane_m[j] = m_k
+        S[dr + D_NOW, j] = 1.0 if p_now else 0.0
+        S[dr + D_CNOW, j] = p_cb if p_now else 0.0
+        S[dr + D_C1, j] = p_cb if p_frac_k else 0.0
+        S[dr + D_C0, j] = p_cb if (not p_frac_k and not p_now) else 0.0
+        # with m = 0 the advance reads this step's input, known only in the lane loop
+        S[dr + D_CUR, j] = 1.0 if m_k == 0 else 0.0
+        for a in range(nx):
+            S[g0 + a, j] = p_g0[g, a]
+            S[g1 + a, j] = p_g1[g, a]
+
+
+@njit(cache=True)
+def _record_trace(S, start, nb, k, trace_y, trace_u):  # type: ignore[no-untyped-def]
+    """Step k's y and u of the block's active candidates into the traces."""
+    for j in range(nb):
+        if S[ACTIVE, j] > 0.0:
+            trace_y[start + j, k] = S[Y, j]
+            trace_u[start + j, k] = S[U, j]
+
+
+@njit(cache=True)
+def _abandon(S, start, nb, k, dt, thr, wcols, wvals, stop_step):  # type: ignore[no-untyped-def]
+    """Stop the block's candidates whose running cost exceeds their threshold (at step
+    k); return how many stopped.
+
+    The running cost is summed as the cost layer sums F (same terms, same order):
+    every increment is non-negative and rounding is monotone, so it never exceeds the
+    F a complete run would give."""
+    terms_per_row = wcols.shape[0] > 1
+    stopped = 0
+    for j in range(nb):
+        if S[ACTIVE, j] > 0.0:
+            running = 0.0
+            row = start + j if terms_per_row else 0
+            for q in range(wcols.shape[1]):
+                wq = wvals[row, q]
+                if wq != 0.0:
+                    running += wq * (S[S_IAE + wcols[row, q], j] * dt)
+            if running > thr[start + j]:
+                S[ACTIVE, j] = 0.0
+                stop_step[start + j] = k
+                stopped += 1
+    return stopped
+
+
+@njit(cache=True)
+def _finish_block(S, start, nb, dt, moments, window, acc, div_step):  # type: ignore[no-untyped-def]
+    """The block's integrals (scaled by dt) and figures into acc, the groups not
+    computed as NaN, and each candidate's divergence step into div_step."""
+    for j in range(nb):
+        row = start + j
+        acc[row, IAE] = S[S_IAE, j] * dt
+        acc[row, IAU] = S[S_IAU, j] * dt
+        if moments:
+            acc[row, ISE] = S[S_ISE, j] * dt
+            acc[row, ITAE] = S[S_ITAE, j] * dt
+            acc[row, ITSE] = S[S_ITSE, j] * dt
+            acc[row, ISU] = S[S_ISU, j] * dt
+        else:
+            for c in MOMENT_COLUMNS:
+                acc[row, c] = np.nan
+        if window:
+            acc[row, PEAK] = S[PEAK_ROW, j]
+            acc[row, T10] = S[T10_ROW, j]
+            acc[row, T90] = S[T90_ROW, j]
+            acc[row, T_OUT] = S[T_OUT_ROW, j]
+        else:
+            for c in WINDOW_COLUMNS:
+                acc[row, c] = np.nan
+        div_step[row] = int(S[DIV, j])
