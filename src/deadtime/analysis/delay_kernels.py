@@ -630,8 +630,12 @@ def pair_crossings(p, q):  # type: ignore[no-untyped-def]
     positive roots x = ω² of |p(j√x)|² − |q(j√x)|², a polynomial, exactly."""
     width = max(p.shape[0], q.shape[0])
     pp, qq = np.zeros(width), np.zeros(width)
-    pp[:p.shape[0]] = p
-    qq[:q.shape[0]] = q
+    # element by element: a slice assignment compiles its shape-mismatch message
+    # (numba's string formatting, ~3 s on a fresh machine)
+    for k in range(p.shape[0]):
+        pp[k] = p[k]
+    for k in range(q.shape[0]):
+        qq[k] = q[k]
     mag_p, mag_q = _squared_magnitude(pp), _squared_magnitude(qq)
     g = np.empty(width)
     for k in range(width):
