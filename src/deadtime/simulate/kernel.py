@@ -241,9 +241,26 @@ def _simulate(  # type: ignore[no-untyped-def]
             nse = noise[k] if has_noise else 0.0
             w = 0.5 if (k == 0 or k == n_steps) else 1.0  # trapezoid weights
             wu = 0.0 if k == n_steps else 1.0  # the held input ends at t_K
-            if k == 0 or block_tv:  # each lane's delay now, as rows of S
-                _delay_rows(S, k, lane_row, lane_tv, lane_m, p_m, p_frac, p_g0, p_g1, p_cb,
-                            DR + 0)
+            if k == 0 or block_tv:  # each lane's delay now, as rows of S (inline: per
+                # step in a block with a time-varying delay)
+                for j in range(lanes):
+                    if k > 0 and not lane_tv[j]:
+                        continue
+                    g = lane_row[j] + (k if lane_tv[j] else 0)
+                    m_k = p_m[g]
+                    p_frac_k = p_frac[g]
+                    p_now = m_k == 0 and not p_frac_k  # zero delay: u enters dy/dt now
+                    lane_m[j] = m_k
+                    S[DR + D_NOW, j] = 1.0 if p_now else 0.0
+                    S[DR + D_CNOW, j] = p_cb if p_now else 0.0
+                    S[DR + D_C1, j] = p_cb if p_frac_k else 0.0
+                    S[DR + D_C0, j] = p_cb if (not p_frac_k and not p_now) else 0.0
+                    # with m = 0 the advance reads this step's input, known only in the
+                    # lane loop
+                    S[DR + D_CUR, j] = 1.0 if m_k == 0 else 0.0
+                    for a in range(nx):
+                        S[G0 + a, j] = p_g0[g, a]
+                        S[G1 + a, j] = p_g1[g, a]
             m_read0 = _wrap(mw + 2, m_len)
             m_read1 = _wrap(mw + 1, m_len)
             m_cur = m_m == 0
@@ -421,12 +438,13 @@ def _simulate(  # type: ignore[no-untyped-def]
 
 
 # ---------------------------------------------------------------- the cold parts
-# What runs once per block, or per step only in some calls, lives in these helpers.
+# What runs once per block, or per step only in traced or abandoning calls, lives in
+# these helpers (not the delay rows: per step in a block with a time-varying delay).
 # The kernel passes them no compile-time constant (so numba types them once for every
 # specialization and a new specialization compiles only the step: ~30 % less to
 # compile, benchmarks/README.md "Cold start"); each computes exactly what the same
-# lines inside the kernel computed. Row offsets (FPHI, DR) come as arguments, the
-# lane count is S's width, the filter order f_g's length, the plant order p_g0's.
+# lines inside the kernel computed. Row offsets (FPHI) come as arguments, the lane
+# count is S's width, the filter order f_g's length.
 
 
 @njit(cache=True)
@@ -477,32 +495,6 @@ def _start_block(S, vbuf, wbuf, law, start, nb, src_row, src_varying, shared_tv,
             S[fc + a, j] = f_c[a]
         S[fd, j] = f_d
     return block_tv
-
-
-@njit(cache=True)
-def _delay_rows(S, k, lane_row, lane_tv, lane_m, p_m, p_frac, p_g0, p_g1, p_cb, dr):  # type: ignore[no-untyped-def]
-    """Each lane's plant delay at step k as rows of S from row ``dr`` (at k = 0 every
-    lane, later only the lanes whose delay varies in time)."""
-    nx = p_g0.shape[1]
-    g0 = dr + DELAY_ROWS
-    g1 = g0 + nx
-    for j in range(S.shape[1]):
-        if k > 0 and not lane_tv[j]:
-            continue
-        g = lane_row[j] + (k if lane_tv[j] else 0)
-        m_k = p_m[g]
-        p_frac_k = p_frac[g]
-        p_now = m_k == 0 and not p_frac_k  # zero delay: u enters dy/dt now
-        lane_m[j] = m_k
-        S[dr + D_NOW, j] = 1.0 if p_now else 0.0
-        S[dr + D_CNOW, j] = p_cb if p_now else 0.0
-        S[dr + D_C1, j] = p_cb if p_frac_k else 0.0
-        S[dr + D_C0, j] = p_cb if (not p_frac_k and not p_now) else 0.0
-        # with m = 0 the advance reads this step's input, known only in the lane loop
-        S[dr + D_CUR, j] = 1.0 if m_k == 0 else 0.0
-        for a in range(nx):
-            S[g0 + a, j] = p_g0[g, a]
-            S[g1 + a, j] = p_g1[g, a]
 
 
 @njit(cache=True)
