@@ -1,9 +1,11 @@
 """numba's disk cache: a second process started with the same cache directory compiles
-nothing (every kernel it needs is loaded), and `tune` starts the analysis warmer only
-while the cache lacks the analysis kernels (src/deadtime/warm.py)."""
+nothing (every kernel it needs is loaded); a new kernel specialization compiles only
+the step, not the kernel's cold helpers again; and `tune` starts the analysis warmer
+only while the cache lacks the analysis kernels (src/deadtime/warm.py)."""
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -11,33 +13,46 @@ from pathlib import Path
 
 import pytest
 
+# Two loop shapes (two kernel specializations), one candidate each; prints how many
+# times each of deadtime's compiled functions was compiled.
 COUNT = """
+import collections, json
 from numba.core import event
 cm = event.install_recorder("numba:compile")
 rec = cm.__enter__()
-from deadtime import G2, Scenario, make_structure
+from deadtime import G1, G2, Scenario, make_structure
 from deadtime.simulate.simulator import Simulator
-s = make_structure("msp-pipd")
 g = {"Kp1": 0.6, "Ki": 0.1, "Kd": 1.0, "Kp2": 0.5, "Kc1": 0.1, "Kc2": 0.1}
-Simulator(G2, s, Scenario(t_final=5, dt=0.01)).run(s.expand(s.gains_from_mapping(g)))
+for plant, name in ((G2, "msp-pipd"), (G1, "pipd")):
+    s = make_structure(name)
+    gains = s.gains_from_mapping({k: v for k, v in g.items() if k in s.gain_names})
+    Simulator(plant, s, Scenario(t_final=5, dt=0.01)).run(s.expand(gains))
 cm.__exit__(None, None, None)
-ours = [ev for _, ev in rec.buffer if ev.is_start
-        and ev.data["dispatcher"].py_func.__module__.startswith("deadtime")]
-print(len(ours))
+ours = collections.Counter(ev.data["dispatcher"].py_func.__qualname__
+                           for _, ev in rec.buffer if ev.is_start
+                           and ev.data["dispatcher"].py_func.__module__.startswith("deadtime"))
+print(json.dumps(ours))
 """
 
 
-def _compiled(cache: Path) -> int:
+def _compiled(cache: Path) -> dict[str, int]:
     env = os.environ | {"NUMBA_CACHE_DIR": str(cache)}
     done = subprocess.run([sys.executable, "-c", COUNT], env=env, check=True,
                           capture_output=True, text=True)
-    return int(done.stdout.split()[-1])
+    counts: dict[str, int] = json.loads(done.stdout.splitlines()[-1])
+    return counts
 
 
 @pytest.mark.slow
 def test_a_second_process_with_the_same_cache_compiles_nothing(tmp_path: Path) -> None:
-    assert _compiled(tmp_path) > 0  # an empty cache: the kernel is compiled
-    assert _compiled(tmp_path) == 0  # the same cache: loaded, not compiled
+    first = _compiled(tmp_path)  # an empty cache: both specializations compiled ...
+    assert first["_simulate"] == 2
+    # ... and the kernel's cold helpers once for both: they are typed without the
+    # specialization's compile-time constants (a literal argument would make numba
+    # compile them again for every specialization)
+    helpers = {"_start_block", "_finish_block", "_record_trace", "_abandon"}
+    assert {name: first.get(name) for name in helpers} == dict.fromkeys(helpers, 1)
+    assert _compiled(tmp_path) == {}  # the same cache: loaded, not compiled
 
 
 def test_the_warmer_starts_only_for_a_cache_without_the_analysis(tmp_path: Path,
