@@ -1,8 +1,8 @@
 """Compile the delay-analysis kernels in another process while this one works.
 
 On a fresh machine numba compiles every kernel on first use: for ``deadtime tune``
-about 35 s for the simulator's specializations, then 50 s more for the exact
-delay-stability analysis it prints at the end (benchmarks/README.md, "Cold
+about 19 s for the simulator's two specializations, then ~30 s more for the exact
+delay-stability analysis it prints at the end (2 cores; benchmarks/README.md, "Cold
 start"). The analysis kernels do not depend on the loop (their arguments are
 arrays), so a second process can compile them into numba's disk cache while this
 one compiles the simulator and tunes: on two cores the two compilations overlap,

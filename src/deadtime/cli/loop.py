@@ -191,7 +191,7 @@ def tune(args: argparse.Namespace) -> int:
     from deadtime.warm import warm_analysis_in_background
 
     if warm_analysis_in_background() is not None:  # the analysis compiled meanwhile
-        print("deadtime: first run with this cache: compiling the kernels (about a minute "
+        print("deadtime: first run with this cache: compiling the kernels (about half a minute "
               "on 2 cores, once; later runs load them)", file=sys.stderr)
     fixed = parse_assignments(args.fix, "--fix") if args.fix else {}
     bounds = parse_bounds(args.bounds) if args.bounds else {}
