@@ -142,7 +142,16 @@ def _scan_points(a0, a1, b0, model_delay, w_k, ladder, margin):  # type: ignore[
     from the last ladder point below which no crossing can be (with integral action
     A(0) = 0 < |B(0)|: usually several decades of the ladder) up to ω_K; and each
     point's fine step index k (the point is k·step), −1 for a ladder point."""
-    n_log = np.searchsorted(ladder, w_k)  # log points below ω_K, then ω_K itself
+    # log points below ω_K, then ω_K itself: np.searchsorted(ladder, w_k) by hand (numba's
+    # compiles comparators for every dtype, ~0.8 s on a fresh machine); NaN sorts last
+    top = ladder.shape[0]
+    n_log = 0 if w_k == w_k else top
+    while n_log < top:
+        mid = (n_log + top) // 2
+        if ladder[mid] < w_k:
+            n_log = mid + 1
+        else:
+            top = mid
     first = 0  # the bounds are monotone in ω: bisect for the last ladder point they clear
     top = n_log
     while first < top:
