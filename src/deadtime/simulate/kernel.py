@@ -231,7 +231,7 @@ def _simulate(  # type: ignore[no-untyped-def]
         # specialization: what each one compiles is the step itself
         block_tv = _start_block(S, vbuf, wbuf, law, start, nb, src_row, src_varying,
                                 shared_tv, lane_row, lane_tv, stop_step, ideal != 0, beta,
-                                p_cb, f_phi, f_g, f_c, f_d, FPHI + 0)
+                                p_cb, f_phi, f_g, f_c, f_d, FPHI + 0, FG + 0, FC + 0, FD + 0)
         pw = 0
         mw = 0
         for k in range(n_steps + 1):
@@ -443,23 +443,20 @@ def _simulate(  # type: ignore[no-untyped-def]
 # The kernel passes them no compile-time constant (so numba types them once for every
 # specialization and a new specialization compiles only the step: ~30 % less to
 # compile, benchmarks/README.md "Cold start"); each computes exactly what the same
-# lines inside the kernel computed. Row offsets (FPHI) come as arguments, the lane
-# count is S's width, the filter order f_g's length.
+# lines inside the kernel computed. Row offsets come as arguments (the kernel's layout
+# is written once), the lane count is S's width, the filter order f_g's length.
 
 
 @njit(cache=True)
 def _start_block(S, vbuf, wbuf, law, start, nb, src_row, src_varying, shared_tv,  # type: ignore[no-untyped-def]
                  lane_row, lane_tv, stop_step, ideal, beta, p_cb, f_phi, f_g, f_c, f_d,
-                 fphi):
+                 fphi, fg, fc, fd):
     """Reset the lane table and the delay histories for the block of candidates
     law[start:start + nb] (padding lanes past nb stay inactive) and return whether
-    some lane's delay varies in time. ``fphi``: the first row of the filter's
-    coefficients (Φ, then Γ, C and D)."""
+    some lane's delay varies in time. ``fphi``, ``fg``, ``fc``, ``fd``: the kernel's rows
+    of the filter's coefficients Φ, Γ, C and D."""
     lanes = S.shape[1]
     nf = f_g.shape[0]
-    fg = fphi + nf * nf
-    fc = fg + nf
-    fd = fc + nf
     S.fill(0.0)
     vbuf.fill(0.0)
     wbuf.fill(0.0)
