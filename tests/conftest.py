@@ -2,7 +2,13 @@
 
 from __future__ import annotations
 
+import os
+
 import pytest
+
+# No test process starts the background compile of the analysis kernels (deadtime.warm):
+# the tests that exercise it say so (tests/test_compile_cache.py).
+os.environ.setdefault("DEADTIME_NO_WARM", "1")
 
 # Tables 2/4/6: (Kp1, Ki, Kd, Kp2) per plant and optimizer.
 PAPER_GAINS = {

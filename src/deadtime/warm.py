@@ -23,6 +23,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 LOCK_SECONDS = 600.0  # a warmer older than this is taken for dead
 # The warmers this process started: held here so that a caller dropping its handle
@@ -30,7 +31,7 @@ LOCK_SECONDS = 600.0  # a warmer older than this is taken for dead
 _STARTED: list[subprocess.Popen[bytes]] = []
 
 
-def _analysis_dispatchers() -> list[object]:
+def analysis_dispatchers() -> list[Any]:
     from numba.core.registry import CPUDispatcher
 
     from deadtime.analysis import delay_kernels, polynomial_roots
@@ -43,8 +44,8 @@ def analysis_cache_is_cold() -> bool:
     """True when numba's disk cache has no index for some analysis kernel (False when
     this cannot be told: then nothing is started)."""
     try:
-        return any(not Path(f._cache._cache_file._index_path).exists()  # type: ignore[attr-defined]
-                   for f in _analysis_dispatchers())
+        return any(not Path(f._cache._cache_file._index_path).exists()
+                   for f in analysis_dispatchers())
     except (AttributeError, OSError):
         return False
 
@@ -83,14 +84,16 @@ def compile_analysis() -> None:
     """Run the exact delay analysis once on a small loop: every analysis kernel is
     compiled (or loaded) with the signatures the analysis uses."""
     from deadtime.analysis.delay_stability import delay_coverage, stability_interval
+    from deadtime.analysis.kernel_tier import using
     from deadtime.plant.model import Plant
     from deadtime.structures import make_structure
 
     plant = Plant((1.0,), (2.0, 3.0, 1.0), 1.0)
     structure = make_structure("msp-pipd")
     gains = {"Kp1": 0.5, "Ki": 0.1, "Kd": 0.2, "Kp2": 0.1, "Kc1": 0.1, "Kc2": 0.1}
-    stability_interval(plant, structure, gains)
-    delay_coverage(plant, structure, structure.gains_from_mapping(gains), 0.8, 1.2)
+    with using("compiled"):
+        stability_interval(plant, structure, gains)
+        delay_coverage(plant, structure, structure.gains_from_mapping(gains), 0.8, 1.2)
 
 
 if __name__ == "__main__":

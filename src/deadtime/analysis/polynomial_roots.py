@@ -209,4 +209,11 @@ def real_polynomial_roots(p):  # type: ignore[no-untyped-def]
         for i in range(d):
             roots[i] = complex(wr[i], wi[i])
         return roots
+    return lapack_eigenvalues(a)
+
+
+@njit(cache=True)
+def lapack_eigenvalues(a):  # type: ignore[no-untyped-def]
+    """The eigenvalues of a by LAPACK (numba calls scipy's; an interpreted run, which
+    would call numpy's, leaves this to the compiled kernel: ``kernel_tier``)."""
     return np.linalg.eigvals(a.astype(np.complex128))
