@@ -104,3 +104,61 @@ def test_a_dropped_warmer_handle_does_not_warn(tmp_path: Path, monkeypatch) -> N
     warmer = made[0]()
     assert warmer is not None and warmer.poll() is None  # still running, still held
     warmer.wait(timeout=30)
+
+
+# Two processes compile different specializations of one cached kernel at once; numba
+# leaves a window between reading the kernel's index and writing it back, widened here.
+RACE_KERNEL = """
+from numba import njit
+
+from deadtime.compile_cache import serialize_saves
+
+
+@njit(cache=True)
+def twice(x):
+    return x * 2
+
+
+serialize_saves(globals())
+"""
+RACER = """
+import os, sys, time
+import numba.core.caching as caching
+save_index = caching.IndexDataCacheFile._save_index
+def slow_save_index(self, overloads):
+    time.sleep(1.5)
+    save_index(self, overloads)
+caching.IndexDataCacheFile._save_index = slow_save_index
+import numpy as np
+import race_kernel
+time.sleep(max(0.0, float(sys.argv[2]) - time.time()))  # both compile at the same moment
+race_kernel.twice(np.int64(3) if sys.argv[1] == "int" else 3.5)
+"""
+LOADER = """
+import json
+import numpy as np
+from numba.core import event
+recorder = event.install_recorder("numba:compile")
+rec = recorder.__enter__()
+import race_kernel
+values = [race_kernel.twice(np.int64(3)), race_kernel.twice(3.5)]
+recorder.__exit__(None, None, None)
+print(json.dumps({"compiled": sum(ev.is_start for _, ev in rec.buffer),
+                  "values": [int(values[0]), float(values[1])]}))
+"""
+
+
+def test_simultaneous_saves_of_two_specializations_keep_both(tmp_path: Path) -> None:
+    import time
+
+    (tmp_path / "race_kernel.py").write_text(RACE_KERNEL)
+    env = os.environ | {"NUMBA_CACHE_DIR": str(tmp_path / "cache"),
+                        "PYTHONPATH": str(tmp_path)}
+    start = str(time.time() + 3.0)
+    racers = [subprocess.Popen([sys.executable, "-c", RACER, kind, start], env=env)
+              for kind in ("int", "float")]
+    assert [racer.wait(timeout=120) for racer in racers] == [0, 0]
+    done = subprocess.run([sys.executable, "-c", LOADER], env=env, check=True,
+                          capture_output=True, text=True)
+    # without the lock the index written last has one of the two (measured: 1 compiled)
+    assert json.loads(done.stdout.splitlines()[-1]) == {"compiled": 0, "values": [6, 7.0]}

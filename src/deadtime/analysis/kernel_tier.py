@@ -5,8 +5,8 @@ The exact delay analysis (``delay_stability``) runs ~40 numba kernels
 (``delay_kernels``, ``polynomial_roots``) that take ~30 s to compile on a fresh
 machine (benchmarks/README.md, "Cold start") — far longer than the one or two
 analyses a ``deadtime tune`` prints at its end take as plain Python (0.01–0.1 s
-each for the loops it tunes). So while numba's cache lacks them, an analysis runs their Python twins:
-each kernel's own source (``Dispatcher.py_func``), with every call to another
+each for the loops it tunes). So while numba's cache lacks them, an analysis runs
+their Python twins: each kernel's own source (``Dispatcher.py_func``), with every call to another
 kernel bound to that kernel's twin; a ``python -m deadtime.warm`` beside the
 process compiles them into the cache for the next run.
 

@@ -22,6 +22,8 @@ import math
 import numpy as np
 from numba import njit
 
+from deadtime.compile_cache import serialize_saves
+
 _RADIX = 2.0
 _MAX_ITERATIONS = 30  # per eigenvalue, as in EISPACK
 
@@ -217,3 +219,7 @@ def lapack_eigenvalues(a):  # type: ignore[no-untyped-def]
     """The eigenvalues of a by LAPACK (numba calls scipy's; an interpreted run, which
     would call numpy's, leaves this to the compiled kernel: ``kernel_tier``)."""
     return np.linalg.eigvals(a.astype(np.complex128))
+
+
+# concurrent compiles into one cache keep every specialization (deadtime.compile_cache)
+serialize_saves(globals())

@@ -18,6 +18,7 @@ from typing import ClassVar, Literal
 import numpy as np
 from numba import njit
 
+from deadtime.compile_cache import serialize_saves
 from deadtime.errors import DeadtimeError
 from deadtime.optimize.base import FloatArray, Optimizer, State, check_choice, check_probability
 
@@ -166,3 +167,7 @@ class FPA(Optimizer):
         for i in range(self.pop_size):
             self._accept(state, i, X[i], float(f[i]))
         state.nit += 1
+
+
+# concurrent compiles into one cache keep every specialization (deadtime.compile_cache)
+serialize_saves(globals())

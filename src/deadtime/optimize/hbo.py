@@ -17,6 +17,7 @@ from typing import ClassVar, Literal
 import numpy as np
 from numba import njit
 
+from deadtime.compile_cache import serialize_saves
 from deadtime.errors import DeadtimeError
 from deadtime.optimize.base import FloatArray, Optimizer, State, check_choice
 
@@ -250,3 +251,7 @@ class HBO(Optimizer):
             node = int(np.flatnonzero(heap_i == solution)[0])
             self._accept(state, node, x, float(value))
         state.nit += 1
+
+
+# concurrent compiles into one cache keep every specialization (deadtime.compile_cache)
+serialize_saves(globals())

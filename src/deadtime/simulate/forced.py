@@ -15,6 +15,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
+from deadtime.compile_cache import serialize_saves
 from deadtime.errors import DeadtimeError
 from deadtime.plant.model import Plant
 from deadtime.simulate.discretize import split_delay
@@ -176,3 +177,7 @@ def free_responses(den: FloatArray, dt: float, samples: int) -> FloatArray:
     if den.size < 2:
         raise DeadtimeError("a free response needs a denominator of degree >= 1")
     return _free(np.ascontiguousarray(den / den[0]), float(dt), int(samples))  # type: ignore[no-any-return]
+
+
+# concurrent compiles into one cache keep every specialization (deadtime.compile_cache)
+serialize_saves(globals())

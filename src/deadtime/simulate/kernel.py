@@ -69,6 +69,8 @@ from numba import njit
 from numba.misc.special import literally
 from numba.np.unsafe.ndarray import to_fixed_tuple as _to_fixed_tuple
 
+from deadtime.compile_cache import serialize_saves
+
 # An intrinsic (array → tuple of a compile-time length); typed loosely for mypy.
 to_fixed_tuple: Any = _to_fixed_tuple
 
@@ -553,3 +555,7 @@ def _finish_block(S, start, nb, dt, moments, window, acc, div_step):  # type: ig
             for c in WINDOW_COLUMNS:
                 acc[row, c] = np.nan
         div_step[row] = int(S[DIV, j])
+
+
+# concurrent compiles into one cache keep every specialization (deadtime.compile_cache)
+serialize_saves(globals())
