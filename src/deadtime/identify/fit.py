@@ -28,7 +28,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy import stats
 from scipy.optimize import least_squares
 
 from deadtime.errors import DeadtimeError
@@ -317,6 +316,8 @@ def _theta_interval(problem: _Problem, z: FloatArray, theta: float, rss: float, 
     (each sample's response has a kink where θ crosses a multiple of dt), where
     the Jacobian's interval is too narrow; the profile needs no derivative.
     """
+    from scipy import stats  # 0.7 s to import: only where a fit needs it
+
     limit = rss * (1.0 + float(stats.f.ppf(0.95, 1, dof)) / dof)
     start = [list(z)]
 
@@ -366,6 +367,8 @@ def _whiteness(residuals: FloatArray) -> Whiteness:
         return Whiteness(lags, 0.0, 1.0, 1.0)
     r = np.array([float(e[:-k] @ e[k:]) / denom for k in range(1, lags + 1)])
     q = float(n * (n + 2) * np.sum(r * r / (n - np.arange(1, lags + 1))))
+    from scipy import stats
+
     return Whiteness(lags, q, float(stats.chi2.sf(q, lags)),
                      float(np.mean(np.abs(r) <= 1.96 / math.sqrt(n))))
 
@@ -454,6 +457,8 @@ def _statistics(problem: _Problem, z: FloatArray, theta: float, beta: FloatArray
     sigma2 = float(residuals @ residuals) / dof
     cov = sigma2 * np.linalg.pinv(jac.T @ jac)
     se = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    from scipy import stats
+
     t_crit = float(stats.t.ppf(0.975, dof))
     stderr = dict(zip(names, se.tolist(), strict=True))
     ci95 = {n: (v - t_crit * s, v + t_crit * s) for n, v, s in zip(names, point, se, strict=True)}

@@ -5,7 +5,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from scipy.stats import mannwhitneyu
 
 
 def summarize(values: Sequence[float]) -> dict[str, float]:
@@ -30,6 +29,8 @@ def rank_sum(a: Sequence[float], b: Sequence[float]) -> tuple[float, float]:
     x, y = np.asarray(a, float), np.asarray(b, float)
     if x.size < 2 or y.size < 2 or (np.all(x == x[0]) and np.all(y == x[0])):
         return float("nan"), float("nan")
+    from scipy.stats import mannwhitneyu  # 0.5 s to import: only for a study's table
+
     res = mannwhitneyu(x, y, alternative="two-sided")
     return float(res.statistic), float(res.pvalue)
 
