@@ -65,11 +65,11 @@ def test_the_warmer_starts_only_for_a_cache_without_the_analysis(tmp_path: Path,
     monkeypatch.setattr(warm.subprocess, "Popen", lambda *a, **k: started.append(a) or 1)
     monkeypatch.setattr(warm, "_lock_path", lambda: tmp_path / "warm.lock")
     monkeypatch.setattr(warm, "analysis_cache_is_cold", lambda: False)
-    assert warm.warm_analysis_in_background() is None and not started
+    assert warm.warm_in_background() is None and not started
     monkeypatch.setattr(warm, "analysis_cache_is_cold", lambda: True)
-    assert warm.warm_analysis_in_background() == 1 and len(started) == 1
+    assert warm.warm_in_background() == 1 and len(started) == 1
     # a warmer already running for this cache (its lock is fresh): no second one
-    assert warm.warm_analysis_in_background() is None and len(started) == 1
+    assert warm.warm_in_background() is None and len(started) == 1
 
 
 
@@ -98,7 +98,7 @@ def test_a_dropped_warmer_handle_does_not_warn(tmp_path: Path, monkeypatch) -> N
     monkeypatch.setattr(sys, "unraisablehook", raised.append)  # errors in destructors
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        assert warm.warm_analysis_in_background() is not None  # and dropped at once
+        assert warm.warm_in_background() is not None  # and dropped at once
         gc.collect()
     assert not raised
     warmer = made[0]()
@@ -162,3 +162,61 @@ def test_simultaneous_saves_of_two_specializations_keep_both(tmp_path: Path) -> 
                           capture_output=True, text=True)
     # without the lock the index written last has one of the two (measured: 1 compiled)
     assert json.loads(done.stdout.splitlines()[-1]) == {"compiled": 0, "values": [6, 7.0]}
+
+
+def test_a_warmer_claims_what_it_compiles_and_others_wait_for_it(tmp_path: Path,
+                                                                 monkeypatch) -> None:
+    import threading
+    import time
+
+    from deadtime import compile_cache
+    from deadtime.simulate.kernel import _simulate
+
+    monkeypatch.setattr(compile_cache.tempfile, "gettempdir", lambda: str(tmp_path))
+    claim = compile_cache._claim_path(_simulate, "a signature")
+    monkeypatch.setenv(compile_cache.WARMER_ENV, "lock")
+    with compile_cache.compiling(_simulate, "a signature"):  # the warmer's side
+        assert claim.read_text() == str(os.getpid())
+    assert not claim.exists()
+
+    monkeypatch.delenv(compile_cache.WARMER_ENV)
+    sleeper = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        claim.write_text(str(sleeper.pid))  # a live warmer compiles it
+        threading.Timer(0.4, claim.unlink).start()  # ... and saves it 0.4 s later
+        start = time.monotonic()
+        with compile_cache.compiling(_simulate, "a signature"):
+            waited = time.monotonic() - start
+        assert 0.35 <= waited < 5.0
+        claim.write_text(str(sleeper.pid))  # a warmer that never finishes: bounded
+        monkeypatch.setattr(compile_cache, "CLAIM_WAIT_SECONDS", 0.3)
+        start = time.monotonic()
+        with compile_cache.compiling(_simulate, "a signature"):
+            assert 0.25 <= time.monotonic() - start < 5.0
+    finally:
+        sleeper.kill()
+        sleeper.wait()
+    start = time.monotonic()  # a dead warmer's claim: no wait
+    with compile_cache.compiling(_simulate, "a signature"):
+        assert time.monotonic() - start < 0.2
+    assert claim.exists()  # left by the dead warmer, harmless
+
+
+def test_the_warmer_is_handed_the_jobs_in_a_file_it_removes(tmp_path: Path,
+                                                            monkeypatch) -> None:
+    from deadtime import G2, make_structure, warm
+    from deadtime.simulate.batch import warm_jobs
+
+    monkeypatch.delenv("DEADTIME_NO_WARM", raising=False)
+    monkeypatch.setattr(warm, "_STARTED", [])
+    commands = []
+    monkeypatch.setattr(warm.subprocess, "Popen", lambda cmd, **k: commands.append(cmd) or 1)
+    monkeypatch.setattr(warm, "_lock_path", lambda: tmp_path / "warm.lock")
+    monkeypatch.setattr(warm, "analysis_cache_is_cold", lambda: True)
+    jobs = [job for job in warm_jobs([(G2, make_structure("msp-pipd"), None)])
+            if job.candidates == 1]
+    assert warm.warm_in_background(jobs) == 1
+    (command,) = commands
+    assert command[1:3] == ["-m", "deadtime.warm"]
+    assert warm._read_jobs(command[3]) == jobs
+    assert not Path(command[3]).exists()

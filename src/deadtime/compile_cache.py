@@ -15,13 +15,22 @@ exclusive lock on a file beside the kernel's index (``fcntl.flock``; where that 
 missing, as on Windows, saves stay as numba does them). A save then reads the index
 as the previous save left it. Loading needs no lock: numba writes each file under a
 temporary name and renames it into place.
+
+``compiling`` lets a process use a specialization a warmer is compiling for it: the
+warmer claims each specialization before compiling it (a file naming its pid), and
+a process that needs one under a live claim waits for the claim to go (at most
+``CLAIM_WAIT_SECONDS``), then loads it from the cache instead of compiling it too.
 """
 
 from __future__ import annotations
 
+import hashlib
 import os
+import tempfile
+import time
 from collections.abc import Callable, Generator, Mapping
 from contextlib import contextmanager
+from pathlib import Path
 from typing import Any
 
 try:
@@ -63,3 +72,51 @@ def serialize_saves(namespace: Mapping[str, Any]) -> None:
             continue
         cache_file.save = _serialized(cache_file.save, index + ".lock")
         cache_file.save.serialized = True
+
+
+CLAIM_WAIT_SECONDS = 30.0  # a claimant slower than this is compiled beside, not awaited
+WARMER_ENV = "DEADTIME_WARM_LOCK"  # set in a warmer's environment (deadtime.warm)
+
+
+def _claim_path(dispatcher: Any, signature: Any) -> Path:
+    where = str(getattr(getattr(dispatcher, "_cache", None), "_cache_path", ""))
+    tag = hashlib.sha1(f"{where}\0{signature!r}".encode()).hexdigest()[:16]
+    return Path(tempfile.gettempdir()) / f"deadtime-compiling-{tag}"
+
+
+def _claimant(path: Path) -> int | None:
+    """The pid of the live process that claims ``path``, if any."""
+    try:
+        pid = int(path.read_text())
+    except (OSError, ValueError):
+        return None
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return None
+    except OSError:  # alive, another user's
+        pass
+    return pid
+
+
+@contextmanager
+def compiling(dispatcher: Any, signature: Any) -> Generator[None, None, None]:
+    """Around compiling (or loading) one specialization of a cached kernel: a warmer
+    claims it meanwhile; another process first waits out a warmer's live claim."""
+    path = _claim_path(dispatcher, signature)
+    if os.environ.get(WARMER_ENV):
+        temporary = path.with_name(f"{path.name}.{os.getpid()}")
+        try:
+            temporary.write_text(str(os.getpid()))
+            os.replace(temporary, path)
+        except OSError:
+            pass
+        try:
+            yield
+        finally:
+            path.unlink(missing_ok=True)
+        return
+    deadline = time.monotonic() + CLAIM_WAIT_SECONDS
+    while _claimant(path) not in (None, os.getpid()) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    yield

@@ -1,29 +1,35 @@
-"""Compile the delay-analysis kernels in another process while this one works.
+"""Compile kernels in another process while this one works.
 
 On a fresh machine numba compiles every kernel on first use: for ``deadtime tune``
-about 19 s for the simulator's two specializations, then ~30 s more for the exact
-delay-stability analysis it prints at the end (2 cores; benchmarks/README.md, "Cold
-start"). The analysis kernels do not depend on the loop (their arguments are
-arrays), so a second process can compile them into numba's disk cache while this
-one compiles the simulator and tunes: on two cores the two compilations overlap,
-and when this process reaches the analysis it loads them from the cache.
+two simulator specializations (~9 s and ~6 s on 2 cores; benchmarks/README.md,
+"Cold start"), and the exact delay analysis's ~40 kernels (~30 s), which ``tune``
+runs interpreted meanwhile (``analysis.kernel_tier``). A second process compiles into
+numba's disk cache what this one will need next — the simulator specializations it
+is given, then the analysis kernels, which do not depend on the loop — so on two
+cores the compilations overlap, and this process loads them from the cache when it
+gets there (and the next run loads everything).
 
-``python -m deadtime.warm`` does the compiling; ``warm_analysis_in_background()``
-starts it, once per cache (a lock file beside the cache), only when the cache
-lacks the analysis kernels. Compiled code is the same either way: results do not
-change.
+``python -m deadtime.warm [JOBS]`` does the compiling (JOBS: a pickled list of
+``simulate.batch.WarmJob``, removed once read); ``warm_in_background(jobs)``
+starts it, once per cache (a lock file beside the cache), only when the cache lacks
+the analysis kernels, i.e. on a fresh machine. Compiled code is the same either way:
+results do not change.
 """
 
 from __future__ import annotations
 
 import hashlib
 import os
+import pickle
 import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
+
+from deadtime.compile_cache import WARMER_ENV
 
 LOCK_SECONDS = 600.0  # a warmer older than this is taken for dead
 # The warmers this process started: held here so that a caller dropping its handle
@@ -56,8 +62,9 @@ def _lock_path() -> Path:
     return Path(tempfile.gettempdir()) / f"deadtime-warm-{tag}.lock"
 
 
-def warm_analysis_in_background() -> subprocess.Popen[bytes] | None:
-    """Start ``python -m deadtime.warm`` when the analysis kernels are not cached yet and
+def warm_in_background(jobs: Sequence[Any] = ()) -> subprocess.Popen[bytes] | None:
+    """Start ``python -m deadtime.warm`` for ``jobs`` (``WarmJob``s, compiled in this
+    order) and then the analysis kernels, when the cache lacks the analysis kernels and
     no other warmer for this cache is running; return it (None: nothing started)."""
     if os.environ.get("DEADTIME_NO_WARM") or not analysis_cache_is_cold():
         return None
@@ -68,12 +75,20 @@ def warm_analysis_in_background() -> subprocess.Popen[bytes] | None:
         lock.write_text(str(os.getpid()))
     except OSError:
         return None
-    env = os.environ | {"DEADTIME_NO_WARM": "1", "DEADTIME_WARM_LOCK": str(lock)}
+    command = [sys.executable, "-m", "deadtime.warm"]
+    if jobs:
+        handle, name = tempfile.mkstemp(prefix="deadtime-warm-", suffix=".pickle")
+        with os.fdopen(handle, "wb") as file:
+            pickle.dump(list(jobs), file)
+        command.append(name)
+    # the warmer's lock in its environment: it removes it when done, and claims each
+    # specialization it compiles (deadtime.compile_cache.compiling)
+    env = os.environ | {"DEADTIME_NO_WARM": "1", WARMER_ENV: str(lock)}
     _STARTED[:] = [w for w in _STARTED if w.poll() is None]
     try:
-        warmer = subprocess.Popen([sys.executable, "-m", "deadtime.warm"], env=env,
-                                  stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                  stderr=subprocess.DEVNULL, start_new_session=True)
+        warmer = subprocess.Popen(command, env=env, stdin=subprocess.DEVNULL,
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                  start_new_session=True)
     except OSError:
         return None
     _STARTED.append(warmer)
@@ -96,10 +111,26 @@ def compile_analysis() -> None:
         delay_coverage(plant, structure, structure.gains_from_mapping(gains), 0.8, 1.2)
 
 
-if __name__ == "__main__":
+def _read_jobs(path: str) -> list[Any]:
     try:
+        with open(path, "rb") as file:
+            return list(pickle.load(file))
+    finally:
+        Path(path).unlink(missing_ok=True)
+
+
+def main(argv: Sequence[str]) -> None:
+    from deadtime.simulate.batch import warm_up
+
+    try:
+        for job in _read_jobs(argv[0]) if argv else ():
+            warm_up(job)
         compile_analysis()
     finally:
-        lock = os.environ.get("DEADTIME_WARM_LOCK")
+        lock = os.environ.get(WARMER_ENV)
         if lock:
             Path(lock).unlink(missing_ok=True)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])

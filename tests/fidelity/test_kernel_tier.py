@@ -132,7 +132,7 @@ def test_a_cold_process_interprets_while_it_has_budget(monkeypatch) -> None:
     started: list[int] = []
     from deadtime import warm
 
-    monkeypatch.setattr(warm, "warm_analysis_in_background", lambda: started.append(1))
+    monkeypatch.setattr(warm, "warm_in_background", lambda: started.append(1))
     monkeypatch.setitem(kernel_tier._state, "compiled_ready", False)
     monkeypatch.setitem(kernel_tier._state, "interpreted_seconds", 0.0)
     monkeypatch.setattr(warm, "analysis_cache_is_cold", lambda: True)

@@ -124,9 +124,9 @@ def _choose() -> str:
     budget lasts (a warmer then compiles them beside this process), else "compiled"."""
     if _state["interpreted_seconds"] >= INTERPRET_SECONDS or _compiled_available():
         return "compiled"
-    from deadtime.warm import warm_analysis_in_background
+    from deadtime.warm import warm_in_background
 
-    warm_analysis_in_background()
+    warm_in_background()
     return "interpreted"
 
 

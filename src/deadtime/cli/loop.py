@@ -172,6 +172,19 @@ def simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _warm_beside(plant: Any, structure: Any, columns: frozenset[int] | None) -> None:
+    """On a fresh machine, compile beside this process what the tuning needs after its
+    first kernel (the one-lane specialization: single candidates, the tuned loop's
+    metrics) and the analysis kernels, while this one compiles the block of lanes."""
+    from deadtime.simulate.batch import warm_jobs
+    from deadtime.warm import warm_in_background
+
+    later = [job for job in warm_jobs([(plant, structure, columns)]) if job.candidates == 1]
+    if warm_in_background(later) is not None:
+        print("deadtime: first run with this cache: compiling the kernels (about 20 s on 2 "
+              "cores, once; later runs load them)", file=sys.stderr)
+
+
 def tune(args: argparse.Namespace) -> int:
     from deadtime.optimize import make_optimizer
     from deadtime.report.tune import write_tune_outputs
@@ -188,16 +201,12 @@ def tune(args: argparse.Namespace) -> int:
             raise UsageError(f"--{option.replace('_', '-')} goes with --rule fsp")
     prepare_out_dir(out, args.force)
     plant = _plant(args)
-    from deadtime.warm import warm_analysis_in_background
-
-    if warm_analysis_in_background() is not None:  # the analysis compiled meanwhile
-        print("deadtime: first run with this cache: compiling the kernels (about half a minute "
-              "on 2 cores, once; later runs load them)", file=sys.stderr)
     fixed = parse_assignments(args.fix, "--fix") if args.fix else {}
     bounds = parse_bounds(args.bounds) if args.bounds else {}
     structure = structure_from(args, fixed=fixed, bounds=bounds)
     scenario = scenario_from(args, plant)
     objective = objective_from(args)
+    _warm_beside(plant, structure, objective.columns)
     options: dict[str, object] = {"pop_size": args.pop}
     if args.preset:
         options["preset"] = args.preset

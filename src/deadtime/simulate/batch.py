@@ -24,6 +24,7 @@ from numba import typeof, types
 from numpy.typing import NDArray
 from scipy.linalg import expm
 
+from deadtime.compile_cache import compiling
 from deadtime.simulate.discretize import DelayedZOH, discretize, discretize_system, zoh
 from deadtime.simulate.kernel import (
     MOMENT_COLUMNS,
@@ -264,7 +265,8 @@ def _specialization(constants: tuple[Any, ...], args: tuple[Any, ...]) -> Callab
         if high:
             llvm.set_option("", f"-unroll-threshold={UNROLL_THRESHOLD}")
         try:
-            entry = _ENTRY_POINTS[constants] = _simulate.compile(signature)  # or load from cache
+            with compiling(_simulate, signature):  # a warmer's: loaded once it is saved
+                entry = _ENTRY_POINTS[constants] = _simulate.compile(signature)  # or loaded
         finally:
             if high:
                 llvm.set_option("", f"-unroll-threshold={O3_UNROLL_THRESHOLD}")
