@@ -380,7 +380,8 @@ def _fresh(cmd: list[str], cache: Path, **env: str) -> float:
 
 def section_cold() -> dict[str, float]:
     """9. The first run on a machine: each command in a fresh process with an empty
-    cache directory (and, for ``tune``, without the analysis warmer, as before it)."""
+    cache directory (and, for ``tune``, also without the warmer that compiles beside it,
+    ``DEADTIME_NO_WARM=1``)."""
     tune = [sys.executable, "-m", "deadtime.cli", "tune", "--plant", "G2", "--structure",
             "msp-pipd", "--optimizer", "hbo", "--force", "--out"]
     out: dict[str, float] = {}
@@ -492,7 +493,7 @@ def _print_cold(result: dict[str, object]) -> None:
     print("9. a fresh process, an empty compile cache")
     print(f"  import deadtime: {cold['import_s']:.2f} s (target <= 1.5)")
     print(f"  tune G2 msp-pipd hbo: {cold['tune_cold_s']:.1f} s cold (target <= 15), "
-          f"{cold['tune_warm_s']:.1f} s warm; without the analysis warmer "
+          f"{cold['tune_warm_s']:.1f} s warm; without the warmer (DEADTIME_NO_WARM) "
           f"{cold['tune_cold_no_warmer_s']:.1f} s cold, "
           f"{cold['tune_warm_no_warmer_s']:.1f} s warm")
     print(f"  reproduce (default): {cold['reproduce_cold_s']:.0f} s cold (target <= 90)")
