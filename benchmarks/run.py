@@ -35,6 +35,7 @@ robust ≤ 2× nominal; default reproduce ≤ 45 s; --seeds 30 (paper and tracki
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
 import statistics
@@ -371,11 +372,20 @@ def section_reproduce() -> dict[str, float]:
 
 
 def _fresh(cmd: list[str], cache: Path, **env: str) -> float:
-    """Wall time of ``cmd`` in a fresh process whose numba cache is ``cache``."""
+    """Wall time of ``cmd`` in a fresh process whose numba cache is ``cache``; then,
+    untimed, until the warmer it may have left compiling for that cache is done (it
+    would otherwise share the cores with the next command)."""
     start = time.perf_counter()
     subprocess.run(cmd, check=True, capture_output=True,
                    env=os.environ | {"NUMBA_CACHE_DIR": str(cache)} | env)
-    return time.perf_counter() - start
+    seconds = time.perf_counter() - start
+    # the warmer's lock, named as deadtime.warm names it, is there while it runs
+    tag = hashlib.sha1(str(cache).encode()).hexdigest()[:12]
+    lock = Path(tempfile.gettempdir()) / f"deadtime-warm-{tag}.lock"
+    deadline = time.monotonic() + 300.0
+    while lock.exists() and time.monotonic() < deadline:
+        time.sleep(0.2)
+    return seconds
 
 
 def section_cold() -> dict[str, float]:

@@ -57,6 +57,8 @@ def analysis_cache_is_cold() -> bool:
 
 
 def _lock_path() -> Path:
+    """The lock a running warmer holds for this cache (benchmarks/run.py waits on it by
+    this name)."""
     cache = os.environ.get("NUMBA_CACHE_DIR") or str(Path(__file__).resolve().parent)
     tag = hashlib.sha1(cache.encode()).hexdigest()[:12]
     return Path(tempfile.gettempdir()) / f"deadtime-warm-{tag}.lock"
