@@ -15,7 +15,8 @@ double operations and libm calls, which Python performs in the same order on the
 same libm (``tests/fidelity/test_kernel_tier.py`` compares both on random loops of
 every structure). Where numba and Python part ways — numba's error models make a
 division by zero, a NaN or an overflow a value where Python raises, and numba's
-LAPACK is not numpy's — the twin raises, and the whole call runs compiled instead.
+LAPACK is not numpy's — the twin raises, and the whole call runs compiled instead
+(after any exception but a DeadtimeError, which the compiled kernels raise too).
 
 Interpreted, a predictor loop's analysis takes 20–600 ms (20–30× the compiled call
 from Python; benchmarks/README.md), so a process interprets at most
@@ -144,9 +145,9 @@ def _interpret(fn: Callable[..., Any], args: Any, kwargs: Any) -> Any:
     try:
         with np.errstate(divide="raise", over="raise", invalid="raise", under="ignore"):
             return _run(interpreted(), fn, args, kwargs)
-    except DeadtimeError:
+    except DeadtimeError:  # the loop's own problem: the compiled kernels say the same
         raise
-    except (ArithmeticError, ValueError):
+    except Exception:  # Python raised where numba computes a value: take that value
         _state["fallbacks"] += 1
     finally:
         _state["interpreted_seconds"] += time.perf_counter() - start
