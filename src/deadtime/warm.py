@@ -64,6 +64,21 @@ def _lock_path() -> Path:
     return Path(tempfile.gettempdir()) / f"deadtime-warm-{tag}.lock"
 
 
+def _jobs_file(jobs: Sequence[Any]) -> list[str]:
+    """The jobs pickled into a temporary file, as the warmer's argument ([]: no jobs,
+    or jobs that do not pickle, which the process then compiles itself)."""
+    if not jobs:
+        return []
+    handle, name = tempfile.mkstemp(prefix="deadtime-warm-", suffix=".pickle")
+    try:
+        with os.fdopen(handle, "wb") as file:
+            pickle.dump(list(jobs), file)
+    except (pickle.PicklingError, TypeError, AttributeError, OSError):
+        Path(name).unlink(missing_ok=True)
+        return []
+    return [name]
+
+
 def warm_in_background(jobs: Sequence[Any] = ()) -> subprocess.Popen[bytes] | None:
     """Start ``python -m deadtime.warm`` for ``jobs`` (``WarmJob``s, compiled in this
     order) and then the analysis kernels, when the cache lacks the analysis kernels and
@@ -77,12 +92,7 @@ def warm_in_background(jobs: Sequence[Any] = ()) -> subprocess.Popen[bytes] | No
         lock.write_text(str(os.getpid()))
     except OSError:
         return None
-    command = [sys.executable, "-m", "deadtime.warm"]
-    if jobs:
-        handle, name = tempfile.mkstemp(prefix="deadtime-warm-", suffix=".pickle")
-        with os.fdopen(handle, "wb") as file:
-            pickle.dump(list(jobs), file)
-        command.append(name)
+    command = [sys.executable, "-m", "deadtime.warm", *_jobs_file(jobs)]
     # the warmer's lock in its environment: it removes it when done, and claims each
     # specialization it compiles (deadtime.compile_cache.compiling)
     env = os.environ | {"DEADTIME_NO_WARM": "1", WARMER_ENV: str(lock)}
@@ -92,6 +102,8 @@ def warm_in_background(jobs: Sequence[Any] = ()) -> subprocess.Popen[bytes] | No
                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                                   start_new_session=True)
     except OSError:
+        for name in [*command[3:], str(lock)]:
+            Path(name).unlink(missing_ok=True)
         return None
     _STARTED.append(warmer)
     return warmer
@@ -126,7 +138,10 @@ def main(argv: Sequence[str]) -> None:
 
     try:
         for job in _read_jobs(argv[0]) if argv else ():
-            warm_up(job)
+            try:
+                warm_up(job)
+            except Exception:  # the process that needs it compiles it then
+                continue
         compile_analysis()
     finally:
         lock = os.environ.get(WARMER_ENV)
