@@ -52,7 +52,7 @@ def save(fig: Figure, folder: Path, stem: str, *, margins: bool = True) -> list[
     return paths
 
 
-def _log_y(ax: Axes) -> None:
+def log_y(ax: Axes) -> None:
     """Log y axis with plain tick labels (mathtext labels make saving ~5× slower)."""
     ax.set_yscale("log")
     ax.yaxis.set_major_formatter(LogFormatter())
@@ -79,7 +79,7 @@ def convergence(result: StudyResult, objective: str, plant: str) -> Figure:
             color = COLORS.get(optimizer)
             ax.plot(x, b["median"], color=color, lw=1.5, label=_label(optimizer))
             ax.fill_between(x, b["q1"], b["q3"], color=color, alpha=0.2, lw=0)
-        _log_y(ax)
+        log_y(ax)
         ax.set_title(_label(structure), fontsize=10)
         ax.set_xlabel("evaluations")
         ax.grid(True, alpha=0.3)
@@ -148,7 +148,7 @@ def boxplot(result: StudyResult, objective: str, plant: str) -> Figure:
                  if result.costs((objective, plant, structure, o))]
         data = [result.costs((objective, plant, structure, o)) for o in names]
         ax.boxplot(data, tick_labels=[_label(o) for o in names])
-        _log_y(ax)
+        log_y(ax)
         ax.set_title(_label(structure), fontsize=10)
         ax.tick_params(axis="x", rotation=45, labelsize=8)
         ax.grid(True, axis="y", alpha=0.3)
@@ -185,7 +185,7 @@ def robustness(result: StudyResult, objective: str, plant: str) -> Figure:
             for end in (iv.lo, iv.hi):
                 if abs(end / theta - 1.0) <= 0.3:
                     ax.axvline(100.0 * (end / theta - 1.0), color=color, ls=":", lw=1.5)
-    _log_y(ax)
+    log_y(ax)
     ax.set_xlabel("plant delay error δ [%] (model delay nominal)")
     ax.set_ylabel(f"F ({objective})")
     ax.set_title(f"{plant}: best HBO controllers under delay mismatch (× diverged; dashed: "

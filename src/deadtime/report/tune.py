@@ -12,7 +12,7 @@ from deadtime.campaign.keys import scenario_content
 from deadtime.cost import Objective
 from deadtime.cost.loop import Evaluation
 from deadtime.files import write_csv, write_json
-from deadtime.report.figures import SIZE, save
+from deadtime.report.figures import SIZE, log_y, save
 from deadtime.simulate import Response
 from deadtime.structures.base import Predictor
 from deadtime.tuning.tune import TuneResult
@@ -142,7 +142,7 @@ def write_tune_outputs(result: TuneResult, out: Path, *,
     fig = Figure(figsize=SIZE)
     ax = fig.subplots()
     ax.plot(history.nfev, history.best, "o-", ms=3)
-    ax.set_yscale("log")
+    log_y(ax)  # plain tick labels: mathtext's first use costs ~1 s of a tune
     ax.set_xlabel("evaluations")
     ax.set_ylabel("best F so far")
     ax.set_title(f"{result.optimization.optimizer['name']} convergence")
