@@ -202,37 +202,38 @@ def test_a_warmer_claims_what_it_compiles_and_others_wait_for_it(tmp_path: Path,
     assert claim.exists()  # left by the dead warmer, harmless
 
 
-def test_the_warmer_is_handed_the_jobs_in_a_file_it_removes(tmp_path: Path,
-                                                            monkeypatch) -> None:
-    from deadtime import G2, make_structure, warm
-    from deadtime.simulate.batch import warm_jobs
+@pytest.fixture
+def warmer_commands(tmp_path: Path, monkeypatch) -> list[list[str]]:
+    """The commands the warmer would be started with, on a cold cache (none started)."""
+    from deadtime import warm
 
     monkeypatch.delenv("DEADTIME_NO_WARM", raising=False)
     monkeypatch.setattr(warm, "_STARTED", [])
-    commands = []
+    commands: list[list[str]] = []
     monkeypatch.setattr(warm.subprocess, "Popen", lambda cmd, **k: commands.append(cmd) or 1)
     monkeypatch.setattr(warm, "_lock_path", lambda: tmp_path / "warm.lock")
     monkeypatch.setattr(warm, "analysis_cache_is_cold", lambda: True)
+    return commands
+
+
+def test_the_warmer_is_handed_the_jobs_in_a_file_it_removes(warmer_commands) -> None:
+    from deadtime import G2, make_structure, warm
+    from deadtime.simulate.batch import warm_jobs
+
     jobs = [job for job in warm_jobs([(G2, make_structure("msp-pipd"), None)])
             if job.candidates == 1]
     assert warm.warm_in_background(jobs) == 1
-    (command,) = commands
+    (command,) = warmer_commands
     assert command[1:3] == ["-m", "deadtime.warm"]
     assert warm._read_jobs(command[3]) == jobs
     assert not Path(command[3]).exists()
 
 
-def test_jobs_that_do_not_pickle_start_the_warmer_without_them(tmp_path: Path,
-                                                               monkeypatch) -> None:
+def test_jobs_that_do_not_pickle_start_the_warmer_without_them(tmp_path: Path, monkeypatch,
+                                                               warmer_commands) -> None:
     from deadtime import warm
 
-    monkeypatch.delenv("DEADTIME_NO_WARM", raising=False)
-    monkeypatch.setattr(warm, "_STARTED", [])
-    commands = []
-    monkeypatch.setattr(warm.subprocess, "Popen", lambda cmd, **k: commands.append(cmd) or 1)
-    monkeypatch.setattr(warm, "_lock_path", lambda: tmp_path / "warm.lock")
-    monkeypatch.setattr(warm, "analysis_cache_is_cold", lambda: True)
     monkeypatch.setattr(warm.tempfile, "tempdir", str(tmp_path))
     assert warm.warm_in_background([lambda: None]) == 1  # a lambda does not pickle
-    assert commands == [[sys.executable, "-m", "deadtime.warm"]]
+    assert warmer_commands == [[sys.executable, "-m", "deadtime.warm"]]
     assert not list(tmp_path.glob("deadtime-warm-*.pickle"))  # nothing left behind
