@@ -237,3 +237,24 @@ def test_jobs_that_do_not_pickle_start_the_warmer_without_them(tmp_path: Path, m
     assert warm.warm_in_background([lambda: None]) == 1  # a lambda does not pickle
     assert warmer_commands == [[sys.executable, "-m", "deadtime.warm"]]
     assert not list(tmp_path.glob("deadtime-warm-*.pickle"))  # nothing left behind
+
+
+def test_every_cached_kernel_of_the_package_saves_under_the_lock() -> None:
+    # each module with cached kernels calls serialize_saves(globals()); a new one that
+    # forgot would race again
+    import importlib
+    import pkgutil
+
+    import deadtime
+
+    unserialized = []
+    for info in pkgutil.walk_packages(deadtime.__path__, "deadtime."):
+        if ".app" in info.name or info.name.endswith("__main__"):  # an extra's; a command
+            continue
+        module = importlib.import_module(info.name)
+        for name, value in vars(module).items():
+            cache_file = getattr(getattr(value, "_cache", None), "_cache_file", None)
+            if cache_file is not None and value.py_func.__module__ == info.name:
+                if not getattr(cache_file.save, "serialized", False):
+                    unserialized.append(f"{info.name}.{name}")
+    assert not unserialized

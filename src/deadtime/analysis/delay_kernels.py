@@ -131,10 +131,15 @@ def _no_crossing_below(a0, a1, b0, model_delay, w):  # type: ignore[no-untyped-d
 
 
 @njit(cache=True)
+def fine_scan_points(w_k, model_delay):  # type: ignore[no-untyped-def]
+    """The most fine points a crossing scan up to ω_K walks (ω_K·θm·64/2π)."""
+    return w_k * model_delay * FINE_STEPS_PER_RIPPLE / (2.0 * math.pi)
+
+
+@njit(cache=True)
 def within_reach(w_k, model_delay, ladder):  # type: ignore[no-untyped-def]
     """Whether a crossing scan up to ω_K fits the ladder and MAX_SCAN_POINTS."""
-    fine = w_k * model_delay * FINE_STEPS_PER_RIPPLE / (2.0 * math.pi)
-    return 0.0 <= w_k < ladder[-1] and fine <= MAX_SCAN_POINTS
+    return 0.0 <= w_k < ladder[-1] and fine_scan_points(w_k, model_delay) <= MAX_SCAN_POINTS
 
 
 @njit(cache=True, error_model="numpy")

@@ -28,7 +28,6 @@ compiles (or loads) the kernels after its first few checks.
 from __future__ import annotations
 
 import functools
-import math
 import time
 import types
 from collections.abc import Callable, Generator
@@ -44,8 +43,8 @@ from deadtime.errors import DeadtimeError
 F = TypeVar("F", bound=Callable[..., Any])
 
 INTERPRET_SECONDS = 2.0  # per process; then the kernels are compiled (or loaded)
-# A fine crossing scan of more points than this is left to the compiled kernel (a
-# scan walks at most ω_K·θm·64/2π points: ~0.1 s interpreted at this bound).
+# A fine crossing scan of more points than this is left to the compiled kernel (at
+# most ``delay_kernels.fine_scan_points``: ~0.8 s interpreted at this bound).
 INTERPRETED_SCAN_POINTS = 20_000
 _KERNEL_MODULES = (polynomial_roots, delay_kernels)
 # Where the compiled kernel does not compute what its Python source would with numpy:
@@ -69,10 +68,10 @@ def _refuse(name: str) -> Callable[..., Any]:
     return refused
 
 
-def _guarded_scan(scan: Callable[..., Any]) -> Callable[..., Any]:
+def _guarded_scan(scan: Callable[..., Any], bound: Callable[..., Any]) -> Callable[..., Any]:
     def scan_crossings(a0: Any, a1: Any, b0: Any, model_delay: float, w_k: float,
                        ladder: Any, margin: float) -> Any:
-        points = w_k * model_delay * delay_kernels.FINE_STEPS_PER_RIPPLE / (2.0 * math.pi)
+        points = bound(w_k, model_delay)
         if not points <= INTERPRETED_SCAN_POINTS:
             raise NotInterpretable(f"a crossing scan of up to {points:.3g} points")
         return scan(a0, a1, b0, model_delay, w_k, ladder, margin)
@@ -100,7 +99,8 @@ def interpreted() -> types.ModuleType:
             if id(value) in made:
                 setattr(twin, name, made[id(value)])
     kernels = twins[delay_kernels]
-    kernels.scan_crossings = _guarded_scan(vars(kernels)["scan_crossings"])  # type: ignore[attr-defined]
+    kernels.scan_crossings = _guarded_scan(  # type: ignore[attr-defined]
+        vars(kernels)["scan_crossings"], vars(kernels)["fine_scan_points"])
     return kernels
 
 
