@@ -20,10 +20,15 @@ temporary name and renames it into place.
 warmer claims each specialization before compiling it (a file naming its pid), and
 a process that needs one under a live claim waits for the claim to go (at most
 ``CLAIM_WAIT_SECONDS``), then loads it from the cache instead of compiling it too.
+
+``UntilCached`` calls a small kernel's own Python while numba's cache has none of it
+(a fresh machine): an optimizer's move kernel compiles in ~0.7 s, longer than a
+tuning's few thousand moves take interpreted.
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 import tempfile
@@ -72,6 +77,39 @@ def serialize_saves(namespace: Mapping[str, Any]) -> None:
             continue
         cache_file.save = _serialized(cache_file.save, index + ".lock")
         cache_file.save.serialized = True
+
+
+class UntilCached:
+    """A cached numba kernel of scalar float code, called as its Python source
+    (``py_func``) until this process has it compiled, numba's disk cache holds it, or
+    ``INTERPRETED_CALLS`` calls have been interpreted; then compiled (or loaded).
+
+    For kernels whose Python gives the compiled kernel's bits: IEEE double
+    arithmetic, ``abs``, ``min`` and ``max`` of finite values, in the written order
+    (numba compiles them without fast-math); each such kernel has a test comparing
+    both. A warmer (``WARMER_ENV`` set) always compiles.
+    """
+
+    INTERPRETED_CALLS = 20_000  # ~0.1 s of a move kernel interpreted
+
+    def __init__(self, dispatcher: Any) -> None:
+        self.dispatcher = dispatcher
+        self._interpreted = 0
+        self._ready = bool(os.environ.get(WARMER_ENV))
+        functools.update_wrapper(self, dispatcher.py_func)
+
+    def _cached(self) -> bool:
+        index = getattr(getattr(getattr(self.dispatcher, "_cache", None), "_cache_file",
+                                None), "_index_path", None)
+        return index is None or bool(self.dispatcher.signatures) or os.path.exists(index)
+
+    def __call__(self, *args: Any) -> Any:
+        if not self._ready:
+            self._interpreted += 1
+            if self._interpreted <= self.INTERPRETED_CALLS and not self._cached():
+                return self.dispatcher.py_func(*args)
+            self._ready = True
+        return self.dispatcher(*args)
 
 
 CLAIM_WAIT_SECONDS = 30.0  # a claimant slower than this is compiled beside, not awaited

@@ -5,9 +5,10 @@ two simulator specializations (~9 s and ~6 s on 2 cores; benchmarks/README.md,
 "Cold start"), and the exact delay analysis's ~40 kernels (~30 s), which ``tune``
 runs interpreted meanwhile (``analysis.kernel_tier``). A second process compiles into
 numba's disk cache what this one will need next — the simulator specializations it
-is given, then the analysis kernels, which do not depend on the loop — so on two
-cores the compilations overlap, and this process loads them from the cache when it
-gets there (and the next run loads everything).
+is given, then the optimizers' move kernels (which a tuning interprets meanwhile,
+``compile_cache.UntilCached``) and the analysis kernels, which do not depend on the
+loop — so on two cores the compilations overlap, and this process loads them from
+the cache when it gets there (and the next run loads everything).
 
 ``python -m deadtime.warm [JOBS]`` does the compiling (JOBS: a pickled list of
 ``simulate.batch.WarmJob``, removed once read); ``warm_in_background(jobs)``
@@ -125,6 +126,18 @@ def compile_analysis() -> None:
         delay_coverage(plant, structure, structure.gains_from_mapping(gains), 0.8, 1.2)
 
 
+def compile_optimizers() -> None:
+    """Compile (or load) the optimizers' move kernels (``compile_cache.UntilCached``) with
+    the signatures a tuning calls them with: a short run of each on a sphere."""
+    import numpy as np
+
+    from deadtime.optimize import FPA, HBO, minimize
+
+    for optimizer in (HBO(), FPA()):
+        minimize(lambda x: np.sum(np.square(x), axis=1), optimizer, bounds=[(-1.0, 1.0)] * 3,
+                 seed=0, max_iter=2)
+
+
 def _read_jobs(path: str) -> list[Any]:
     try:
         with open(path, "rb") as file:
@@ -142,6 +155,7 @@ def main(argv: Sequence[str]) -> None:
                 warm_up(job)
             except Exception:  # the process that needs it compiles it then
                 continue
+        compile_optimizers()
         compile_analysis()
     finally:
         lock = os.environ.get(WARMER_ENV)

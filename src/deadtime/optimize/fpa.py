@@ -18,7 +18,7 @@ from typing import ClassVar, Literal
 import numpy as np
 from numba import njit
 
-from deadtime.compile_cache import serialize_saves
+from deadtime.compile_cache import UntilCached, serialize_saves
 from deadtime.errors import DeadtimeError
 from deadtime.optimize.base import FloatArray, Optimizer, State, check_choice, check_probability
 
@@ -53,6 +53,11 @@ def _move_kernel(x, best, base, xj, xk, is_global, step, eps, lower, upper):  # 
             v = base[a] + eps * (xj[a] - xk[a])
         out[a] = min(max(v, lower[a]), upper[a])
     return out
+
+
+# interpreted on a fresh machine until compiled (deadtime.compile_cache.UntilCached;
+# same bits: tests/optimize/test_move_kernels.py)
+_move = UntilCached(_move_kernel)
 
 
 @dataclass(frozen=True)
@@ -132,7 +137,7 @@ class FPA(Optimizer):
         ex = state.extra
         x = state.X[i]
         base = ex["previous"][i] if self.local_base == "previous" else x
-        new: FloatArray = _move_kernel(
+        new: FloatArray = _move(
             x, state.best_x, base, state.X[ex["j"][i]], state.X[ex["k"][i]],
             bool(ex["global"][i]), ex["steps"][i], float(ex["eps"][i]), state.lower, state.upper,
         )

@@ -17,7 +17,7 @@ from typing import ClassVar, Literal
 import numpy as np
 from numba import njit
 
-from deadtime.compile_cache import serialize_saves
+from deadtime.compile_cache import UntilCached, serialize_saves
 from deadtime.errors import DeadtimeError
 from deadtime.optimize.base import FloatArray, Optimizer, State, check_choice
 
@@ -83,6 +83,11 @@ def _move_kernel(  # type: ignore[no-untyped-def]
                 v = centre + step * abs(mate[j] - x[j])
         out[j] = min(max(v, lower[j]), upper[j])
     return out
+
+
+# interpreted on a fresh machine until compiled (deadtime.compile_cache.UntilCached;
+# same bits: tests/optimize/test_move_kernels.py)
+_move = UntilCached(_move_kernel)
 
 
 _NO_MATE = np.zeros(0)
@@ -207,7 +212,7 @@ class HBO(Optimizer):
         mate = self._draw_colleague(state, node)
         mate_x = state.X[heap_i[mate]] if mate >= 0 else _NO_MATE
         fitter = mate >= 0 and heap_f[mate] < heap_f[node]
-        out: FloatArray = _move_kernel(x, boss, mate_x, fitter, ex["r"][node], ex["lam"][node],
+        out: FloatArray = _move(x, boss, mate_x, fitter, ex["r"][node], ex["lam"][node],
                                        ex["gamma"], ex["p1"], ex["p2"], state.lower, state.upper)
         return out
 
