@@ -121,3 +121,20 @@ def test_a_warmer_always_compiles(tmp_path: object, monkeypatch: pytest.MonkeyPa
     fake = _FakeDispatcher(str(tmp_path / "never.nbi"))  # type: ignore[operator]
     UntilCached(fake)(1.0)
     assert fake.compiled_calls == 1
+
+
+def test_the_warmer_compiles_the_signatures_every_optimizer_setting_calls() -> None:
+    from deadtime.warm import compile_optimizers
+
+    compile_optimizers()
+    kernels = (hbo_module._move_kernel, fpa_module._move_kernel)
+    before = [set(k.signatures) for k in kernels]
+    assert all(before)
+
+    def sphere(x: np.ndarray) -> np.ndarray:
+        return np.asarray(np.sum(np.square(x - 0.3), axis=1))
+
+    for optimizer in (HBO(), HBO(boss="best", colleagues="any", gamma_form="linear"), FPA(),
+                      FPA(preset="paper")):
+        minimize(sphere, optimizer, bounds=[(0.0, 1.0)] * 6, seed=1, max_iter=3)
+    assert [set(k.signatures) for k in kernels] == before  # nothing compiled anew

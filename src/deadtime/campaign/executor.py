@@ -154,11 +154,14 @@ def _compile(pool: Executor, runs: Sequence[Run], show: bool,
              single: Sequence[tuple[Any, Any]] = ()) -> None:
     """Every kernel specialization the runs need, compiled (or loaded from the disk
     cache) across the workers before the runs start, the delay-analysis kernels (the
-    exact stability checks) first: the longest job. A bar says "compiling" meanwhile."""
-    from deadtime.warm import compile_analysis
+    exact stability checks) first: the longest job; the optimizers' move kernels last
+    (interpreted until then, ``compile_cache.UntilCached``). A bar says "compiling"
+    meanwhile."""
+    from deadtime.warm import compile_analysis, compile_optimizers
 
     futures = [pool.submit(compile_analysis),
-               *_submitted(pool, warm_up, _warm_jobs(runs, single))]
+               *_submitted(pool, warm_up, _warm_jobs(runs, single)),
+               pool.submit(compile_optimizers)]
     with tqdm(total=len(futures), desc="compiling", unit="kernel", disable=not show,
               dynamic_ncols=True) as bar:
         for _ in completed(futures):
