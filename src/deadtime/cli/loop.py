@@ -181,7 +181,7 @@ def _warm_beside(plant: Any, structure: Any, columns: frozenset[int] | None) -> 
 
     later = [job for job in warm_jobs([(plant, structure, columns)]) if job.candidates == 1]
     if warm_in_background(later) is not None:
-        print("deadtime: first run with this cache: compiling the kernels (about 20 s on 2 "
+        print("deadtime: first run with this cache: compiling the kernels (10–20 s on 2 "
               "cores, once; later runs load them)", file=sys.stderr)
 
 
