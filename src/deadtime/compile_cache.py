@@ -103,6 +103,10 @@ class UntilCached:
                                 None), "_index_path", None)
         return index is None or bool(self.dispatcher.signatures) or os.path.exists(index)
 
+    def use_compiled(self) -> None:
+        """Compile (or load) on the next call, whatever the cache holds."""
+        self._ready = True
+
     def __call__(self, *args: Any) -> Any:
         if not self._ready:
             self._interpreted += 1

@@ -131,9 +131,10 @@ def compile_optimizers() -> None:
     the signatures a tuning calls them with: a short run of each on a sphere."""
     import numpy as np
 
-    from deadtime.optimize import FPA, HBO, minimize
+    from deadtime.optimize import FPA, HBO, fpa, hbo, minimize
 
-    for optimizer in (HBO(), FPA()):
+    for module, optimizer in ((hbo, HBO()), (fpa, FPA())):
+        module._move.use_compiled()  # a pool's worker has no warmer's environment
         minimize(lambda x: np.sum(np.square(x), axis=1), optimizer, bounds=[(-1.0, 1.0)] * 3,
                  seed=0, max_iter=2)
 

@@ -138,3 +138,20 @@ def test_the_warmer_compiles_the_signatures_every_optimizer_setting_calls() -> N
                       FPA(preset="paper")):
         minimize(sphere, optimizer, bounds=[(0.0, 1.0)] * 6, seed=1, max_iter=3)
     assert [set(k.signatures) for k in kernels] == before  # nothing compiled anew
+
+
+def test_compile_optimizers_compiles_from_an_empty_cache_outside_a_warmer(tmp_path: object) -> None:
+    # a pool's worker on a fresh machine: no warmer's environment, nothing cached
+    import os
+    import subprocess
+    import sys
+
+    code = ("from deadtime.warm import compile_optimizers\n"
+            "from deadtime.optimize import fpa, hbo\n"
+            "compile_optimizers()\n"
+            "print(len(hbo._move_kernel.signatures), len(fpa._move_kernel.signatures))\n")
+    env = {k: v for k, v in os.environ.items() if k != "DEADTIME_WARM_LOCK"}
+    done = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,
+                          text=True, env=env | {"NUMBA_CACHE_DIR": str(tmp_path)})
+    assert done.stdout.split() == ["1", "1"]
+    assert list(tmp_path.glob("**/*_move_kernel*.nbi"))  # type: ignore[attr-defined]

@@ -213,7 +213,7 @@ class HBO(Optimizer):
         mate_x = state.X[heap_i[mate]] if mate >= 0 else _NO_MATE
         fitter = mate >= 0 and heap_f[mate] < heap_f[node]
         out: FloatArray = _move(x, boss, mate_x, fitter, ex["r"][node], ex["lam"][node],
-                                       ex["gamma"], ex["p1"], ex["p2"], state.lower, state.upper)
+                                ex["gamma"], ex["p1"], ex["p2"], state.lower, state.upper)
         return out
 
     def _accept(self, state: State, node: int, x: FloatArray, f: float) -> None:
