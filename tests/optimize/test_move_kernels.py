@@ -28,28 +28,30 @@ def _same(a: np.ndarray, b: np.ndarray) -> bool:
     return a.tobytes() == b.tobytes()  # to the bit, signed zeros included
 
 
-def test_hbo_move_interpreted_gives_the_compiled_bits() -> None:
+def _hbo_args(rng: np.random.Generator, d: int, lower: np.ndarray,
+              upper: np.ndarray) -> tuple[object, ...]:
+    mate = _vector(rng, d) if rng.random() < 0.7 else np.zeros(0)  # or no colleague
+    return (_vector(rng, d), _vector(rng, d), mate, bool(rng.random() < 0.5), rng.random(d),
+            2.0 * rng.random(d) - 1.0, float(rng.uniform(0.0, 2.0)), float(rng.random()),
+            float(rng.random()), lower, upper)
+
+
+def _fpa_args(rng: np.random.Generator, d: int, lower: np.ndarray,
+              upper: np.ndarray) -> tuple[object, ...]:
+    return (_vector(rng, d), _vector(rng, d), _vector(rng, d), _vector(rng, d),
+            _vector(rng, d), bool(rng.random() < 0.5), 0.01 * _vector(rng, d),
+            float(rng.random()), lower, upper)
+
+
+@pytest.mark.parametrize(("module", "draw"), [(hbo_module, _hbo_args), (fpa_module, _fpa_args)],
+                         ids=["hbo", "fpa"])
+def test_a_move_interpreted_gives_the_compiled_bits(module: object, draw: object) -> None:
     rng = np.random.default_rng(7)
-    kernel = hbo_module._move_kernel
+    kernel = module._move_kernel  # type: ignore[attr-defined]
     for _ in range(3000):
         d = int(rng.integers(1, 8))
         lower, upper = -np.abs(_vector(rng, d)), np.abs(_vector(rng, d))
-        mate = _vector(rng, d) if rng.random() < 0.7 else np.zeros(0)
-        args = (_vector(rng, d), _vector(rng, d), mate, bool(rng.random() < 0.5),
-                rng.random(d), 2.0 * rng.random(d) - 1.0, float(rng.uniform(0.0, 2.0)),
-                float(rng.random()), float(rng.random()), lower, upper)
-        assert _same(kernel.py_func(*args), kernel(*args)), args
-
-
-def test_fpa_move_interpreted_gives_the_compiled_bits() -> None:
-    rng = np.random.default_rng(8)
-    kernel = fpa_module._move_kernel
-    for _ in range(3000):
-        d = int(rng.integers(1, 8))
-        lower, upper = -np.abs(_vector(rng, d)), np.abs(_vector(rng, d))
-        args = (_vector(rng, d), _vector(rng, d), _vector(rng, d), _vector(rng, d),
-                _vector(rng, d), bool(rng.random() < 0.5), 0.01 * _vector(rng, d),
-                float(rng.random()), lower, upper)
+        args = draw(rng, d, lower, upper)  # type: ignore[operator]
         assert _same(kernel.py_func(*args), kernel(*args)), args
 
 
