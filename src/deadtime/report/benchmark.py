@@ -23,7 +23,7 @@ from deadtime.benchmark.summary import (
     winners,
 )
 from deadtime.files import write_csv, write_json, write_text_atomic
-from deadtime.report.figures import save
+from deadtime.report.figures import log_x, log_y, save
 from deadtime.report.html import embed_png, folded, page, table
 
 MARKERS = "osD^v<>ph*XP"
@@ -64,7 +64,7 @@ def profiles_figure(result: BenchmarkResult) -> Figure:
         for j, m in enumerate(comp.methods):
             ax.step(taus, prof[:, j], where="post", color=style[m][0], label=m,
                     linestyle="--" if m in rules else "-")
-        ax.set_xscale("log")
+        log_x(ax)
         ax.set_ylim(-0.02, 1.02)
         ax.set_xlabel("τ (load IAE / best at this Ms)")
         ax.set_title(f"Ms ≤ {target:g}  ({len(comp.plants)} plants)", fontsize=10)
@@ -92,7 +92,7 @@ def family_figure(result: BenchmarkResult, family: str) -> Figure:
             ax.plot(x, np.where(np.isfinite(y), y, np.nan), color=color, marker=marker,
                     markersize=4, linewidth=1, label=m,
                     linestyle="--" if m in rules else "-")
-        ax.set_yscale("log")
+        log_y(ax)
         ax.set_xlabel("τ = L/(L + T) of the identified model")
         ax.set_title(f"{family}, Ms ≤ {target:g}", fontsize=10)
         ax.grid(True, which="both", alpha=0.3)

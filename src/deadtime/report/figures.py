@@ -59,6 +59,13 @@ def log_y(ax: Axes) -> None:
     ax.yaxis.set_minor_formatter(LogFormatter(labelOnlyBase=False, minor_thresholds=(1.0, 0.5)))
 
 
+def log_x(ax: Axes) -> None:
+    """Log x axis with plain tick labels, 2 and 5 between decades over up to two."""
+    ax.set_xscale("log")
+    ax.xaxis.set_major_formatter(LogFormatter())
+    ax.xaxis.set_minor_formatter(LogFormatter(labelOnlyBase=False, minor_thresholds=(2.0, 0.5)))
+
+
 def _label(key: str) -> str:
     return LABELS.get(key, key)
 
