@@ -65,6 +65,14 @@ def _serialized(save: Callable[[Any, Any], None], lock: str) -> Callable[[Any, A
     return save_under_lock
 
 
+def cache_index(dispatcher: Any) -> str | None:
+    """The path of a cached numba kernel's index file in the disk cache (None: not a
+    cached kernel); the file exists once some specialization of it is saved."""
+    cache_file = getattr(getattr(dispatcher, "_cache", None), "_cache_file", None)
+    index = getattr(cache_file, "_index_path", None)
+    return None if index is None else str(index)
+
+
 def serialize_saves(namespace: Mapping[str, Any]) -> None:
     """Serialize, across processes, the cache saves of every cached numba kernel in
     ``namespace`` (a module's ``globals()``)."""
@@ -99,8 +107,7 @@ class UntilCached:
         functools.update_wrapper(self, dispatcher.py_func)
 
     def _cached(self) -> bool:
-        index = getattr(getattr(getattr(self.dispatcher, "_cache", None), "_cache_file",
-                                None), "_index_path", None)
+        index = cache_index(self.dispatcher)
         return index is None or bool(self.dispatcher.signatures) or os.path.exists(index)
 
     def use_compiled(self) -> None:

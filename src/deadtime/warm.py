@@ -30,7 +30,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from deadtime.compile_cache import WARMER_ENV
+from deadtime.compile_cache import WARMER_ENV, cache_index
 
 LOCK_SECONDS = 600.0  # a warmer older than this is taken for dead
 # The warmers this process started: held here so that a caller dropping its handle
@@ -50,10 +50,12 @@ def analysis_dispatchers() -> list[Any]:
 def analysis_cache_is_cold() -> bool:
     """True when numba's disk cache has no index for some analysis kernel (False when
     this cannot be told: then nothing is started)."""
+    indexes = [cache_index(f) for f in analysis_dispatchers()]
+    if None in indexes:
+        return False
     try:
-        return any(not Path(f._cache._cache_file._index_path).exists()
-                   for f in analysis_dispatchers())
-    except (AttributeError, OSError):
+        return any(not Path(str(index)).exists() for index in indexes)
+    except OSError:
         return False
 
 
