@@ -5,10 +5,19 @@ from __future__ import annotations
 import os
 
 import pytest
+from threadpoolctl import threadpool_limits  # type: ignore[import-untyped]
 
 # No test process starts the background compile of the analysis kernels (deadtime.warm):
 # the tests that exercise it say so (tests/test_compile_cache.py).
 os.environ.setdefault("DEADTIME_NO_WARM", "1")
+
+# Two test processes on two cores (pyproject's `-n 2`): BLAS threads beside them only
+# spin against the other process (deadtime/blas.py; the suite took 243 s with
+# OpenBLAS's thread per core, 176 s with one). The CLI's subprocesses inherit the
+# variables; this process may have loaded numpy already, so it is limited directly too.
+for _variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_variable, "1")
+_blas = threadpool_limits(limits=1, user_api="blas")
 
 # Tables 2/4/6: (Kp1, Ki, Kd, Kp2) per plant and optimizer.
 PAPER_GAINS = {

@@ -171,6 +171,24 @@ def test_a_record_that_starts_in_a_transient_needs_its_initial_state_estimated(
         assert max(abs(steady.parameters[n] / v - 1) for n, v in TRUE[model].items()) > 1e-3
 
 
+def test_a_fit_has_the_same_bits_whatever_blas_threads_its_caller_has() -> None:
+    # OpenBLAS splits a product's sums by thread: fitted under the caller's threads, a
+    # model's last bits depended on the machine's cores and on the executor (Dask's
+    # workers run one thread, a process pool's as many as cores); deadtime.blas. Before
+    # the fix, 4 threads moved K, T and θ here in their last digits (and took 35 s, not 1).
+    from threadpoolctl import threadpool_limits
+
+    plant = Plant((1.0,), (20.0, 1.0), 1.0)  # the AMIGO batch's P1, T = 20
+    t = np.linspace(-1.0, 210.0, 12_001)  # long enough for OpenBLAS to use threads
+    u = (t >= 0.0).astype(float)
+    y = np.where(t >= 0.0, plant.step_response(np.maximum(t, 0.0)), 0.0)
+    fits = []
+    for threads in (1, 4):
+        with threadpool_limits(limits=threads, user_api="blas"):
+            fits.append(identify(t, u, y, "fopdt", holdout=0.0, y0=0.0, u0=0.0).parameters)
+    assert fits[0] == fits[1]
+
+
 def test_estimating_the_initial_state_of_a_record_at_rest_finds_none() -> None:
     t, u, y = record("sopdt", "prbs")
     fit = identify(t, u, y, model="sopdt", initial="estimate")

@@ -34,8 +34,9 @@ from deadtime.benchmark.optimal import (
     optimal_campaigns,
     unusable,
 )
+from deadtime.blas import one_blas_thread
 from deadtime.campaign import run_campaigns
-from deadtime.campaign.executor import completed, one_blas_thread
+from deadtime.campaign.executor import completed
 from deadtime.campaign.record import RunRecord
 from deadtime.campaign.spec import Campaign
 from deadtime.campaign.store import Store

@@ -26,9 +26,9 @@ from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any, TypeVar
 
-from threadpoolctl import threadpool_limits  # type: ignore[import-untyped]
 from tqdm import tqdm
 
+from deadtime.blas import one_blas_thread
 from deadtime.campaign.record import Convergence, RunRecord
 from deadtime.campaign.runs import Run
 from deadtime.campaign.spec import Campaign
@@ -51,20 +51,23 @@ def resolve_workers(workers: int) -> int:
 def local_pool(workers: int) -> ProcessPoolExecutor:
     method = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
     return ProcessPoolExecutor(max_workers=resolve_workers(workers),
-                               mp_context=multiprocessing.get_context(method))
+                               mp_context=multiprocessing.get_context(method),
+                               initializer=_start_worker)
+
+
+_worker_blas: Any = None
+
+
+def _start_worker() -> None:
+    """A pool worker is one core's worth: BLAS on one thread for its whole life, for
+    every job (``deadtime.blas``; Dask's workers start with OPENBLAS_NUM_THREADS=1)."""
+    global _worker_blas
+    _worker_blas = one_blas_thread()
 
 
 # Runs of one family (the same loop, optimizer and budget; any seed and objective)
 # tuned together in lockstep (a study's 5 seeds × 3 objectives of a cell fit one group).
 LOCKSTEP = LOCKSTEP_RUNS
-
-
-def one_blas_thread() -> Any:
-    """BLAS limited to one thread (a context manager). A run is many small computations
-    and every core already runs one of them: BLAS threads would only spin against the
-    other workers (measured with ``OPENBLAS_NUM_THREADS=1``: a default study and its
-    report on 2 workers 76.7 → 69.1 s)."""
-    return threadpool_limits(limits=1, user_api="blas")
 
 
 def run_or_fail(run: Run) -> RunRecord:

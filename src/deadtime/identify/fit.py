@@ -30,6 +30,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import least_squares
 
+from deadtime.blas import one_blas_thread
 from deadtime.errors import DeadtimeError
 from deadtime.identify.data import Record, check_record
 from deadtime.identify.models import MODELS, ProcessModel, get_model
@@ -543,8 +544,9 @@ def identify_record(record: Record, model: str = "auto", *, holdout: float = 0.2
     if not (math.isfinite(theta_max) and theta_max > 0.0):
         raise DeadtimeError(f"theta_max must be a finite delay > 0, got {theta_max!r}")
     names = list(MODELS) if model == "auto" else [get_model(model).name]
-    fits = [_fit_model(MODELS[name], record, u0, y0, n_fit, theta_max, initial)
-            for name in names]
+    with one_blas_thread():  # the same bits on every machine and executor (deadtime.blas)
+        fits = [_fit_model(MODELS[name], record, u0, y0, n_fit, theta_max, initial)
+                for name in names]
     for fit in fits:
         _check_enough_after_delay(fit, int(moves[0]))
     if len(fits) == 1:

@@ -16,7 +16,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.ticker import LogFormatter
 
-from deadtime.campaign.executor import one_blas_thread
+from deadtime.blas import one_blas_thread
 from deadtime.campaign.record import RunRecord
 from deadtime.cost.loop import Loop
 from deadtime.files import write_bytes_atomic

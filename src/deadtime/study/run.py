@@ -17,7 +17,8 @@ from concurrent.futures import Executor
 import numpy as np
 
 from deadtime.analysis import loop_robustness
-from deadtime.campaign.executor import one_blas_thread, run_campaigns
+from deadtime.blas import one_blas_thread
+from deadtime.campaign.executor import run_campaigns
 from deadtime.campaign.spec import Campaign
 from deadtime.campaign.store import Store
 from deadtime.cost.loop import Loop
