@@ -455,3 +455,27 @@ def test_lockstep_groups_are_families_of_at_most_sixteen_runs_longest_first() ->
     assert groups[0][0].structure.uses_predictor and any(
         r.objective.robustness is not None for r in groups[0])
     assert not groups[-1][0].structure.uses_predictor
+
+
+_BLAS_IN_A_WORKER = """
+import threadpoolctl
+from deadtime.campaign.executor import local_pool
+here = [i["num_threads"] for i in threadpoolctl.threadpool_info() if i["user_api"] == "blas"]
+with local_pool(1) as pool:
+    there = pool.submit(threadpoolctl.threadpool_info).result()
+print(max(here), max(i["num_threads"] for i in there if i["user_api"] == "blas"))
+"""
+
+
+@pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="BLAS runs one thread on one core")
+def test_a_pool_worker_runs_blas_on_one_thread_whatever_job_it_runs() -> None:
+    # a worker is one core's worth; OpenBLAS's thread per core beside the other workers
+    # only spins (deadtime/blas.py). A fresh interpreter without the tests' own limit
+    # (tests/conftest.py), so that OpenBLAS starts as it would for a user.
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")}
+    out = subprocess.run([sys.executable, "-c", _BLAS_IN_A_WORKER], env=env, check=True,
+                         capture_output=True, text=True, timeout=300).stdout.split()
+    here, there = int(out[0]), int(out[1])
+    assert here > 1  # what a worker would have had
+    assert there == 1
