@@ -52,12 +52,21 @@ def _expm(m):  # type: ignore[no-untyped-def]
     while norm > 0.5:
         norm *= 0.5
         s += 1
-    x = m / 2.0 ** s
+    # element by element, not array expressions: the same operations, and numba
+    # compiles loops in a fraction of the time its array-expression machinery takes
+    scale = 2.0 ** s
+    x = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            x[i, j] = m[i, j] / scale
     out = np.eye(n)
     term = np.eye(n)
     for k in range(1, _TAYLOR_TERMS + 1):
-        term = _matmul(term, x) / k
-        out = out + term
+        term = _matmul(term, x)
+        for i in range(n):
+            for j in range(n):
+                term[i, j] = term[i, j] / k
+                out[i, j] = out[i, j] + term[i, j]
     for _ in range(s):
         out = _matmul(out, out)
     return out
@@ -81,10 +90,18 @@ def _zoh(a, b, h):  # type: ignore[no-untyped-def]
     """(e^{Ah}, ∫_0^h e^{As} ds B)."""
     n = a.shape[0]
     aug = np.zeros((n + 1, n + 1))
-    aug[:n, :n] = a * h
-    aug[:n, n] = b * h
+    for i in range(n):  # no slice assignment: it compiles numba's shape-error messages
+        for j in range(n):
+            aug[i, j] = a[i, j] * h
+        aug[i, n] = b[i] * h
     e = _expm(aug)
-    return e[:n, :n].copy(), e[:n, n].copy()
+    phi = np.empty((n, n))
+    gamma = np.empty(n)
+    for i in range(n):
+        for j in range(n):
+            phi[i, j] = e[i, j]
+        gamma[i] = e[i, n]
+    return phi, gamma
 
 
 @njit(cache=True)
