@@ -42,10 +42,12 @@ def test_first_order_plant_with_delay_below_one_sample() -> None:
     assert np.max(np.abs(response.y[0] - expected)) <= 1e-12
 
 
-@pytest.mark.parametrize("order", [1, 6, 9, 10, 12])
+@pytest.mark.parametrize("order", [1, 6, 10])
 def test_high_order_lags_match_the_erlang_step(order: int) -> None:
-    # Orders around the kernel's code-generation switches (unroll budget above 5,
-    # Φ as an array above 9) against 1 − e^{-τ} Σ_{k<n} τ^k/k!, τ = t − θ.
+    # One order on each side of the kernel's code-generation switches (the larger
+    # unroll budget from order 6, Φ as an array above 9) against
+    # 1 − e^{-τ} Σ_{k<n} τ^k/k!, τ = t − θ. Each order is a kernel specialization of
+    # its own, ~5 s to compile (benchmarks/README.md, "Cold start"): one per path.
     import math
 
     theta = 1.234
