@@ -581,7 +581,7 @@ def main() -> None:
               f"(target <= 45); without the robust objective and trade-off: "
               f"{times['default_without_robust_s']:.0f} s")
         print(f"  --seeds 30, paper and tracking objectives: "
-              f"{times['seeds30_without_robust_s']:.0f} s (target <= 150)")
+              f"{times['seeds30_without_robust_s']:.0f} s (target <= 90, issue 28)")
     if args.json:
         print(json.dumps(result))
 
