@@ -193,7 +193,8 @@ class RandomWalkDelay(DelayProfile):
                     value = 2 * self.high - value
             else:
                 value = self.low
-        return path[np.minimum((times / self.interval).astype(np.int64), n - 1)]
+        held: FloatArray = path[np.minimum((times / self.interval).astype(np.int64), n - 1)]
+        return held
 
     @property
     def max_delay(self) -> float:

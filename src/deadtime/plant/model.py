@@ -147,7 +147,9 @@ class Plant:
         """G(jω)·e^{-jωθ}, exact in the delay."""
         w = np.asarray(omega, float)
         s = 1j * w
-        return np.polyval(self.num, s) / np.polyval(self.den, s) * np.exp(-s * self.delay)
+        response: NDArray[np.complex128] = (np.polyval(self.num, s) / np.polyval(self.den, s)
+                                            * np.exp(-s * self.delay))
+        return response
 
     def step_response(self, t: ArrayLike) -> FloatArray:
         """Exact open-loop unit-step response y(t) in continuous time.
