@@ -71,8 +71,10 @@ def test_every_candidate_is_bitwise_the_same_alone_or_in_any_batch(name: str,
 # The output switches are the same code whatever the plant: the unstable first-order
 # case (there for vector against scalar code) would only add two specializations to
 # compile (~9 s).
-@pytest.mark.parametrize("name, sim", [c for c in _cases() if c[0] != "msp unstable"],
-                         ids=[c[0] for c in _cases() if c[0] != "msp unstable"])
+_SWITCH_CASES = [c for c in _cases() if c[0] != "msp unstable"]
+
+
+@pytest.mark.parametrize("name, sim", _SWITCH_CASES, ids=[c[0] for c in _SWITCH_CASES])
 def test_a_call_that_needs_fewer_outputs_gives_the_same_bits_for_those(
         name: str, sim: Simulator) -> None:
     # A cost-only call is other compiled code (the moments and step-response figures
