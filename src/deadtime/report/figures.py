@@ -52,18 +52,37 @@ def save(fig: Figure, folder: Path, stem: str, *, margins: bool = True) -> list[
     return paths
 
 
+def plain_number(x: float) -> str:
+    """A tick value as text: as written below 10⁴ ("100", "0.5"), else "2e4", "1e-4"."""
+    if x == 0.0 or 1e-3 <= abs(x) < 1e4:
+        return f"{x:g}"
+    mantissa, exponent = f"{x:.0e}".split("e")
+    return f"{mantissa}e{int(exponent)}"
+
+
+class PlainLogFormatter(LogFormatter):
+    """matplotlib's choice of which log ticks to label, with one format for every label
+    (its own writes "1e4" beside "1e+05"); plain text, not mathtext, whose labels make
+    saving ~5× slower."""
+
+    def __call__(self, x: float, pos: int | None = None) -> str:
+        return plain_number(x) if super().__call__(x, pos) else ""
+
+
 def log_y(ax: Axes) -> None:
-    """Log y axis with plain tick labels (mathtext labels make saving ~5× slower)."""
+    """Log y axis with plain tick labels."""
     ax.set_yscale("log")
-    ax.yaxis.set_major_formatter(LogFormatter())
-    ax.yaxis.set_minor_formatter(LogFormatter(labelOnlyBase=False, minor_thresholds=(1.0, 0.5)))
+    ax.yaxis.set_major_formatter(PlainLogFormatter())
+    ax.yaxis.set_minor_formatter(PlainLogFormatter(labelOnlyBase=False,
+                                                   minor_thresholds=(1.0, 0.5)))
 
 
 def log_x(ax: Axes) -> None:
     """Log x axis with plain tick labels, 2 and 5 between decades over up to two."""
     ax.set_xscale("log")
-    ax.xaxis.set_major_formatter(LogFormatter())
-    ax.xaxis.set_minor_formatter(LogFormatter(labelOnlyBase=False, minor_thresholds=(2.0, 0.5)))
+    ax.xaxis.set_major_formatter(PlainLogFormatter())
+    ax.xaxis.set_minor_formatter(PlainLogFormatter(labelOnlyBase=False,
+                                                   minor_thresholds=(2.0, 0.5)))
 
 
 def _label(key: str) -> str:
