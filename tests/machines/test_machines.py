@@ -1,0 +1,78 @@
+"""Results to the bit on other machines, emulated here: the workload (a small study, a
+small benchmark, two identifications, an Ms-constrained tuning with its margins) under
+other OpenBLAS kernels, numpy's baseline loops and numba's generic x86-64 target gives
+the numbers recorded in ``machines.json`` before the change it guards."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterator
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any
+
+import pytest
+
+from .environments import environments, run_workload
+from .workload import GOLDEN
+
+pytestmark = [pytest.mark.slow, pytest.mark.ci_sample]
+
+ENVIRONMENTS = {"native": {}, **environments()}
+
+
+def leaves(value: Any, path: str = "") -> Iterator[tuple[str, Any]]:
+    if isinstance(value, dict):
+        for k, v in value.items():
+            yield from leaves(v, f"{path}/{k}")
+    elif isinstance(value, list):
+        for i, v in enumerate(value):
+            yield from leaves(v, f"{path}[{i}]")
+    else:
+        yield path, value
+
+
+@pytest.fixture(scope="module")
+def outcomes(tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict[str, Any] | str]:
+    folder = tmp_path_factory.mktemp("machines")
+
+    def one(name: str) -> dict[str, Any] | str:
+        out = folder / f"{name}.json"
+        done = run_workload(ENVIRONMENTS[name], out)
+        if done.returncode:
+            return f"exit {done.returncode}: {done.stderr[-3000:]}"
+        return dict(json.loads(out.read_text()))
+
+    with ThreadPoolExecutor(2) as pool:  # one interpreter per core
+        return dict(zip(ENVIRONMENTS, pool.map(one, ENVIRONMENTS), strict=True))
+
+
+@pytest.mark.parametrize("name", list(ENVIRONMENTS))
+def test_every_result_is_the_recorded_bits(outcomes: dict[str, dict[str, Any] | str],
+                                           name: str) -> None:
+    got = outcomes[name]
+    assert not isinstance(got, str), f"{name} {ENVIRONMENTS[name]}: the workload failed, {got}"
+    want, have = dict(leaves(json.loads(GOLDEN.read_text()))), dict(leaves(got))
+    moved = [path for path in want.keys() | have.keys() if want.get(path) != have.get(path)]
+    assert not moved, (f"{name} {ENVIRONMENTS[name]}: {len(moved)} of {len(want)} numbers "
+                       f"differ from the recorded bits, e.g. {sorted(moved)[:8]}")
+
+
+def test_the_environments_really_select_other_kernels() -> None:
+    # an environment a library ignored would prove nothing: ask each library what it runs
+    import os
+    import subprocess
+    import sys
+
+    probe = ("import threadpoolctl, numpy\n"
+             "from numpy._core._multiarray_umath import __cpu_features__ as f\n"
+             "print(sorted({i['architecture'] for i in threadpoolctl.threadpool_info()}),"
+             " sorted(k for k, v in f.items() if v))")
+
+    def ask(env: dict[str, str]) -> str:
+        return subprocess.run([sys.executable, "-c", probe], env={**os.environ, **env},
+                              capture_output=True, text=True, check=True).stdout
+
+    native = ask({})
+    for name, env in ENVIRONMENTS.items():
+        if "NPY_DISABLE_CPU_FEATURES" in env or env.get("OPENBLAS_CORETYPE") == "Prescott":
+            assert ask(env) != native, f"{name} {env} runs the native kernels"
