@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from deadtime import portable
 from deadtime.errors import DeadtimeError
 
 FloatArray = NDArray[np.float64]
@@ -147,17 +148,17 @@ class Plant:
         """G(jω)·e^{-jωθ}, exact in the delay."""
         w = np.asarray(omega, float)
         s = 1j * w
-        response: NDArray[np.complex128] = (np.polyval(self.num, s) / np.polyval(self.den, s)
-                                            * np.exp(-s * self.delay))
-        return response
+        rational = portable.divide(portable.polyval(self.num, s), portable.polyval(self.den, s))
+        return portable.multiply(rational, portable.delay_factor(w * self.delay))
 
     def step_response(self, t: ArrayLike) -> FloatArray:
         """Exact open-loop unit-step response y(t) in continuous time.
 
         Uses y(τ) = [C 0]·expm([[A, B], [0, 0]]·τ)·[0; 1] + D, τ = t − θ ≥ 0,
-        which needs no invertible A (integrating plants included).
+        which needs no invertible A (integrating plants included), in a fixed order of
+        operations (``deadtime.small_matrices``).
         """
-        from scipy.linalg import expm
+        from deadtime.small_matrices import step_values
 
         times = np.asarray(t, float)
         out = np.zeros_like(times)
@@ -168,11 +169,10 @@ class Plant:
         if n == 0:
             out[mask] = d
             return out
-        aug = np.zeros((n + 1, n + 1))
-        aug[:n, :n] = a
-        aug[:n, n] = b
-        blocks = expm(shifted[mask][:, None, None] * aug[None, :, :])
-        out[mask] = blocks[:, :n, n] @ c + d
+        def f64(m: ArrayLike) -> FloatArray:
+            return np.ascontiguousarray(m, dtype=float)
+
+        out[mask] = step_values(f64(a), f64(b), f64(c), float(d), f64(shifted[mask]))
         return out
 
     def __str__(self) -> str:

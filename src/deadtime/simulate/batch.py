@@ -22,7 +22,6 @@ import llvmlite.binding as llvm  # type: ignore[import-untyped]
 import numpy as np
 from numba import typeof, types
 from numpy.typing import NDArray
-from scipy.linalg import expm
 
 from deadtime.compile_cache import compiling
 from deadtime.simulate.discretize import DelayedZOH, discretize, discretize_system, zoh
@@ -38,6 +37,7 @@ from deadtime.simulate.kernel import (
     _simulate,
 )
 from deadtime.simulate.stable_predictor import stable_predictor
+from deadtime.small_matrices import dot, expm, matvec
 from deadtime.structures.filters import PredictionFilter
 
 FloatArray = NDArray[np.float64]
@@ -95,9 +95,9 @@ def filter_tables(fr: PredictionFilter, dt: float, linear: bool = False) -> Filt
         big[:n, :n] = a * dt
         big[:n, n] = b * dt
         big[n, n + 1] = 1.0
-        lam = expm(big)[:n, n + 1]
-        gamma = phi @ lam + gamma - lam
-        d = d + float(c @ lam)
+        lam = np.ascontiguousarray(expm(big)[:n, n + 1])
+        gamma = matvec(phi, lam) + gamma - lam
+        d = d + float(dot(np.ascontiguousarray(c, dtype=float), lam))
     return FilterTables(np.ascontiguousarray(phi).ravel(), gamma, c, d)
 
 

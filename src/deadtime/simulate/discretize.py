@@ -12,10 +12,11 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg import expm
 
 from deadtime.errors import DeadtimeError
 from deadtime.plant.model import Plant
+from deadtime.small_matrices import dot, expm, matvec, vecmat
+from deadtime.small_matrices import zoh as _zoh
 
 FloatArray = NDArray[np.float64]
 
@@ -50,13 +51,11 @@ class DelayedZOH:
 
 
 def zoh(a: FloatArray, b: FloatArray, h: float) -> tuple[FloatArray, FloatArray]:
-    """(e^{Ah}, ∫_0^h e^{As} ds B) from one matrix exponential of [[A, B], [0, 0]]."""
-    n = a.shape[0]
-    aug = np.zeros((n + 1, n + 1))
-    aug[:n, :n] = a
-    aug[:n, n] = b
-    block = expm(aug * h)
-    return block[:n, :n], block[:n, n].copy()
+    """(e^{Ah}, ∫_0^h e^{As} ds B) from one matrix exponential of [[A, B], [0, 0]]·h
+    (``deadtime.small_matrices``: the same bits on every machine)."""
+    phi, gamma = _zoh(np.ascontiguousarray(a, dtype=float),
+                      np.ascontiguousarray(b, dtype=float), float(h))
+    return phi, gamma
 
 
 def split_delay(delay: float, dt: float) -> tuple[int, float]:
@@ -96,15 +95,15 @@ def discretize_system(a: FloatArray, b: FloatArray, c: FloatArray, delay: float,
     else:
         e_rest, gamma0 = zoh(a, b, dt - tau)
         _, int_tau = zoh(a, b, tau)
-        gamma1 = e_rest @ int_tau
+        gamma1 = matvec(e_rest, int_tau)
     return DelayedZOH(
         phi=np.ascontiguousarray(phi),
         gamma=gamma,
         gamma0=np.ascontiguousarray(gamma0),
         gamma1=np.ascontiguousarray(gamma1),
         c=np.ascontiguousarray(c),
-        ca=np.ascontiguousarray(c @ a),
-        cb=float(c @ b),
+        ca=vecmat(np.ascontiguousarray(c, dtype=float), np.ascontiguousarray(a, dtype=float)),
+        cb=float(dot(np.ascontiguousarray(c, dtype=float), np.ascontiguousarray(b, dtype=float))),
         m=m,
         fractional=tau > 0.0,
     )
@@ -138,7 +137,7 @@ def _integral_table(a: FloatArray, b: FloatArray, h: FloatArray) -> FloatArray:
         power = h.copy()  # h^{j+1}/(j+1)!
         for j in range(60):
             out += power[:, None] * term_vec[None, :]
-            term_vec = a @ term_vec
+            term_vec = matvec(a, term_vec)
             power = power * h / (j + 2)
             if norm ** (j + 2) / math.factorial(j + 2) < 1e-18:
                 break
@@ -147,8 +146,8 @@ def _integral_table(a: FloatArray, b: FloatArray, h: FloatArray) -> FloatArray:
     aug = np.zeros((n + 1, n + 1))
     aug[:n, :n] = a
     aug[:n, n] = b
-    blocks = expm(unique[:, None, None] * aug[None, :, :])
-    return np.asarray(blocks[:, :n, n][inverse.reshape(-1)])
+    columns = np.array([expm(h_i * aug)[:n, n] for h_i in unique])
+    return np.asarray(columns[inverse.reshape(-1)])
 
 
 def discretize_varying(plant: Plant, dt: float, delays: FloatArray) -> VaryingDelayZOH:

@@ -19,58 +19,9 @@ from deadtime.compile_cache import serialize_saves
 from deadtime.errors import DeadtimeError
 from deadtime.plant.model import Plant
 from deadtime.simulate.discretize import split_delay
+from deadtime.small_matrices import expm, matmul, zoh
 
 FloatArray = NDArray[np.float64]
-
-_TAYLOR_TERMS = 20  # with the scaled norm ≤ 1/2 the remainder is below 1e-26
-
-
-@njit(cache=True)
-def _matmul(p, q):  # type: ignore[no-untyped-def]
-    """p @ q for small square matrices (BLAS calls cost more than the arithmetic)."""
-    n = p.shape[0]
-    out = np.zeros((n, n))
-    for i in range(n):
-        for k in range(n):
-            pik = p[i, k]
-            for j in range(n):
-                out[i, j] += pik * q[k, j]
-    return out
-
-
-@njit(cache=True)
-def _expm(m):  # type: ignore[no-untyped-def]
-    """e^M for a small matrix: Taylor series of M/2^s (‖M/2^s‖∞ ≤ 1/2), squared s times."""
-    n = m.shape[0]
-    norm = 0.0
-    for i in range(n):
-        row = 0.0
-        for j in range(n):
-            row += abs(m[i, j])
-        norm = max(norm, row)
-    s = 0
-    while norm > 0.5:
-        norm *= 0.5
-        s += 1
-    # element by element, not array expressions: the same operations, and numba
-    # compiles loops in a fraction of the time its array-expression machinery takes
-    scale = 2.0 ** s
-    x = np.empty((n, n))
-    for i in range(n):
-        for j in range(n):
-            x[i, j] = m[i, j] / scale
-    out = np.eye(n)
-    term = np.eye(n)
-    for k in range(1, _TAYLOR_TERMS + 1):
-        term = _matmul(term, x)
-        for i in range(n):
-            for j in range(n):
-                term[i, j] = term[i, j] / k
-                out[i, j] = out[i, j] + term[i, j]
-    for _ in range(s):
-        out = _matmul(out, out)
-    return out
-
 
 @njit(cache=True)
 def _companion(den):  # type: ignore[no-untyped-def]
@@ -86,25 +37,6 @@ def _companion(den):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True)
-def _zoh(a, b, h):  # type: ignore[no-untyped-def]
-    """(e^{Ah}, ∫_0^h e^{As} ds B)."""
-    n = a.shape[0]
-    aug = np.zeros((n + 1, n + 1))
-    for i in range(n):  # no slice assignment: it compiles numba's shape-error messages
-        for j in range(n):
-            aug[i, j] = a[i, j] * h
-        aug[i, n] = b[i] * h
-    e = _expm(aug)
-    phi = np.empty((n, n))
-    gamma = np.empty(n)
-    for i in range(n):
-        for j in range(n):
-            phi[i, j] = e[i, j]
-        gamma[i] = e[i, n]
-    return phi, gamma
-
-
-@njit(cache=True)
 def _respond(num, den, m, tau, dt, v):  # type: ignore[no-untyped-def]
     """num, den: descending coefficients, den monic of degree n > deg num."""
     n = den.shape[0] - 1
@@ -114,13 +46,13 @@ def _respond(num, den, m, tau, dt, v):  # type: ignore[no-untyped-def]
     c = np.zeros(n)
     for j in range(num.shape[0]):
         c[n - num.shape[0] + j] = num[j]
-    phi, gamma = _zoh(a, b, dt)
+    phi, gamma = zoh(a, b, dt)
     if tau == 0.0:
         g0 = gamma
         g1 = np.zeros(n)
     else:
-        rest, g0 = _zoh(a, b, dt - tau)
-        _, part = _zoh(a, b, tau)
+        rest, g0 = zoh(a, b, dt - tau)
+        _, part = zoh(a, b, tau)
         g1 = np.zeros(n)
         for i in range(n):
             for j in range(n):
@@ -173,13 +105,13 @@ def forced_response_tf(num: FloatArray, den: FloatArray, delay: float, v: ArrayL
 def _free(den, dt, samples):  # type: ignore[no-untyped-def]
     """The n free responses w_i(t_k) of den(d/dt) w = 0 from the unit initial states."""
     n = den.shape[0] - 1
-    phi = _expm(_companion(den) * dt)
+    phi = expm(_companion(den) * dt)
     x = np.eye(n)
     out = np.empty((samples, n))
     for k in range(samples):
         for i in range(n):
             out[k, i] = x[n - 1, i]  # w is the last state; the others its derivatives
-        x = _matmul(phi, x)
+        x = matmul(phi, x)
     return out
 
 

@@ -26,6 +26,7 @@ from scipy.linalg import schur, solve_sylvester
 
 from deadtime.plant.model import Plant
 from deadtime.simulate.discretize import split_delay, zoh
+from deadtime.small_matrices import dot, matmul, matvec
 from deadtime.structures.filters import UNSTABLE, PredictionFilter, cancelled_poles
 
 FloatArray = NDArray[np.float64]
@@ -91,11 +92,12 @@ class StablePredictor:
         step, gamma = zoh(self.fir_a, self.fir_b, dt)
         out = np.empty(m + (1 if tau > 0.0 else 0))
         power = np.eye(self.fir_a.shape[0])  # e^{Au·j·dt}
+        c = np.ascontiguousarray(self.fir_c, dtype=float)
         for j in range(m):
-            out[j] = self.fir_c @ (power @ gamma)
-            power = step @ power
+            out[j] = dot(c, matvec(power, gamma))
+            power = matmul(step, power)
         if tau > 0.0:
-            out[m] = self.fir_c @ (power @ zoh(self.fir_a, self.fir_b, tau)[1])
+            out[m] = dot(c, matvec(power, zoh(self.fir_a, self.fir_b, tau)[1]))
         return out
 
 
