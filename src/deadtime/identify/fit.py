@@ -12,8 +12,11 @@ in a transient: the free motions of the model's state (the modes of its
 denominator) are added, with coefficients x0_i fitted like K.
 
 K, y0 (and b, x0_i) enter linearly and are solved for by least squares at every
-trial of the dynamic parameters and θ (variable projection), which
-``scipy.optimize.least_squares`` searches within bounds.
+trial of the dynamic parameters and θ (variable projection), which MINPACK's
+Levenberg–Marquardt (``scipy.optimize.least_squares(method="lm")``) searches, the
+residual clipping its argument to the search box. Every step of the fit computes
+with no BLAS (``deadtime.small_matrices``, ``math.fsum``): a fit gives the same bits
+on every machine (docs/campaigns.md, "Reproducible where").
 The search over θ is global: a profile over a grid of θ (each point fitted
 from several starts), then the best points refined with θ free. The record's
 last ``holdout`` share is not fitted: it scores the model on data it has not
@@ -23,19 +26,22 @@ seen, and ``auto`` picks a model by an information criterion there.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import least_squares
+from scipy.optimize import OptimizeResult, least_squares
 
+from deadtime import portable
 from deadtime.blas import one_blas_thread
 from deadtime.errors import DeadtimeError
 from deadtime.identify.data import Record, check_record
 from deadtime.identify.models import MODELS, ProcessModel, get_model
 from deadtime.plant.model import Plant
 from deadtime.simulate.forced import forced_response_tf, free_responses
+from deadtime.small_matrices import lstsq, matmul, matvec, symmetric_pinv
 
 FloatArray = NDArray[np.float64]
 
@@ -263,24 +269,24 @@ class _Problem:
     def solve(self, z: FloatArray, theta: float) -> tuple[FloatArray, FloatArray]:
         """(linear coefficients, model output over the whole record)."""
         x = self.regressors(z, theta)
-        beta = np.asarray(np.linalg.lstsq(x[:self.n_fit], self.target[:self.n_fit], rcond=None)[0],
-                          dtype=float)
-        return beta, x @ beta + (self.y0_given or 0.0)
+        beta = _lstsq(x[:self.n_fit], self.target[:self.n_fit])
+        return beta, matvec(x, beta) + (self.y0_given or 0.0)
 
     def residual(self, z: FloatArray, theta: float) -> FloatArray:
         x = self.regressors(z, theta)
-        beta = np.linalg.lstsq(x[:self.n_fit], self.target[:self.n_fit], rcond=None)[0]
-        return np.asarray(self.target[:self.n_fit] - x[:self.n_fit] @ beta)
+        fit, target = x[:self.n_fit], self.target[:self.n_fit]
+        return np.asarray(target - matvec(fit, _lstsq(fit, target)))
 
     def fit_fixed_theta(self, theta: float, starts: list[list[float]],
                         max_nfev: int = 30) -> tuple[float, FloatArray]:
         best: tuple[float, FloatArray] = (math.inf, np.asarray(starts[0]))
+        lower, upper = np.asarray(self.lower), np.asarray(self.upper)
         for start in starts:
-            z0 = np.clip(start, self.lower, self.upper)
-            r = least_squares(lambda z: self.residual(z, theta), z0,
-                              bounds=(self.lower, self.upper), max_nfev=max_nfev, x_scale=1.0)
+            z0 = np.clip(start, lower, upper)
+            r = _minpack(lambda z: self.residual(np.clip(z, lower, upper), theta), z0,
+                         max_nfev=max_nfev * (z0.size + 1), x_scale=1.0)
             if r.cost < best[0]:
-                best = (float(r.cost), r.x)
+                best = (float(r.cost), np.clip(r.x, lower, upper))
         return best
 
     def fit_free(self, z: FloatArray, theta: float) -> tuple[float, FloatArray, float]:
@@ -288,14 +294,20 @@ class _Problem:
         upper = [*self.upper, self.theta_max]
         x0 = np.clip([*z, theta], lower, upper)
         scale = np.r_[np.ones(len(z)), max(self.dt, self.theta_max / 10.0)]
-        r = least_squares(lambda p: self.residual(p[:-1], float(p[-1])), x0,
-                          bounds=(lower, upper), x_scale=scale, xtol=1e-14, ftol=1e-14,
-                          gtol=1e-14, max_nfev=400)
-        return float(r.cost), r.x[:-1], float(r.x[-1])
+        lo, hi = np.asarray(lower), np.asarray(upper)
+
+        def residual(p: FloatArray) -> FloatArray:
+            q = np.clip(p, lo, hi)
+            return self.residual(q[:-1], float(q[-1]))
+
+        r = _minpack(residual, x0, x_scale=scale, xtol=1e-14, ftol=1e-14, gtol=1e-14,
+                     max_nfev=400 * (x0.size + 1))
+        x = np.clip(r.x, lo, hi)
+        return float(r.cost), x[:-1], float(x[-1])
 
     def starts(self) -> list[list[float]]:
         duration = self.scale
-        t_values = np.geomspace(max(2.0 * self.dt, duration / 300.0), duration / 3.0, 3)
+        t_values = portable.geomspace(max(2.0 * self.dt, duration / 300.0), duration / 3.0, 3)
         out = []
         for t in t_values:
             values = {"T": float(t), "zeta": 1.0, "Tz": 0.0}
@@ -353,21 +365,48 @@ def _theta_interval(problem: _Problem, z: FloatArray, theta: float, rss: float, 
     return (max(ends[0], 0.0), ends[1])
 
 
+def _dot(a: FloatArray, b: FloatArray) -> float:
+    """Σ a_i b_i correctly rounded (math.fsum): the same bits on every machine, as
+    BLAS's dot is not."""
+    return math.fsum(np.multiply(a, b).tolist())
+
+
+def _norm(v: FloatArray) -> float:
+    return math.sqrt(_dot(v, v))
+
+
+def _mean(v: FloatArray) -> float:
+    return math.fsum(v.tolist()) / v.size
+
+
+def _lstsq(x: FloatArray, y: FloatArray) -> FloatArray:
+    """numpy's lstsq (rcond=None: ε·max(n, p)) in a fixed order of operations."""
+    rcond = float(np.finfo(float).eps) * max(x.shape)
+    return np.asarray(lstsq(np.ascontiguousarray(x), np.ascontiguousarray(y), rcond))
+
+
+def _minpack(fun: Callable[[FloatArray], FloatArray], x0: FloatArray,
+             **options: Any) -> OptimizeResult:
+    """Levenberg–Marquardt (MINPACK, which computes with no BLAS: the same bits on every
+    machine); bounds are the residual's own (it clips its argument)."""
+    return least_squares(fun, x0, method="lm", **options)
+
+
 def _fit_percent(y: FloatArray, model: FloatArray) -> float:
-    spread = float(np.linalg.norm(y - y.mean()))
-    error = float(np.linalg.norm(y - model))
+    spread = _norm(y - _mean(y))
+    error = _norm(y - model)
     return 100.0 * (1.0 - error / spread) if spread > 0.0 else (100.0 if error == 0 else -math.inf)
 
 
 def _whiteness(residuals: FloatArray) -> Whiteness:
-    e = residuals - residuals.mean()
+    e = residuals - _mean(residuals)
     n = e.size
     lags = max(1, min(WHITENESS_LAGS, n // 4))
-    denom = float(e @ e)
+    denom = _dot(e, e)
     if denom == 0.0:
         return Whiteness(lags, 0.0, 1.0, 1.0)
-    r = np.array([float(e[:-k] @ e[k:]) / denom for k in range(1, lags + 1)])
-    q = float(n * (n + 2) * np.sum(r * r / (n - np.arange(1, lags + 1))))
+    r = np.array([_dot(e[:-k], e[k:]) / denom for k in range(1, lags + 1)])
+    q = n * (n + 2) * math.fsum((r * r / (n - np.arange(1, lags + 1))).tolist())
     from scipy import stats
 
     return Whiteness(lags, q, float(stats.chi2.sf(q, lags)),
@@ -377,7 +416,7 @@ def _whiteness(residuals: FloatArray) -> Whiteness:
 def _criterion(residuals: FloatArray, parameters: int, span: float) -> float:
     """AIC = N·ln(RSS/N) + 2p, the RSS floored at an exact fit's (see EXACT_FIT)."""
     n = residuals.size
-    rss = max(float(residuals @ residuals), n * (EXACT_FIT * span) ** 2)
+    rss = max(_dot(residuals, residuals), n * (EXACT_FIT * span) ** 2)
     return n * math.log(rss / n) + 2.0 * parameters
 
 
@@ -455,15 +494,15 @@ def _statistics(problem: _Problem, z: FloatArray, theta: float, beta: FloatArray
         jac[:, i] = (output(up) - output(down)) / (up[i] - down[i])
     residuals = record.y[:n_fit] - y_model[:n_fit]
     dof = max(n_fit - point.size, 1)
-    sigma2 = float(residuals @ residuals) / dof
-    cov = sigma2 * np.linalg.pinv(jac.T @ jac)
+    sigma2 = _dot(residuals, residuals) / dof
+    cov = sigma2 * symmetric_pinv(matmul(np.ascontiguousarray(jac.T), jac), 1e-15)
     se = np.sqrt(np.maximum(np.diag(cov), 0.0))
     from scipy import stats
 
     t_crit = float(stats.t.ppf(0.975, dof))
     stderr = dict(zip(names, se.tolist(), strict=True))
     ci95 = {n: (v - t_crit * s, v + t_crit * s) for n, v, s in zip(names, point, se, strict=True)}
-    ci95["theta"] = _theta_interval(problem, z, theta, float(residuals @ residuals), dof,
+    ci95["theta"] = _theta_interval(problem, z, theta, _dot(residuals, residuals), dof,
                                     stderr["theta"])
     holdout = record.size - n_fit
     tail = slice(n_fit, None)
@@ -474,7 +513,7 @@ def _statistics(problem: _Problem, z: FloatArray, theta: float, beta: FloatArray
         stderr=stderr, ci95=ci95,
         fit_percent=_fit_percent(record.y[:n_fit], y_model[:n_fit]),
         holdout_fit_percent=(_fit_percent(record.y[tail], y_model[tail]) if holdout else None),
-        nrmse=float(np.linalg.norm(residuals) / (math.sqrt(n_fit) * span)),
+        nrmse=_norm(residuals) / (math.sqrt(n_fit) * span),
         whiteness=_whiteness(residuals),
         criterion=_criterion(criterion_part, point.size, span),
         record=record, u0=problem.u0, y_model=y_model, n_fit=n_fit,
