@@ -34,12 +34,14 @@ from deadtime.compile_cache import serialize_saves
 from deadtime.errors import DeadtimeError
 
 # The fixed log ladder, 1e-6 to 1e12 rad/s (ω_K above it is refused by the caller).
-LADDER = 10.0 ** (np.arange(-600, 1201) / 100.0)
+LADDER = np.array([10.0 ** (k / 100.0) for k in range(-600, 1201)])  # the C library's pow
 FINE_STEPS_PER_RIPPLE = 64  # a step of π/(32 θm): 64 points per period 2π/θm
 # The fine point k·step has the phase ω·θm = k·2π/64: its cos and sin repeat with k
 # and are read from these tables (see ``scan_crossings``).
-FINE_COS = np.cos(np.arange(FINE_STEPS_PER_RIPPLE) * (2.0 * np.pi / FINE_STEPS_PER_RIPPLE))
-FINE_SIN = np.sin(np.arange(FINE_STEPS_PER_RIPPLE) * (2.0 * np.pi / FINE_STEPS_PER_RIPPLE))
+_FINE_PHASES = np.arange(FINE_STEPS_PER_RIPPLE) * (2.0 * np.pi / FINE_STEPS_PER_RIPPLE)
+# the C library's cos and sin (numpy's are SVML's on AVX-512 CPUs: other bits)
+FINE_COS = np.array([math.cos(p) for p in _FINE_PHASES.tolist()])
+FINE_SIN = np.array([math.sin(p) for p in _FINE_PHASES.tolist()])
 # |g(tabled) − g(libm)| ≤ 32ε(1 + ω·θm)·S at a fine point (the phase computed as
 # fl(fl(step·k)·θm) is within 4.4ε·ω·θm of k·2π/64, both trig values within an ulp;
 # S = (|Re A0| + |Im A0| + |Re A1| + |Im A1|)² + |B0|²): a point whose tabled g is

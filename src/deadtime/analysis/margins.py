@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from deadtime import portable
 from deadtime.analysis.loop_frequency import LoopFrequency, derivative
 from deadtime.analysis.roots import illinois
 from deadtime.plant.model import Plant
@@ -34,7 +35,8 @@ def controller_response(structure: Structure, gains: Mapping[str, float],
     s = (1j * np.asarray(omega, dtype=float)).astype(np.complex128)
     law = structure.law_blocks(structure.gains_from_mapping(gains))
     with np.errstate(divide="ignore", invalid="ignore"):
-        h = law.kpy[0] + law.ki[0] / s + law.kd[0] * derivative(structure, s)
+        h = (law.kpy[0] + portable.divide(law.ki[0], s)
+             + portable.multiply(law.kd[0], derivative(structure, s)))
     return np.asarray(h, dtype=np.complex128)
 
 
@@ -92,19 +94,19 @@ def margins(plant: Plant, structure: Structure, gains: Mapping[str, float], *,
     logw = np.linspace(math.log10(omega_min), math.log10(omega_max), points)
 
     def L(lw: NDArray[np.float64]) -> ComplexArray:
-        return loop_response(plant, structure, gains, 10.0**lw)
+        return loop_response(plant, structure, gains, portable.exp10(lw))
 
     resp = L(logw)
     with np.errstate(divide="ignore"):
-        log_mag = np.log(np.abs(resp))  # |L| = 0 gives −inf: no crossing there
+        log_mag = portable.log(portable.absolute(resp))  # |L| = 0 gives −inf: no crossing there
     # gain crossovers: |L| = 1
     i = _brackets(np.where(np.isfinite(log_mag), log_mag, -1e300))
-    lw = illinois(lambda x: np.log(np.abs(L(x))), logw[i], logw[i + 1], log_mag[i],
+    lw = illinois(lambda x: portable.log(portable.absolute(L(x))), logw[i], logw[i + 1], log_mag[i],
                   log_mag[i + 1])
     value = L(lw)
-    pm = np.degrees(np.arctan2(value.imag, value.real)) + 180.0  # in (0, 360]
+    pm = np.degrees(portable.arctan2(value.imag, value.real)) + 180.0  # in (0, 360]
     pms = (pm + 180.0) % 360.0 - 180.0  # in [-180, 180)
-    wgs = 10.0**lw
+    wgs = portable.exp10(lw)
     dms = np.radians(pms % 360.0) / wgs
     # phase crossovers: Im L = 0 with Re L < 0
     i = _brackets(resp.imag)
@@ -112,14 +114,14 @@ def margins(plant: Plant, structure: Structure, gains: Mapping[str, float], *,
     lp = illinois(lambda x: L(x).imag, logw[i], logw[i + 1], resp.imag[i], resp.imag[i + 1])
     value = L(lp)
     left = value.real < 0
-    gms, wps = 1.0 / np.abs(value[left]), 10.0**lp[left]
+    gms, wps = 1.0 / portable.absolute(value[left]), portable.exp10(lp[left])
     ms, wms = _sensitivity_peak(L, logw, resp)
     # With several crossings (predictor loops have many), report the one closest to
     # instability, as python-control's stability_margins does: the phase margin
     # nearest 0° and the gain margin nearest 1. The delay margin is the least
     # PM_i/ω_i over all gain crossovers (PM_i taken in [0°, 360°)).
     ig = int(np.argmin(np.abs(pms))) if pms.size else -1
-    ip = int(np.argmin(np.abs(np.log(gms)))) if gms.size else -1
+    ip = int(np.argmin(np.abs(portable.log(gms)))) if gms.size else -1
     return Margins(
         gain_margin=float(gms[ip]) if gms.size else math.inf,
         phase_margin=float(pms[ig]) if pms.size else math.inf,
@@ -135,15 +137,15 @@ def margins(plant: Plant, structure: Structure, gains: Mapping[str, float], *,
 def _sensitivity_peak(L: Any, logw: NDArray[np.float64],
                       resp: ComplexArray) -> tuple[float, float]:
     """max |1/(1 + L)|: the grid's maximum, refined by golden-section search."""
-    sens = np.abs(1.0 / (1.0 + resp))
+    sens = portable.absolute(portable.divide(1.0, 1.0 + resp))
     k = int(np.argmax(sens))
     if not 0 < k < len(logw) - 1:
-        return float(sens[k]), float(10.0 ** logw[k])
+        return float(sens[k]), 10.0 ** float(logw[k])
     a, b = float(logw[k - 1]), float(logw[k + 1])
     ratio = (math.sqrt(5.0) - 1.0) / 2.0
 
     def value(x: float) -> float:
-        return float(np.abs(1.0 / (1.0 + L(np.array([x]))[0])))
+        return float(portable.absolute(portable.divide(1.0, 1.0 + L(np.array([x])))[0]))
 
     c, d = b - ratio * (b - a), a + ratio * (b - a)
     fc, fd = value(c), value(d)

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from deadtime import portable
 from deadtime.analysis.loop_frequency import LoopFrequency
 from deadtime.plant.model import Plant
 from deadtime.structures.base import Structure
@@ -70,7 +71,7 @@ def practical_stability(plant: Plant, structure: Structure,
     poles = np.roots(plant.den) if len(plant.den) > 1 else np.zeros(0)
     slowest = max([1.0] + [1.0 / abs(p) for p in poles if abs(p) > 0.0])
     omega = 1e8 / slowest
-    circle = np.exp(-2j * math.pi * np.arange(PHASES) / PHASES)
+    circle = portable.delay_factor(2.0 * math.pi * np.arange(PHASES) / PHASES)
     if model.delay == plant.delay:
         z_plant, z_model = circle, circle
     else:
@@ -78,6 +79,6 @@ def practical_stability(plant: Plant, structure: Structure,
     parts = LoopFrequency(plant, structure, np.full(z_plant.shape, omega), (z_plant, z_model))
     loop = parts.loop(x)[0]
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        t = np.abs(loop / (1.0 + loop))
+        t = portable.absolute(portable.divide(loop, 1.0 + loop))
     limit = float(np.max(np.where(np.isnan(t), np.inf, t)))
     return PracticalStability(limit, limit < PRACTICAL_BOUND)

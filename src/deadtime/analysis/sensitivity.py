@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from deadtime import portable
 from deadtime.analysis.loop_frequency import LoopFrequency
 from deadtime.plant.model import Plant
 from deadtime.structures.base import Structure
@@ -61,8 +62,8 @@ def sensitivity_grid(delay: float, omega_min: float = OMEGA_MIN,
                      omega_max: float = OMEGA_MAX) -> FloatArray:
     """The frequencies of step 1 for a loop whose largest delay is ``delay`` [s]."""
     decades = math.log10(omega_max / omega_min)
-    grid = np.logspace(math.log10(omega_min), math.log10(omega_max),
-                       max(round(decades * PER_DECADE), 1) + 1)
+    grid = portable.logspace(math.log10(omega_min), math.log10(omega_max),
+                             max(round(decades * PER_DECADE), 1) + 1)
     if delay > 0.0:
         step = PHASE_STEP / delay
         start = step / (10.0 ** (1.0 / PER_DECADE) - 1.0)  # where the log grid gets coarser
@@ -85,14 +86,14 @@ class Sensitivity:
                  omega_max: float = OMEGA_MAX) -> None:
         self.plant, self.structure = plant, structure
         grid = sensitivity_grid(loop_delay(plant, structure), omega_min, omega_max)
-        self._log_grid = np.log10(grid)
+        self._log_grid = portable.log10(grid)
         self._parts = LoopFrequency(plant, structure, grid)
 
     def peak(self, gains: ArrayLike) -> SensitivityPeak:
         """Ms of every candidate (gains (n, d), every gain of the structure)."""
         x = np.atleast_2d(np.asarray(gains, dtype=float))
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            sens = np.abs(1.0 / (1.0 + self._parts.loop(x)))
+            sens = self._parts.sensitivity(x)
         sens = np.where(np.isnan(sens), np.inf, sens)
         k = np.argmax(sens, axis=1)
         peak = sens[np.arange(x.shape[0]), k]
@@ -106,7 +107,7 @@ class Sensitivity:
             refined = best > peak[rows]
             peak[rows[refined]] = best[refined]
             lw[rows[refined]] = where[refined]
-        return SensitivityPeak(peak, 10.0**lw)
+        return SensitivityPeak(peak, portable.exp10(lw))
 
 
 def max_sensitivity(plant: Plant, structure: Structure, gains: ArrayLike, *,
@@ -130,8 +131,8 @@ def _zoom(plant: Plant, structure: Structure, x: FloatArray, a: FloatArray,
     for _ in range(ZOOM_LEVELS):
         lw = a[:, None] + (b - a)[:, None] * steps  # (n, m)
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            loop = LoopFrequency(plant, structure, 10.0**lw.ravel()).loop(rows, pairwise=True)
-            sens = np.abs(1.0 / (1.0 + loop)).reshape(n, m)
+            sens = LoopFrequency(plant, structure, portable.exp10(lw.ravel())).sensitivity(
+                rows, pairwise=True).reshape(n, m)
         j = np.argmax(sens, axis=1)
         value = sens[np.arange(n), j]
         better = value > best

@@ -8,6 +8,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from deadtime.benchmark.profiles import FloatArray, performance_profile, performance_ratios
 from deadtime.benchmark.run import PUBLISHED_MSP, BenchmarkResult, Entry
@@ -79,7 +80,7 @@ def headline(result: BenchmarkResult) -> list[dict[str, object]]:
             row: dict[str, object] = {"ms": _ms_name(target), "method": method}
             row |= {f"best within {t:g}×": float(prof[k, j]) for k, t in enumerate(PROFILE_TAUS)}
             row |= {"works": float(np.mean(np.isfinite(comp.costs[:, j]))),
-                    "geomean ratio": float(np.exp(np.mean(np.log(finite)))) if finite.size
+                    "geomean ratio": _geomean(finite) if finite.size
                     else math.nan,
                     "covers ±10 %": sum(c.covers_10 for c in ok) / delayed,
                     "covers ±20 %": sum(c.covers_20 for c in ok) / delayed,
@@ -164,3 +165,8 @@ def claim_verdict(checks: list[ClaimCheck]) -> tuple[str, str]:
 
 __all__ = ["PAPER", "PUBLISHED_MSP", "ClaimCheck", "Comparison", "claim_checks",
            "claim_verdict", "comparison", "headline", "winners"]
+
+
+def _geomean(values: NDArray[np.float64]) -> float:
+    """exp(mean(log x)) with the C library's exp and log (numpy's are SVML's on AVX-512)."""
+    return math.exp(math.fsum(math.log(float(x)) for x in values) / values.size)

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from deadtime import portable
 from deadtime.errors import DeadtimeError
 
 FloatArray = NDArray[np.float64]
@@ -101,8 +102,8 @@ class SineDelay(DelayProfile):
     def values(self, t: FloatArray) -> FloatArray:
         if self.amplitude == 0.0:
             return np.full(np.shape(t), self.mean)
-        out = self.mean + self.amplitude * np.sin(2.0 * np.pi * np.asarray(t) / self.period
-                                                  + self.phase)
+        out = self.mean + self.amplitude * portable.sin(2.0 * np.pi * np.asarray(t)
+                                                        / self.period + self.phase)
         return np.maximum(out, 0.0)  # round-off at amplitude = mean
 
     @property

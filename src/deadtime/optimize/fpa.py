@@ -18,6 +18,7 @@ from typing import ClassVar, Literal
 import numpy as np
 from numba import njit
 
+from deadtime import portable
 from deadtime.compile_cache import UntilCached, serialize_saves
 from deadtime.errors import DeadtimeError
 from deadtime.optimize.base import FloatArray, Optimizer, State, check_choice, check_probability
@@ -38,7 +39,8 @@ def levy_steps(rng: np.random.Generator, shape: tuple[int, ...], beta: float) ->
     """Mantegna Lévy steps u/|v|^{1/β}, u ~ N(0, σ_u²), v ~ N(0, 1)."""
     u = rng.standard_normal(shape) * mantegna_sigma(beta)
     v = rng.standard_normal(shape)
-    return np.asarray(u / np.abs(v) ** (1.0 / beta), dtype=float)
+    # the C library's pow per element: numpy's is SVML's on AVX-512 CPUs (other bits)
+    return np.asarray(u / portable.power(np.abs(v), 1.0 / beta), dtype=float)
 
 
 @njit(cache=True)

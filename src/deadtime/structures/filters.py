@@ -14,12 +14,14 @@ References:
 
 from __future__ import annotations
 
+import cmath
 import math
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
+from deadtime import portable
 from deadtime.errors import DeadtimeError
 from deadtime.plant.model import Plant
 
@@ -85,7 +87,7 @@ class PredictionFilter:
 
     def frequency_response(self, omega: FloatArray) -> NDArray[np.complex128]:
         s = 1j * np.asarray(omega, dtype=float)
-        return np.asarray(np.polyval(self.num, s) / np.polyval(self.den, s))
+        return portable.divide(portable.polyval(self.num, s), portable.polyval(self.den, s))
 
     def state_space(self) -> tuple[FloatArray, FloatArray, FloatArray, float]:
         """(A, B, C, D) in controllable canonical form (empty for Fr = 1)."""
@@ -145,8 +147,10 @@ def cancellation_errors(model: Plant, fr: PredictionFilter) -> NDArray[np.float6
     """|Fr(p)·e^{−Lp} − 1| for each unstable pole p of the model (empty: none)."""
     poles = np.asarray(model.poles, dtype=complex)
     bad = poles[poles.real > UNSTABLE]
-    value = np.polyval(fr.num, bad) / np.polyval(fr.den, bad) * np.exp(-model.delay * bad)
-    return np.asarray(np.abs(value - 1.0), dtype=float)
+    delay = np.array([cmath.exp(-model.delay * p) for p in bad], dtype=np.complex128)
+    value = portable.multiply(portable.divide(portable.polyval(fr.num, bad),
+                                              portable.polyval(fr.den, bad)), delay)
+    return portable.absolute(value - 1.0)
 
 
 def cancelled_poles(model: Plant, fr: PredictionFilter) -> int:

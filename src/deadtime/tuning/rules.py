@@ -14,12 +14,14 @@ Gains are returned in parallel form (Kp, Ki, Kd) for ``deadtime.PID``.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
+from deadtime import portable
 from deadtime.errors import DeadtimeError
 from deadtime.plant.model import Plant
 from deadtime.structures.base import Structure
@@ -150,7 +152,7 @@ def fsp_filter_stable(fit: FOPDTFit, t0: float, tf: float) -> PredictionFilter:
     """Fr = (1 + βs)/(1 + Tf s), β = T[1 − (1 − Tf/T)(1 − T0/T)e^{−L/T}]: the slow pole
     s = −1/T of Pn cancelled in the load response (Normey-Rico & Camacho 2007, §5.4)."""
     t, L = fit.tau, fit.delay
-    beta = t * (1.0 - (1.0 - tf / t) * (1.0 - t0 / t) * np.exp(-L / t))
+    beta = t * (1.0 - (1.0 - tf / t) * (1.0 - t0 / t) * math.exp(-L / t))
     return lead_lag(float(beta), tf, 1)
 
 
@@ -165,7 +167,7 @@ def fsp_filter_unstable(gain: float, tau: float, delay: float, tf: float) -> Pre
     """Fr = (1 + βs)/(1 + Tf s)², β = T[(1 + Tf/T)² e^{L/T} − 1]: the predictor
     S = Gn(1 − Fr e^{−Ls}) of K·e^{−Ls}/(Ts − 1) has no unstable pole, so the loop can
     be internally stable (Normey-Rico & Camacho 2007, §6.4)."""
-    beta = tau * ((1.0 + tf / tau) ** 2 * np.exp(delay / tau) - 1.0)
+    beta = tau * ((1.0 + tf / tau) ** 2 * math.exp(delay / tau) - 1.0)
     return lead_lag(float(beta), tf, 2)
 
 
@@ -179,13 +181,15 @@ def robustness_index(structure: Structure, gains: Mapping[str, float], model: Pl
 
     if omega is None:
         scale = 1.0 / max(model.delay, delay_uncertainty, 1e-9)
-        omega = np.logspace(np.log10(1e-4 * scale), np.log10(1e3 * scale), 28_001)
+        omega = portable.logspace(math.log10(1e-4 * scale), math.log10(1e3 * scale), 28_001)
     c = controller_response(structure, gains, omega)
     gn = model.with_delay(0.0).frequency_response(omega)
     fr = structure.error_filter.frequency_response(omega)
-    bound = 2.0 * np.sin(np.minimum(omega * delay_uncertainty, np.pi) / 2.0)
+    bound = 2.0 * portable.sin(np.minimum(omega * delay_uncertainty, np.pi) / 2.0)
+    cgn = portable.multiply(c, gn)
     with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = bound * np.abs(c * gn * fr) / np.abs(1.0 + c * gn)
+        ratio = (bound * portable.absolute(portable.multiply(cgn, fr))
+                 / portable.absolute(1.0 + cgn))
     return float(np.nanmax(ratio))
 
 
@@ -210,8 +214,8 @@ def _smallest(meets: Callable[[float], bool], low: float, high: float) -> float:
 
 
 def _peak_gain(fr: PredictionFilter, scale: float) -> float:
-    omega = np.logspace(np.log10(1e-4 / scale), np.log10(1e6 / scale), 4001)
-    return float(np.max(np.abs(fr.frequency_response(omega))))
+    omega = portable.logspace(math.log10(1e-4 / scale), math.log10(1e6 / scale), 4001)
+    return float(np.max(portable.absolute(fr.frequency_response(omega))))
 
 
 def _filter_for(make: Callable[[float], Structure], gains: Mapping[str, float],
