@@ -132,17 +132,44 @@ def test_models_identified_on_workers_are_those_identified_here(batch_file) -> N
 
 
 def test_the_combined_objective_is_a_set_point_step_then_a_load_step(batch_file) -> None:
-    # tuned for the IAE of a set-point step and, once settled, a load step: its cost
-    # is the sum of the two experiments' IAE (each measured apart) up to the tails
+    # the combined objective scores a set-point step and, once settled, a load step: the
+    # cost of a known controller (SIMC's PI detuned to Ms 1.6 — no search, so no accident
+    # of a trajectory on this machine decides it) is the sum of the two experiments' IAE,
+    # each measured apart, up to the tails
+    from deadtime.benchmark.criteria import measure
+    from deadtime.benchmark.methods import detuned
+    from deadtime.benchmark.optimal import optimal_campaigns
+    from deadtime.benchmark.run import prepare
+    from deadtime.cost.objective import BatchCost
+
+    [case] = prepare(load_batch(str(batch_file))[:1])
+    optimal = OptimalSettings(pop_size=8, iterations=6, seeds=1, objectives=("combined",))
+    [campaign] = optimal_campaigns(case.plant, case.model, case.experiments, (1.6,), ("PI",),
+                                   optimal)
+    [run] = campaign.runs()
+    horizon = case.experiments.load.t_final
+    assert (run.scenario.reference, run.scenario.reference_time) == (1.0, 0.0)
+    assert (run.scenario.disturbance, run.scenario.disturbance_time) == (1.0, horizon)
+    design = detuned(case.plant.plant, case.model, "simc-pi", 1.6)
+    gains = {"Kp": design.gains["Kp"], "Ki": design.gains["Ki"], "Kd": 0.0}
+    c = measure(case.plant.plant, run.structure, gains, case.experiments)
+    assert c.works and c.ms == pytest.approx(1.6, abs=2e-3)
+    cost = BatchCost(run.plant, run.structure, run.scenario, run.objective)
+    x = run.structure.free_from_mapping(gains)
+    assert cost(x)[0] == pytest.approx(c.setpoint_iae + c.load_iae, rel=2e-3)
+    # end to end, the benchmark names the objective; its tiny search's controller is
+    # measured on the same two experiments whether or not it found one that works
     settings = BenchmarkSettings(ms_levels=(1.6,), methods=(), structures=("PI",),
-                                 optimal=OptimalSettings(pop_size=8, iterations=6, seeds=1,
-                                                         objectives=("combined",)))
+                                 optimal=optimal)
     result = run_benchmark("one", load_batch(str(batch_file))[:1], settings, None)
     [entry] = [e for e in result.entries if e.kind == "optimal"]
     assert entry.method == "PI (set-point + load IAE)"
-    c = entry.criteria
-    assert c is not None and c.works
-    assert entry.seed_costs[0] == pytest.approx(c.setpoint_iae + c.load_iae, rel=2e-3)
+    tuned = entry.criteria
+    if tuned is not None and tuned.works:
+        assert entry.seed_costs[0] == pytest.approx(tuned.setpoint_iae + tuned.load_iae,
+                                                    rel=2e-3)
+    else:
+        assert math.isinf(entry.load_iae)
 
 
 def test_the_smith_predictor_is_not_tuned_on_an_integrating_plant(serial) -> None:
