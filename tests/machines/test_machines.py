@@ -42,8 +42,10 @@ def outcomes(tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict[str, An
             return f"exit {done.returncode}: {done.stderr[-3000:]}"
         return dict(json.loads(out.read_text()))
 
+    native = one("native")  # alone first: it fills numba's cache the others load from
+    others = [name for name in ENVIRONMENTS if name != "native"]
     with ThreadPoolExecutor(2) as pool:  # one interpreter per core
-        return dict(zip(ENVIRONMENTS, pool.map(one, ENVIRONMENTS), strict=True))
+        return {"native": native, **dict(zip(others, pool.map(one, others), strict=True))}
 
 
 @pytest.mark.parametrize("name", list(ENVIRONMENTS))
