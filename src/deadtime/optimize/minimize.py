@@ -58,6 +58,21 @@ def _iterations(optimizer: Optimizer, budget: int | None, max_iter: int | None) 
     return min(limits)
 
 
+def _starts(x0: ArrayLike | None, lower: FloatArray, upper: FloatArray,
+            pop_size: int) -> FloatArray | None:
+    """Validated starting points (k, d), clipped to the box, or None."""
+    if x0 is None:
+        return None
+    x = np.atleast_2d(np.asarray(x0, dtype=float))
+    if x.ndim != 2 or x.shape[1] != lower.size or not 0 < x.shape[0] <= pop_size:
+        raise DeadtimeError(f"x0 must be (k, {lower.size}) with 1 <= k <= pop_size "
+                            f"({pop_size}), got shape {x.shape}")
+    if not np.all(np.isfinite(x)):
+        raise DeadtimeError("x0 must be finite")
+    clipped: FloatArray = np.minimum(np.maximum(x, lower), upper)
+    return clipped
+
+
 class OptimizationRun:
     """One optimizer run as explicit state: ask for candidates, tell their costs.
 
@@ -68,7 +83,8 @@ class OptimizationRun:
 
     def __init__(self, optimizer: Optimizer, lower: FloatArray, upper: FloatArray,
                  iterations: int, seed: int | np.random.SeedSequence | None,
-                 callback: Callable[[IterationInfo], object] | None = None) -> None:
+                 callback: Callable[[IterationInfo], object] | None = None,
+                 x0: ArrayLike | None = None) -> None:
         # population, candidates, velocities/previous, random draws: ~8 arrays of (N, d)
         need = 8 * 8 * optimizer.pop_size * lower.size
         if need > MAX_STATE_BYTES:
@@ -89,6 +105,7 @@ class OptimizationRun:
         self.stopped = False
         self._last_recorded = -1
         self._pending: FloatArray | None = None
+        self._x0 = _starts(x0, lower, upper, optimizer.pop_size)
 
     @property
     def done(self) -> bool:
@@ -96,8 +113,12 @@ class OptimizationRun:
 
     def ask(self) -> FloatArray:
         """The next candidates (n, d)."""
-        self._pending = self.optimizer.ask(self.state)
-        return self._pending
+        X = self.optimizer.ask(self.state)
+        if self._x0 is not None and not self.state.initialized:
+            X = X.copy()  # the initial population: its first rows are the given starts
+            X[:len(self._x0)] = self._x0
+        self._pending = X
+        return X
 
     def thresholds(self) -> FloatArray | None:
         """The last ``ask``'s thresholds (``Optimizer.thresholds``)."""
@@ -169,6 +190,7 @@ def minimize(
     seed: int | np.random.SeedSequence | None = None,
     callback: Callable[[IterationInfo], object] | None = None,
     early_abandoning: bool = True,
+    x0: ArrayLike | None = None,
 ) -> OptimizeResult:
     """Minimize a batch function over a box.
 
@@ -187,6 +209,11 @@ def minimize(
             are), pass each candidate the value it must beat to matter (``Optimizer.
             thresholds``), so that a cost can stop simulating a certain loser. It
             changes no result: the run is the same to the last bit.
+        x0: starting points, (k, d) or one (d,), k ≤ the population: they replace the
+            first k members of the initial population (clipped to the box), as
+            ``scipy.optimize.differential_evolution``'s ``x0``; the other members are
+            drawn as without them (the same random stream). The optimizers keep their
+            best, so the result is no worse than the best start.
 
     Returns:
         An :class:`OptimizeResult` with ``x, fun, nfev, nit, success, message``
@@ -194,7 +221,7 @@ def minimize(
     """
     lower, upper = as_bounds(bounds)
     run = OptimizationRun(optimizer, lower, upper, _iterations(optimizer, budget, max_iter),
-                          seed, callback)
+                          seed, callback, x0)
     below = _abandoning(fun, early_abandoning)
     while not run.done:
         X = run.ask()
@@ -248,6 +275,7 @@ def minimize_many(
     max_iter: int | None = None,
     early_abandoning: bool = True,
     evaluate_many: ManyEvaluator | None = None,
+    x0: Sequence[ArrayLike | None] | None = None,
 ) -> list[OptimizeResult]:
     """Several independent runs of ``minimize`` in lockstep, one cost call per step.
 
@@ -267,6 +295,7 @@ def minimize_many(
         evaluate_many: how a step's candidates are evaluated (``ManyEvaluator``);
             default one call per distinct ``fun``. ``deadtime.cost.joint.
             JointEvaluation`` merges the kernel work of different costs of one loop.
+        x0: one run's starting points each (or None), as for ``minimize``.
 
     Returns:
         One ``OptimizeResult`` per run, in order.
@@ -279,8 +308,13 @@ def minimize_many(
         raise DeadtimeError(f"give one function per optimizer: {len(optimizers)} optimizers, "
                             f"{len(funs)} functions")
     lower, upper = as_bounds(bounds)
-    runs = [OptimizationRun(opt, lower, upper, _iterations(opt, budget, max_iter), seed)
-            for opt, seed in zip(optimizers, seeds, strict=True)]
+    starts = list(x0) if x0 is not None else [None] * len(optimizers)
+    if len(starts) != len(optimizers):
+        raise DeadtimeError(f"give one x0 (or None) per optimizer: {len(optimizers)} "
+                            f"optimizers, {len(starts)} x0")
+    runs = [OptimizationRun(opt, lower, upper, _iterations(opt, budget, max_iter), seed,
+                            x0=start)
+            for opt, seed, start in zip(optimizers, seeds, starts, strict=True)]
     abandon = [_abandoning(f, early_abandoning) is not None for f in funs]
     evaluate = evaluate_many or evaluate_by_function
     while active := [i for i, r in enumerate(runs) if not r.done]:
