@@ -157,8 +157,6 @@ class SensitivityConstrainedCost:
         ms = float(self.sensitivity(x)[0])
         if np.isinf(ms):
             return (f"no {self.structure.key} controller found with Ms <= {self.bound:g}: the "
-                    "best one found is unstable at the nominal delay; give the search more "
-                    "budget or wider bounds")
+                    "best one found is unstable at the nominal delay")
         return (f"no {self.structure.key} controller found with Ms <= {self.bound:g}: the "
-                f"best one found has Ms = {ms:.4g}; raise --ms-max, or give the search more "
-                "budget or wider bounds")
+                f"best one found has Ms = {ms:.4g}")

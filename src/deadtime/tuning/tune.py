@@ -21,6 +21,7 @@ from deadtime.optimize import IterationInfo, Optimizer, OptimizeResult, minimize
 from deadtime.plant.model import Plant
 from deadtime.simulate.scenario import Scenario
 from deadtime.structures import Structure
+from deadtime.tuning.feasible import feasible_start
 from deadtime.tuning.record import TunedController
 
 Seed = int | np.random.SeedSequence | None
@@ -93,9 +94,36 @@ def tuning_cost(plant: Plant, structure: Structure, scenario: Scenario, objectiv
                                       objective.penalty_base(scenario), known)
 
 
+def _restarts(cost: TuningCost, plant: Plant, structure: Structure, objective: Objective,
+              optimized: Sequence[OptimizeResult]) -> tuple[list[int], np.ndarray | None]:
+    """Which Ms-constrained runs met no controller within the bound, and the feasible
+    start they are run again from (``deadtime.tuning.feasible``; None: there is none).
+    Runs that found one are left as they are, so their results never change."""
+    if objective.ms_max is None or not optimized:
+        return [], None
+    missed = np.flatnonzero(~cost.feasible(np.array([r.x for r in optimized])))
+    if not missed.size:
+        return [], None
+    return missed.tolist(), feasible_start(cost, plant, structure)
+
+
+def _after(first: OptimizeResult, again: OptimizeResult) -> OptimizeResult:
+    """The restarted run's result, counting the first search's evaluations too."""
+    history = replace(again.history, nfev=again.history.nfev + first.nfev)
+    return replace(again, nfev=first.nfev + again.nfev, history=history,
+                   message=f"{again.message} (run again from a controller within the Ms "
+                           f"bound: the first search of {first.nfev} evaluations met none)")
+
+
+#: what an Ms-constrained run that found nothing, not even from a feasible start, adds
+NO_START = ("; neither does SIMC's PI detuned along its τc anywhere in the search box, so "
+            "the bound is likely out of reach for this plant: raise --ms-max, or check the "
+            "bounds (a plant with a negative gain needs negative ones)")
+
+
 def _results(cost: TuningCost, nominal: BatchCost, optimized: Sequence[OptimizeResult],
              made: Callable[[int, OptimizeResult, dict[str, float], ControllerMetrics],
-                            TuneResult]) -> list[TuneResult | DeadtimeError]:
+                            TuneResult], advice: str = "") -> list[TuneResult | DeadtimeError]:
     """TuneResults of finished optimizations (their metrics in one batch), or the error
     of a run that found no controller meeting the cost's constraints."""
     structure = nominal.structure
@@ -106,7 +134,7 @@ def _results(cost: TuningCost, nominal: BatchCost, optimized: Sequence[OptimizeR
     out: list[TuneResult | DeadtimeError] = []
     for i, result in enumerate(optimized):
         if not feasible[i]:
-            out.append(Infeasible(cost.infeasibility(result.x)))
+            out.append(Infeasible(cost.infeasibility(result.x) + advice))
             continue
         gains = dict(zip(structure.gain_names, map(float, full[i]), strict=True))
         out.append(made(i, result, gains, metrics.at(i)))
@@ -156,13 +184,19 @@ def tune(
     nominal = BatchCost(plant, structure, scenario, replace(objective, robustness=None))
     optimized = minimize(cost, optimizer, bounds=structure.bounds, max_iter=max_iter,
                          budget=budget, seed=seed, callback=callback)
+    missed, start = _restarts(cost, plant, structure, objective, [optimized])
+    if missed and start is not None:
+        optimized = _after(optimized, minimize(
+            cost, optimizer, bounds=structure.bounds, max_iter=max_iter, budget=budget,
+            seed=seed, callback=callback, x0=start))
 
     def made(_: int, result: OptimizeResult, gains: dict[str, float],
              metrics: ControllerMetrics) -> TuneResult:
         return TuneResult(plant, structure, gains, float(result.fun), metrics, result,
                           scenario, objective, delay_set, seed if isinstance(seed, int) else None)
 
-    (outcome,) = _results(cost, nominal, [optimized], made)
+    advice = NO_START if missed and start is None else ""
+    (outcome,) = _results(cost, nominal, [optimized], made, advice)
     if isinstance(outcome, DeadtimeError):
         raise outcome
     return outcome
@@ -219,6 +253,27 @@ def tune_many(
         live_costs, [optimizers[i] for i in live], bounds=structure.bounds,
         seeds=[seeds[i] for i in live], max_iter=max_iter, budget=budget,
         evaluate_many=JointEvaluation()), strict=True))
+    again: list[int] = []  # Ms-constrained runs that met no controller within the bound
+    starts: dict[int, np.ndarray] = {}
+    no_start: set[int] = set()  # objectives whose runs have no feasible start at all
+    for c, o in enumerate(distinct):
+        cost = costs[c]
+        runs = [i for i in live if of_run[i] == c]
+        if isinstance(cost, DeadtimeError) or not runs:
+            continue
+        missed, start = _restarts(cost, plant, structure, o, [optimized[i] for i in runs])
+        if missed and start is not None:
+            again += [runs[k] for k in missed]
+            starts |= {runs[k]: start for k in missed}
+        elif missed:
+            no_start.add(c)
+    if again:  # in lockstep again, each as ``tune`` runs it alone
+        rerun = minimize_many(
+            [live_costs[live.index(i)] for i in again], [optimizers[i] for i in again],
+            bounds=structure.bounds, seeds=[seeds[i] for i in again], max_iter=max_iter,
+            budget=budget, evaluate_many=JointEvaluation(), x0=[starts[i] for i in again])
+        for i, second in zip(again, rerun, strict=True):
+            optimized[i] = _after(optimized[i], second)
     for c, o in enumerate(distinct):
         runs = [i for i in live if of_run[i] == c]
         cost = costs[c]
@@ -233,7 +288,8 @@ def tune_many(
             return TuneResult(plant, structure, gains, float(result.fun), metrics, result,
                               scenario, o, DelaySet(), seed if isinstance(seed, int) else None)
 
-        for i, result in zip(runs, _results(cost, nominal, [optimized[i] for i in runs], made),
-                             strict=True):
-            out[i] = result
+        advice = NO_START if c in no_start else ""
+        for i, outcome in zip(runs, _results(cost, nominal, [optimized[i] for i in runs], made,
+                                             advice), strict=True):
+            out[i] = outcome
     return out
