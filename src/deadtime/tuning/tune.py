@@ -111,8 +111,9 @@ def _after(first: OptimizeResult, again: OptimizeResult) -> OptimizeResult:
     """The restarted run's result, counting the first search's evaluations too."""
     history = replace(again.history, nfev=again.history.nfev + first.nfev)
     return replace(again, nfev=first.nfev + again.nfev, history=history,
-                   message=f"{again.message} (run again from a controller within the Ms "
-                           f"bound: the first search of {first.nfev} evaluations met none)")
+                   message=f"{again.message}, run again from a controller within the Ms "
+                           f"bound: a first search of {first.nfev} evaluations met none "
+                           f"({first.nfev + again.nfev} evaluations in all)")
 
 
 #: what an Ms-constrained run that found nothing, not even from a feasible start, adds
