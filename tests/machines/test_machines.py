@@ -70,8 +70,11 @@ def test_the_environments_really_select_other_kernels() -> None:
              "print(sorted({i['architecture'] for i in threadpoolctl.threadpool_info()}),"
              " sorted(k for k, v in f.items() if v))")
 
+    mine = {k: v for k, v in os.environ.items()  # the machine's own choice, whatever
+            if k not in ("OPENBLAS_CORETYPE", "NPY_DISABLE_CPU_FEATURES")}  # CI sets
+
     def ask(env: dict[str, str]) -> str:
-        return subprocess.run([sys.executable, "-c", probe], env={**os.environ, **env},
+        return subprocess.run([sys.executable, "-c", probe], env={**mine, **env},
                               capture_output=True, text=True, check=True).stdout
 
     native = ask({})
