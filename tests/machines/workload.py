@@ -40,6 +40,7 @@ STUDY: dict[str, Any] = {"campaign": {
                               "delay_grid": 3}},
 }}
 
+# tests/benchmark's small batch, pinned here: editing that test must not move these bits
 BATCH = """
 [[plant]]
 label = "SOPDT"
