@@ -113,10 +113,12 @@ def warm_in_background(jobs: Sequence[Any] = ()) -> subprocess.Popen[bytes] | No
 
 
 def compile_analysis() -> None:
-    """Run the exact delay analysis once on a small loop: every analysis kernel is
-    compiled (or loaded) with the signatures the analysis uses."""
+    """Run the exact delay analysis, the margins and Ms once on a small loop: every
+    analysis kernel is compiled (or loaded) with the signatures the analysis uses."""
     from deadtime.analysis.delay_stability import delay_coverage, stability_interval
     from deadtime.analysis.kernel_tier import using
+    from deadtime.analysis.margins import margins
+    from deadtime.analysis.sensitivity import max_sensitivity
     from deadtime.plant.model import Plant
     from deadtime.structures import make_structure
 
@@ -126,6 +128,8 @@ def compile_analysis() -> None:
     with using("compiled"):
         stability_interval(plant, structure, gains)
         delay_coverage(plant, structure, structure.gains_from_mapping(gains), 0.8, 1.2)
+    margins(plant, structure, gains, points=201)  # L and |S| in compiled loops
+    max_sensitivity(plant, structure, structure.gains_from_mapping(gains))
 
 
 def compile_optimizers() -> None:

@@ -102,6 +102,7 @@ class LoopFrequency:
         gm = self._gm if self._gm is not None else self._g
         dm = self._dm if self._dm is not None else self._g
         f = self._f if self._f is not None else np.ones_like(self._g)
+
         def per_candidate(v: FloatArray) -> FloatArray:
             return np.ascontiguousarray(v, dtype=float)
 
