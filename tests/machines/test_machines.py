@@ -13,7 +13,7 @@ from typing import Any
 import pytest
 
 from .environments import environments, run_workload
-from .workload import GOLDEN
+from .workload import GOLDEN, VERSIONS, versions
 
 pytestmark = [pytest.mark.slow, pytest.mark.ci_sample]
 
@@ -53,10 +53,20 @@ def test_every_result_is_the_recorded_bits(outcomes: dict[str, dict[str, Any] | 
                                            name: str) -> None:
     got = outcomes[name]
     assert not isinstance(got, str), f"{name} {ENVIRONMENTS[name]}: the workload failed, {got}"
-    want, have = dict(leaves(json.loads(GOLDEN.read_text()))), dict(leaves(got))
+    recorded = json.loads(VERSIONS.read_text())
+    if versions() == recorded:  # the guarantee: these bits, for these versions
+        reference, what = json.loads(GOLDEN.read_text()), "the recorded bits"
+    else:  # other versions may round otherwise; the machines must still agree
+        if name == "native":
+            pytest.skip(f"machines.json was recorded with {recorded}, this is {versions()}: "
+                        "the other environments are compared with this native run")
+        native = outcomes["native"]
+        assert not isinstance(native, str), f"the native workload failed, {native}"
+        reference, what = native, "this machine's native run"
+    want, have = dict(leaves(reference)), dict(leaves(got))
     moved = [path for path in want.keys() | have.keys() if want.get(path) != have.get(path)]
     assert not moved, (f"{name} {ENVIRONMENTS[name]}: {len(moved)} of {len(want)} numbers "
-                       f"differ from the recorded bits, e.g. {sorted(moved)[:8]}")
+                       f"differ from {what}, e.g. {sorted(moved)[:8]}")
 
 
 def test_the_environments_really_select_other_kernels() -> None:

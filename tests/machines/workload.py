@@ -24,6 +24,7 @@ from typing import Any
 
 HERE = Path(__file__).parent
 GOLDEN = HERE / "machines.json"
+VERSIONS = HERE / "versions.json"  # what GOLDEN was recorded with
 # A PRBS test (period 4 s, 1200 samples at 0.1 s, noise σ = 0.02, seed 39) of
 # 1.5·e^{-3.43s}/((4s + 1)(1.5s + 1)), made once with tests/identify/records.exact_output
 # and stored: that simulation goes through BLAS, so it is an input here, not a result.
@@ -137,6 +138,15 @@ def main(argv: list[str]) -> None:
     with tempfile.TemporaryDirectory() as folder:
         data = workload(Path(folder))
     out.write_text(json.dumps(data, indent=0, sort_keys=True) + "\n")
+    if argv == ["--record"]:
+        VERSIONS.write_text(json.dumps(versions(), indent=1, sort_keys=True) + "\n")
+
+
+def versions() -> dict[str, str]:
+    """The versions the bits depend on (the guarantee is for the same ones)."""
+    from importlib.metadata import version
+
+    return {name: version(name) for name in ("numpy", "scipy", "numba", "llvmlite")}
 
 
 if __name__ == "__main__":
