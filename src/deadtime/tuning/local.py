@@ -1,0 +1,307 @@
+"""The local stage: a global search's result refined to a point no small step improves.
+
+A population search (HBO 25 × 30) ends where its budget runs out, not at an optimum.
+``refine`` polishes its results with a pattern search (a generalized pattern search
+with random directions added, in the spirit of MADS: Audet & Dennis, SIAM J. Optim. 17
+(2006) 188–217) on the cost as it is: a penalized candidate (Ms above the bound,
+unstable) is worse than every feasible one, so a search that starts feasible stays
+feasible, and the IAE's kinks (|e|) need no gradient. Each start is searched in
+lockstep with the others, every poll of every start in one batch (one kernel call).
+
+Coordinates: each gain x is searched as y = asinh(x/s), s a small scale per gain —
+logarithmic where gains span decades (a step h changes x by a factor ≈ e^{±h}),
+linear near 0, so a gain can reach its structural bound 0 and leave it. The lower
+bounds are kept; the upper ones only when asked (the benchmark's box is a guide for
+the global search, not a constraint: docs/benchmark.md, "Certified optima").
+
+The result carries a ``Certificate`` (docs/benchmark.md): after the search's step has
+fallen below its floor, a final poll of ±h along every gain and 2·d random
+directions (h = 0.005: ±0.5 % of a gain away from 0) finds no point lowering F by
+more than 10⁻⁴ relative; with the Ms bound's value at the point and whether it is
+active (within 10⁻³ of the bound), and the spread of the refined starts.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from typing import Protocol, cast
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from deadtime.cost.protocol import TuningCost
+
+FloatArray = NDArray[np.float64]
+
+CERTIFICATE_STEP = 0.005  # the final poll's step in the search coordinates (±0.5 %)
+TOLERANCE = 1e-4  # a poll point lowering F by more than this (relative) is a descent
+ACTIVE = 1e-3  # Ms within this of its bound: the constraint is active
+FIRST_STEP = 0.1  # the search's first step (x changed by ≈ ±10 %)
+LAST_STEP = 0.002  # the search stops once its step falls below this
+LARGEST_STEP = 2.0  # a step never grows beyond this (x changed by ≈ e^{±2})
+MAX_POLLS = 400  # per start; a start still moving then is not certified
+SCALE = 1e-3  # s: a gain's linear-to-logarithmic scale, relative to its box's width
+
+
+@dataclass(frozen=True)
+class Certificate:
+    """How a refined controller is known to be a local optimum.
+
+    Attributes:
+        converged: the pattern search's step fell below its floor within its budget.
+        decrease: the largest relative decrease of F the final poll found (≤
+            ``tolerance``: no poll point improves on the controller).
+        step, directions, tolerance: the final poll: its step, its points (2·d along
+            the gains, 2·d random), the decrease it allows.
+        ms, ms_bound: Ms of the controller and the bound it was tuned at (NaN: none).
+        active: Ms within ``ACTIVE`` of its bound (else the optimum is interior,
+            a stationary point of F alone).
+        starts: the starts refined; spread: (worst − best)/best of their results.
+        nfev: cost evaluations of the local stage, every start's.
+    """
+
+    converged: bool
+    decrease: float
+    step: float
+    directions: int
+    tolerance: float
+    ms: float
+    ms_bound: float
+    active: bool
+    starts: int
+    spread: float
+    nfev: int
+
+    @property
+    def certified(self) -> bool:
+        return self.converged and self.decrease <= self.tolerance
+
+    def to_dict(self) -> dict[str, float | int | bool]:
+        return asdict(self) | {"certified": self.certified}
+
+
+@dataclass(frozen=True)
+class Refined:
+    """The best refined start: its free gains ``x`` and cost ``fun``; ``funs`` every
+    start's refined cost (in the order given); ``certificate`` as above."""
+
+    x: FloatArray
+    fun: float
+    funs: tuple[float, ...]
+    certificate: Certificate
+
+
+def _unit_rows(rng: np.random.Generator, n: int, d: int) -> FloatArray:
+    v = rng.standard_normal((n, d))
+    return v / np.linalg.norm(v, axis=1, keepdims=True)
+
+
+class _Coordinates:
+    """x = s·sinh(y) per gain, within the kept bounds."""
+
+    def __init__(self, scale: FloatArray, lower: FloatArray, upper: FloatArray) -> None:
+        self.scale = scale
+        self.lo = np.arcsinh(lower / scale)
+        self.hi = np.arcsinh(upper / scale)
+
+    def to_y(self, x: FloatArray) -> FloatArray:
+        return np.clip(np.arcsinh(x / self.scale), self.lo, self.hi)
+
+    def clip(self, y: FloatArray) -> FloatArray:
+        out: FloatArray = np.clip(y, self.lo, self.hi)
+        return out
+
+    def to_x(self, y: FloatArray) -> FloatArray:
+        out: FloatArray = self.scale * np.sinh(np.clip(y, self.lo, self.hi))
+        return out
+
+
+def _poll(y: FloatArray, steps: FloatArray, directions: FloatArray) -> FloatArray:
+    """Every start's poll points (k, m, d): y + step·direction per start."""
+    return y[:, None, :] + steps[:, None, None] * directions
+
+
+class _Search:
+    """The pattern search of the module docstring over several starts in lockstep."""
+
+    def __init__(self, cost: TuningCost, coords: _Coordinates, rng: np.random.Generator,
+                 d: int) -> None:
+        self.cost, self.coords, self.rng, self.d = cost, coords, rng, d
+        self.axes = np.vstack([np.eye(d), -np.eye(d)])
+        self.nfev = 0
+
+    def run(self, y: FloatArray, f: FloatArray, steps: FloatArray
+            ) -> tuple[FloatArray, NDArray[np.int64]]:
+        """Search from every row of ``y`` (costs ``f``; both updated in place) until
+        its final poll passes or ``MAX_POLLS``; each start's final-poll decrease (inf:
+        it never got there) and its polls. ``nfev`` counts this run's evaluations."""
+        d, coords, k = self.d, self.coords, y.shape[0]
+        self.nfev = 0
+        steps = steps.astype(float).copy()
+        polls = np.zeros(k, dtype=np.int64)
+        done = np.zeros(k, dtype=bool)
+        decrease = np.full(k, math.inf)
+        certifying = np.zeros(k, dtype=bool)  # the next poll is the final one
+        while not done.all():
+            active = np.flatnonzero(~done)
+            n_random = np.where(certifying[active], 2 * d, 2)
+            m = 2 * d + int(n_random.max())
+            directions = np.zeros((active.size, m, d))
+            directions[:, :2 * d] = self.axes
+            valid = np.ones((active.size, m), dtype=bool)
+            for j, r in enumerate(n_random):
+                directions[j, 2 * d:2 * d + r] = _unit_rows(self.rng, int(r), d)
+                valid[j, 2 * d + r:] = False
+            step = np.where(certifying[active], CERTIFICATE_STEP, steps[active])
+            points = coords.clip(_poll(y[active], step, directions))
+            flat = points[valid]
+            owner = np.repeat(np.arange(active.size), valid.sum(axis=1))
+            values = np.asarray(self.cost.below(coords.to_x(flat), f[active][owner]),
+                                dtype=float)
+            self.nfev += flat.shape[0]
+            for j, i in enumerate(active):
+                mine = values[owner == j]
+                best = int(np.argmin(mine))
+                drop = (f[i] - mine[best]) / max(abs(f[i]), 1e-300)
+                polls[i] += 1
+                if certifying[i]:
+                    decrease[i] = max(drop, 0.0)
+                    certifying[i] = False
+                    if drop <= TOLERANCE:
+                        done[i] = True
+                        continue
+                if drop > 1e-12:
+                    y[i], f[i] = flat[owner == j][best], mine[best]
+                    steps[i] = min(2.0 * max(steps[i], CERTIFICATE_STEP), LARGEST_STEP)
+                else:
+                    steps[i] /= 2.0
+                    certifying[i] = steps[i] < LAST_STEP
+                if polls[i] >= MAX_POLLS and not certifying[i]:
+                    done[i] = True
+        return decrease, polls
+
+
+class Constrained(Protocol):
+    """A cost whose constraint the polish can see: an inner cost F and g(x) ≤ bound
+    (``SensitivityConstrainedCost``: Ms)."""
+
+    inner: TuningCost
+    bound: float
+
+    def sensitivity(self, free: ArrayLike) -> FloatArray: ...
+
+
+def _constraint(cost: TuningCost) -> Constrained | None:
+    ok = all(hasattr(cost, a) for a in ("inner", "bound", "sensitivity"))
+    return cast(Constrained, cost) if ok else None
+
+
+FD_STEP = 1e-6  # forward differences of F and of the constraint, in the coordinates y
+MARGIN = 1e-6  # the polish keeps g this far (relative) inside the bound
+UNSTABLE_MS = 10.0  # g of an unstable loop, for the polish (Ms there is inf)
+
+
+def _polish(cost: Constrained, coords: _Coordinates, y0: FloatArray, f0: float
+            ) -> tuple[FloatArray, float, int]:
+    """SLSQP on min F(y) s.t. g(y) ≤ bound from y0, gradients by forward differences
+    (the point and its d neighbours in one batch); (y, F, evaluations), y0 and f0
+    unless it ends feasible and lower. A pattern search stalls where the constraint
+    is active and its descent cone is narrow; SLSQP follows the constraint."""
+    from scipy.optimize import minimize
+
+    d = y0.size
+    cache: dict[bytes, tuple[FloatArray, FloatArray]] = {}
+    count = 0
+
+    def values(y: FloatArray) -> tuple[FloatArray, FloatArray]:
+        nonlocal count
+        key = np.asarray(y, dtype=float).tobytes()
+        if key not in cache:
+            points = coords.clip(y[None, :] + FD_STEP * np.vstack([np.zeros(d), np.eye(d)]))
+            x = coords.to_x(points)
+            f = np.asarray(cost.inner(x), dtype=float)
+            g = np.minimum(np.asarray(cost.sensitivity(x), dtype=float), UNSTABLE_MS)
+            count += d + 1
+            cache[key] = (f, g)
+        return cache[key]
+
+    def grad(v: FloatArray) -> FloatArray:
+        return (v[1:] - v[0]) / FD_STEP
+
+    limit = cost.bound * (1.0 - MARGIN)  # SLSQP may end a hair outside its constraint
+    bounds = list(zip(np.maximum(coords.lo, -1e6), np.minimum(coords.hi, 1e6), strict=True))
+    result = minimize(lambda y: values(y)[0][0] / f0, y0, jac=lambda y: grad(values(y)[0]) / f0,
+                      method="SLSQP", bounds=bounds,
+                      constraints=[{"type": "ineq", "fun": lambda y: limit - values(y)[1][0],
+                                    "jac": lambda y: -grad(values(y)[1])}],
+                      options={"maxiter": 60, "ftol": 1e-10})
+    y = coords.clip(np.asarray(result.x, dtype=float))
+    value = float(np.asarray(cost(coords.to_x(y[None, :])), dtype=float)[0])
+    count += 1
+    if math.isfinite(value) and value < f0:
+        return y, value, count
+    return y0, f0, count
+
+
+def refine(cost: TuningCost, starts: ArrayLike, *, seed: int = 0,
+           keep_upper: bool = True, scale: ArrayLike | None = None) -> Refined:
+    """Refine every start (k, d_free) of ``cost`` by the pattern search of the module
+    docstring; the best one's result, never worse than the best start. Starts the
+    cost penalizes are searched too (a penalized F descends towards feasibility).
+
+    ``keep_upper``: keep the cost's upper bounds (False: only its lower ones);
+    ``scale``: s per gain (default ``SCALE`` × the box's width, or × |x| of the
+    largest start where the box is unbounded). The random directions come from
+    ``seed``: the same starts and seed give the same result."""
+    x0 = np.atleast_2d(np.asarray(starts, dtype=float))
+    k, d = x0.shape
+    bounds = np.asarray(cost.bounds, dtype=float).reshape(d, 2)
+    lower, upper = bounds[:, 0], (bounds[:, 1] if keep_upper else np.full(d, np.inf))
+    if scale is None:
+        width = np.where(np.isfinite(bounds[:, 1] - bounds[:, 0]), bounds[:, 1] - bounds[:, 0],
+                         np.max(np.abs(x0), axis=0))
+        scale = SCALE * np.where(width > 0.0, width, 1.0)
+    coords = _Coordinates(np.asarray(scale, dtype=float), lower, upper)
+    rng = np.random.default_rng(seed)
+    y = coords.to_y(x0)
+    f = np.asarray(cost(coords.to_x(y)), dtype=float)
+    search = _Search(cost, coords, rng, d)
+    decrease, polls = search.run(y, f, np.full(k, FIRST_STEP))
+    nfev = k + search.nfev
+    best = int(np.argmin(f))
+    constraint = _constraint(cost)
+    if constraint is not None and math.isfinite(f[best]):
+        polished = _polish(constraint, coords, y[best], f[best])
+        nfev += polished[2]
+        if polished[1] < f[best]:  # from there, a short search and the final poll again
+            y[best], f[best] = polished[0], polished[1]
+            more, extra = search.run(y[best:best + 1], f[best:best + 1],
+                                     np.array([4.0 * LAST_STEP]))
+            decrease[best], polls[best] = more[0], polls[best] + extra[0]
+            nfev += search.nfev
+    best = int(np.argmin(f))
+    x = coords.to_x(y[best : best + 1])
+    ms, bound = math.nan, math.nan
+    if constraint is not None:
+        ms, bound = float(constraint.sensitivity(x)[0]), constraint.bound
+    finite = f[np.isfinite(f)]
+    spread = float((finite.max() - f[best]) / abs(f[best])) if finite.size > 1 else 0.0
+    certificate = Certificate(
+        converged=bool(math.isfinite(decrease[best])),
+        decrease=float(decrease[best]), step=CERTIFICATE_STEP, directions=4 * d,
+        tolerance=TOLERANCE, ms=ms, ms_bound=bound,
+        active=bool(math.isfinite(ms) and bound - ms <= ACTIVE), starts=k, spread=spread,
+        nfev=nfev)
+    return Refined(x[0], float(f[best]), tuple(map(float, f)), certificate)
+
+
+def embedded(gains: dict[str, float], names: Sequence[str]) -> FloatArray:
+    """A contained structure's gains as free gains ``names`` of the one containing it:
+    the gains it shares by name, 0 for the others (the PI-PD's Kp1 is the PI's Kp)."""
+    alias = {"Kp1": "Kp"}
+    return np.array([gains.get(n, gains.get(alias.get(n, n), 0.0)) for n in names])
+
+
+__all__ = ["Certificate", "Refined", "embedded", "refine"]
