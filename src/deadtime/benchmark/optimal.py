@@ -2,22 +2,24 @@
 
 A campaign underneath, so the runs are content-keyed, resumable from a store and
 run on any executor (``deadtime.campaign``). Per plant: the structures below
-(the predictors' model is the plant's identified model; the FSP's Fr the FSP
-rule's for it; every derivative filtered at N = 10/L), each tuned by HBO on the
-load experiment (unit load step, F = load IAE) with Ms ≤ each target, and the
+(the predictors' model is the plant's identified model; the FSP's Fr the one for
+a tuned controller, ``tuned_fsp_filter``; every derivative filtered at N = 10/L),
+each tuned by HBO on the load experiment (unit load step, F = load IAE) with Ms ≤ each target, and the
 paper's MSP + PI-PD also without a bound (the HBO-tuned MSP at its published
 setting, unconstrained) — docs/benchmark.md, "Optimal at equal Ms".
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 from deadtime.benchmark.batches import BatchPlant
-from deadtime.benchmark.methods import FILTER_PER_DELAY, fsp, search_bounds
+from deadtime.benchmark.methods import FILTER_PER_DELAY, search_bounds
 from deadtime.benchmark.models import Experiments, PlantModel
 from deadtime.campaign.spec import Campaign, campaign_from_mapping
+from deadtime.structures.filters import PredictionFilter, lead_lag
 
 #: label → (structure key, options): the structures compared at equal Ms.
 STRUCTURES: dict[str, tuple[str, dict[str, object]]] = {
@@ -72,9 +74,24 @@ def _entry(label: str, key: str, options: dict[str, object], model: PlantModel
     if key.startswith(("sp-", "msp-", "fsp-")):
         entry["model"] = model.expression
     if key.startswith("fsp-"):
-        fr = fsp(model)[0].error_filter
+        fr = tuned_fsp_filter(model)
         entry["fr"] = {"num": list(fr.num), "den": list(fr.den)}
     return entry
+
+
+def tuned_fsp_filter(model: PlantModel) -> PredictionFilter:
+    """The FSP's Fr for a tuned primary controller, Tf = L/2 as the rule's
+    (docs/benchmark.md, "The FSP's filter"): the rule's β assumes the rule's own
+    controller (a PI cancelling the model's pole; a P on an integrating model); for
+    any controller with integral action that cancels nothing, the load response
+    Pn·[1 − Fr·e^{−Ls}·T] (T the delay-free loop's complementary sensitivity, 1 at
+    the model's pole and 1 − O(s²) at 0 on K/s) loses the slow pole −1/T with
+    β = T[1 − (1 − Tf/T)e^{−L/T}] and its offset on K/s with β = L + 2Tf."""
+    tf = model.delay / 2.0
+    if model.kind == "integrating":
+        return lead_lag(model.delay + 2.0 * tf, tf, 2)
+    t = model.tau
+    return lead_lag(t * (1.0 - (1.0 - tf / t) * math.exp(-model.delay / t)), tf, 1)
 
 
 def _safe(label: str) -> str:
