@@ -104,17 +104,51 @@ def test_a_tuned_controller_s_cost_is_its_measured_load_iae(serial) -> None:
         if not e.criteria.stable:
             assert math.isnan(e.criteria.load_iae) and math.isinf(e.load_iae)
             continue
-        best = min(c for c in e.seed_costs if math.isfinite(c))
-        assert e.criteria.load_iae == pytest.approx(best, rel=1e-9), (e.plant, e.method)
+        best = min((c for c in e.seed_costs if math.isfinite(c)), default=math.inf)
+        if e.certificate is None:  # the paper's free MSP: the best seed, as published
+            assert e.criteria.load_iae == pytest.approx(best, rel=1e-9), (e.plant, e.method)
+            continue
+        # the local stage's optimum is what is measured, and never worse than a seed
+        assert e.criteria.load_iae == pytest.approx(e.certificate["fun"], rel=1e-9)
+        assert e.certificate["fun"] <= best, (e.plant, e.method)
+
+
+def test_every_optimum_is_certified_and_no_box_bound_decides_it(serial) -> None:
+    """Every optimal controller carries a certificate that holds, and none has a gain on
+    its global search box's upper bound (the local stage keeps only the structural
+    lower bound 0)."""
+    result, _ = serial
+    optimal = [e for e in result.entries if e.kind == "optimal" and e.criteria is not None]
+    assert len(optimal) >= 6  # 4 structures × 2 plants, no SP on the integrating one
+    for e in optimal:
+        c = e.certificate
+        assert c is not None and c["certified"], (e.plant, e.method, c)
+        assert c["decrease"] <= 1e-4 and c["ms"] <= e.ms_target + 1e-9
+        assert c["active"] == (e.ms_target - c["ms"] <= 1e-3)
+        structure = _structure(result, e)
+        for name, (_, high) in zip(structure.free_names, structure.bounds, strict=True):
+            assert e.gains[name] != pytest.approx(high, rel=1e-6), (e.plant, e.method, name)
+
+
+def test_a_structure_never_loses_to_one_it_contains(serial) -> None:
+    """PI-PD contains PI (Kd = Kp2 = 0): its optimum at the same Ms is never worse."""
+    from deadtime.benchmark.certify import violations
+
+    result, _ = serial
+    for case in result.cases:
+        costs = {e.method: e.load_iae for e in result.at(1.6) if e.plant == case.plant.label
+                 and e.kind == "optimal"}
+        assert math.isfinite(costs["PI"]), case.plant.label
+        assert costs["PI-PD"] <= costs["PI"] * (1 + 1e-9), case.plant.label
+        assert violations(costs) == []
 
 
 def test_models_identified_on_workers_are_those_identified_here(batch_file) -> None:
     # prepare() fits the models on the executor's workers: the same bits as in this
-    # process, and a plant that cannot be fitted is named in one error
+    # process, and a plant that cannot be fitted is a failed case with its reason
     import pickle
     from concurrent.futures import ProcessPoolExecutor
 
-    from deadtime import DeadtimeError
     from deadtime.benchmark.batches import BatchPlant
     from deadtime.benchmark.run import prepare
     from deadtime.plant import parse_plant
@@ -127,8 +161,8 @@ def test_models_identified_on_workers_are_those_identified_here(batch_file) -> N
         assert [(c.plant.label, pickle.dumps((c.model, c.experiments))) for c in there] == [
             (c.plant.label, pickle.dumps((c.model, c.experiments))) for c in here]
         bad = BatchPlant("x", "unstable", parse_plant("exp(-1s)/(s-1)"))
-        with pytest.raises(DeadtimeError, match=r"^unstable: "):
-            prepare([*batch, bad], executor=pool)
+        *_, failed = prepare([*batch, bad], executor=pool)
+        assert failed.model is None and failed.failure.startswith("unstable: ")
 
 
 def test_the_combined_objective_is_a_set_point_step_then_a_load_step(batch_file) -> None:
@@ -166,10 +200,37 @@ def test_the_combined_objective_is_a_set_point_step_then_a_load_step(batch_file)
     assert entry.method == "PI (set-point + load IAE)"
     tuned = entry.criteria
     if tuned is not None and tuned.works:
-        assert entry.seed_costs[0] == pytest.approx(tuned.setpoint_iae + tuned.load_iae,
-                                                    rel=2e-3)
+        assert entry.certificate["fun"] == pytest.approx(
+            tuned.setpoint_iae + tuned.load_iae, rel=2e-3)
     else:
         assert math.isinf(entry.load_iae)
+
+
+def test_a_fit_without_delay_or_a_plant_without_a_fit_does_not_stop_the_batch(tmp_path):
+    """A lag-dominant plant with a lead whose FOPDT fit has no delay (L floored to
+    10⁻³·T): its experiments still last many times its true delay; an unstable plant
+    cannot be identified: every method fails on it, with the reason; the others are
+    benchmarked and the report is written."""
+    from deadtime.benchmark.batches import BatchPlant
+    from deadtime.plant import parse_plant
+
+    batch = [BatchPlant("user", "lead", parse_plant("exp(-0.3s)*(8s+1)/((10s+1)(0.5s+1))")),
+             BatchPlant("user", "unstable", parse_plant("exp(-1s)/(s-1)"))]
+    settings = BenchmarkSettings(ms_levels=(1.6,), methods=("simc-pi",), structures=("PI",),
+                                 optimal=OptimalSettings(pop_size=4, iterations=2, seeds=1))
+    result = run_benchmark("user", batch, settings, None)
+    lead, unstable = result.cases
+    assert lead.model is not None and lead.model.delay < 0.01
+    assert lead.experiments.load.t_final >= 10 * 0.3
+    assert unstable.model is None and "unstable" in unstable.failure
+    rows = {(e.plant, e.method, e.ms_target) for e in result.entries}
+    for plant in ("lead", "unstable"):
+        assert {(plant, "SIMC PI", None), (plant, "SIMC PI", 1.6), (plant, "PI", 1.6)} <= rows
+    assert all(e.criteria is None and "unstable" in e.note for e in result.entries
+               if e.plant == "unstable")
+    assert math.isfinite(min(e.load_iae for e in result.entries if e.plant == "lead"))
+    write_benchmark_report(result, tmp_path)
+    assert (tmp_path / "report.html").stat().st_size > 100
 
 
 def test_the_smith_predictor_is_not_tuned_on_an_integrating_plant(serial) -> None:

@@ -8,7 +8,9 @@ what Ms and the delay interval are computed on (docs/benchmark.md, "Models").
 
 The scenario is scaled to the model: the time scale is τs = L + min(T, 10L)
 (lag-dominant loops settle in tens of L, delay-dominant ones in a few L + T),
-the sample time dt = min(τs/500, L/20) and each experiment lasts 10·τs.
+the sample time dt = min(τs/500, L/20) and each experiment lasts 10·τs, with L
+there at least half the true plant's delay and 10⁻⁴·(L + T) (a fit may put a
+lag-dominant plant's delay near 0).
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from deadtime.tuning.rules import FOPDTFit
 SAMPLES = 4001  # of the identification record, at least
 MAX_SAMPLES = 100_001  # ... and at most: refitted with dt <= L/50 of the first fit
 PER_DELAY = 50  # samples per model delay the record needs (the fit's L is off by ~dt)
+DELAY_FLOOR = 1e-4  # the experiments' L is at least this × (L + T) of the model
 
 
 @dataclass(frozen=True)
@@ -60,11 +63,17 @@ class PlantModel:
         """τ = L/(L + T) (1 for an integrating model)."""
         return 1.0 if self.kind == "integrating" else self.delay / (self.delay + self.tau)
 
-    @property
-    def time_scale(self) -> float:
-        """τs = L + min(T, 10L) (11·L for an integrating model)."""
-        tau = 10.0 * self.delay if self.kind == "integrating" else self.tau
-        return self.delay + min(tau, 10.0 * self.delay)
+    def scale_delay(self, plant_delay: float = 0.0) -> float:
+        """L for the experiments' time scales, at least half the true plant's delay and
+        ``DELAY_FLOOR``·(L + T): a fit that puts a lag-dominant plant's delay near 0
+        cannot shrink the experiments to nothing."""
+        return max(self.delay, 0.5 * plant_delay, DELAY_FLOOR * (self.delay + self.tau))
+
+    def time_scale(self, plant_delay: float = 0.0) -> float:
+        """τs = L + min(T, 10L) (11·L for an integrating model), L = ``scale_delay``."""
+        delay = self.scale_delay(plant_delay)
+        tau = 10.0 * delay if self.kind == "integrating" else self.tau
+        return delay + min(tau, 10.0 * delay)
 
 
 def _is_integrating(plant: Plant) -> bool:
@@ -117,9 +126,10 @@ class Experiments:
     load: Scenario
 
 
-def experiments(model: PlantModel) -> Experiments:
-    scale = model.time_scale
-    dt = min(scale / 500.0, model.delay / 20.0)
+def experiments(model: PlantModel, plant_delay: float = 0.0) -> Experiments:
+    """The two experiments on a plant (its true delay ``plant_delay``) with this model."""
+    scale = model.time_scale(plant_delay)
+    dt = min(scale / 500.0, model.scale_delay(plant_delay) / 20.0)
     steps = math.ceil(10.0 * scale / dt - 1e-9)
     t_final = steps * dt
     return Experiments(

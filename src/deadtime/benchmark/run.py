@@ -1,12 +1,12 @@
 """The benchmark, end to end: every plant's model, every rule at its published setting
 and detuned to each Ms target, every structure tuned at Ms ≤ each target (campaigns:
-content-keyed, resumable, any executor), every controller measured on the true plant
-(docs/benchmark.md).
+content-keyed, resumable, any executor) and refined to a certified local optimum
+(``certify``), every controller measured on the true plant (docs/benchmark.md).
 
 The result is deterministic: the rules are computed in this process in a fixed
 order, the tuned controllers come from the campaign's records (bit-identical on
-every executor and after a resume), so ``results.json`` without its ``info`` is the
-same however the benchmark was run.
+every executor and after a resume) refined by a deterministic local stage, so
+``results.json`` without its ``info`` is the same however the benchmark was run.
 """
 
 from __future__ import annotations
@@ -15,13 +15,14 @@ import math
 import platform
 import time
 from collections.abc import Mapping, Sequence
-from concurrent.futures import Executor
+from concurrent.futures import Executor, Future
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
 from tqdm.auto import tqdm
 
 from deadtime.benchmark.batches import BatchPlant
+from deadtime.benchmark.certify import Cell, Certified, certify_cells
 from deadtime.benchmark.criteria import Criteria, measure
 from deadtime.benchmark.methods import RULES, Design, detuned, published
 from deadtime.benchmark.models import Experiments, PlantModel, experiments, identify_model
@@ -96,8 +97,11 @@ class Entry:
         gains: its gains.
         parameter: a rule's tuning parameter (τc, λ, T0).
         criteria: what was measured (None: no controller).
-        seed_costs: an optimal one's load IAE per seed (NaN: that seed found no
-            controller meeting the bound); the entry keeps the best.
+        seed_costs: an optimal one's load IAE per seed after the global search (NaN:
+            that seed found no controller meeting the bound).
+        certificate: an optimal one's local stage (``deadtime.tuning.local``): its
+            ``Certificate``, the cost it ended at, its starts, the gains it took
+            beyond the global search's box.
         note: why there is no controller, or what to know about it.
     """
 
@@ -111,6 +115,7 @@ class Entry:
     criteria: Criteria | None = None
     seed_costs: tuple[float, ...] = ()
     note: str = ""
+    certificate: Mapping[str, Any] | None = None
 
     @property
     def load_iae(self) -> float:
@@ -124,24 +129,35 @@ class Entry:
         out = asdict(self)
         out["criteria"] = self.criteria.to_dict() if self.criteria else None
         out["gains"] = dict(self.gains)
+        out["certificate"] = dict(self.certificate) if self.certificate else None
         return out
 
 
 @dataclass(frozen=True)
 class PlantCase:
-    """A plant of the batch with the model its methods see and its experiments."""
+    """A plant of the batch with the model its methods see and its experiments, or
+    why it cannot be benchmarked (``failure``; then no model and no experiments, and
+    every method counts as a failure on it)."""
 
     plant: BatchPlant
-    model: PlantModel
-    experiments: Experiments
+    model: PlantModel | None
+    experiments: Experiments | None
+    failure: str = ""
+
+    @property
+    def tau(self) -> float:
+        """τ = L/(L + T) of the model (NaN: no model)."""
+        return self.model.normalized_delay if self.model is not None else math.nan
 
     def to_dict(self) -> dict[str, Any]:
-        m = self.model
-        return {"label": self.plant.label, "family": self.plant.family,
-                "parameter": self.plant.parameter, "plant": str(self.plant.plant),
-                "model": m.expression, "model_kind": m.kind, "fit_percent": m.fit_percent,
-                "tau": m.normalized_delay, "t_final": self.experiments.load.t_final,
-                "dt": self.experiments.load.dt}
+        out = {"label": self.plant.label, "family": self.plant.family,
+               "parameter": self.plant.parameter, "plant": str(self.plant.plant)}
+        m, runs = self.model, self.experiments
+        if m is None or runs is None:
+            return out | {"failure": self.failure}
+        return out | {"model": m.expression, "model_kind": m.kind,
+                      "fit_percent": m.fit_percent, "tau": m.normalized_delay,
+                      "t_final": runs.load.t_final, "dt": runs.load.dt}
 
 
 @dataclass
@@ -177,6 +193,7 @@ def _measured(plant: Plant, design: Design, kind: str, runs: Experiments,
 
 def rule_entries(case: PlantCase, settings: BenchmarkSettings) -> list[Entry]:
     """Every rule at its published setting, then each detunable one at each Ms."""
+    assert case.model is not None and case.experiments is not None
     plant, label = case.plant.plant, case.plant.label
     out = [_measured(plant, published(plant, case.model, key), "published", case.experiments,
                      label) for key in settings.methods]
@@ -194,54 +211,100 @@ def _best(records: Sequence[RunRecord]) -> tuple[RunRecord | None, tuple[float, 
     return (min(done, key=lambda r: r.fun) if done else None), costs
 
 
+CellKey = tuple[str, str, str]  # (scenario, objective, structure label)
+
+
+def _grouped(records: Sequence[RunRecord]) -> dict[CellKey, list[RunRecord]]:
+    cells: dict[CellKey, list[RunRecord]] = {}
+    for r in records:
+        cells.setdefault((r.labels.scenario, r.labels.objective, r.labels.structure),
+                         []).append(r)
+    return cells
+
+
+def certification_cells(campaigns: Sequence[Campaign],
+                        records: Sequence[Sequence[RunRecord]]) -> list[Cell]:
+    """The Ms-constrained cells of a plant's campaigns, with their seeds' results, for
+    the local stage (``certify``); the free MSP is the paper's method as published."""
+    out = []
+    for campaign, recs in zip(campaigns, records, strict=True):
+        for (scenario, objective, label), group in _grouped(recs).items():
+            if objective == FREE:
+                continue
+            seeds = tuple(dict(r.gains) for r in group if r.done and math.isfinite(r.fun))
+            out.append(Cell(label, campaign.structure(label), scenario,
+                            next(e.value for e in campaign.scenarios if e.label == scenario),
+                            objective, campaign.objective(objective), seeds))
+    return out
+
+
 def optimal_entries(case: PlantCase, settings: BenchmarkSettings,
                     campaigns: Sequence[Campaign],
-                    records: Sequence[Sequence[RunRecord]]) -> list[Entry]:
-    """The best seed of each structure at each Ms (and the paper's free MSP)."""
+                    records: Sequence[Sequence[RunRecord]],
+                    certified: Sequence[Certified | None]) -> list[Entry]:
+    """Each structure's certified optimum at each Ms (``certified``, in the order of
+    ``certification_cells``), and the paper's free MSP (the best seed)."""
+    assert case.model is not None and case.experiments is not None
     out = []
     for label in settings.structures:
         why = unusable(label, case.model)
         if why is not None:
             out += [Entry(case.plant.label, label, "optimal", b, None, note=why)
                     for b in settings.ms_levels]
+    refined = iter(certified)
     for campaign, recs in zip(campaigns, records, strict=True):
-        cells: dict[tuple[str, str, str], list[RunRecord]] = {}
-        for r in recs:
-            cells.setdefault((r.labels.scenario, r.labels.objective, r.labels.structure),
-                             []).append(r)
-        for (scenario, objective, label), group in cells.items():
+        for (scenario, objective, label), group in _grouped(recs).items():
             best, costs = _best(group)
             free = objective == FREE
             target = None if free else float(objective.removeprefix("ms-"))
             method = PUBLISHED_MSP if free else label if scenario == "load" \
                 else f"{label} ({OBJECTIVES[scenario]})"
-            if best is None:
+            kind = "published" if free else "optimal"
+            local = None if free else next(refined)
+            if (best if free else local) is None:
                 notes = {r.error or r.message for r in group}
-                out.append(Entry(case.plant.label, method, "published" if free else "optimal",
-                                 target, None, seed_costs=costs, note="; ".join(sorted(notes))))
+                out.append(Entry(case.plant.label, method, kind, target, None,
+                                 seed_costs=costs, note="; ".join(sorted(notes))))
                 continue
             structure = campaign.structure(label)
-            criteria = measure(case.plant.plant, structure, best.gains, case.experiments)
-            out.append(Entry(case.plant.label, method, "published" if free else "optimal",
-                             target, structure.key, dict(best.gains), None, criteria, costs))
+            gains = dict(best.gains) if local is None else dict(local.gains)  # type: ignore[union-attr]
+            criteria = measure(case.plant.plant, structure, gains, case.experiments)
+            certificate = None if local is None else local.certificate.to_dict() | {
+                "fun": local.fun, "starts": list(local.starts),
+                "beyond_box": list(local.beyond_box)}
+            out.append(Entry(case.plant.label, method, kind, target, structure.key, gains,
+                             None, criteria, costs, certificate=certificate))
     return out
 
 
 def _case(p: BatchPlant) -> PlantCase:
-    """One plant's identified model and experiments."""
+    """One plant's identified model and experiments, or why there are none."""
     try:
         model = identify_model(p.plant)
+        return PlantCase(p, model, experiments(model, p.plant.delay))
     except DeadtimeError as exc:
-        raise DeadtimeError(f"{p.label}: {exc}") from None
-    return PlantCase(p, model, experiments(model))
+        return PlantCase(p, None, None, failure=f"{p.label}: {exc}")
+
+
+def failure_entries(case: PlantCase, settings: BenchmarkSettings) -> list[Entry]:
+    """A plant that cannot be benchmarked: every method a failure, with the reason."""
+    label, why = case.plant.label, case.failure
+    out = [Entry(label, RULES[k].name, "published", None, None, note=why)
+           for k in settings.methods]
+    for b in settings.ms_levels:
+        out += [Entry(label, RULES[k].name, "detuned", b, None, note=why)
+                for k in settings.methods if k in DETUNABLE]
+        out += [Entry(label, s, "optimal", b, None, note=why) for s in settings.structures]
+    return out
 
 
 def prepare(batch: Sequence[BatchPlant], progress: bool = False,
             executor: Executor | None = None) -> list[PlantCase]:
-    """Each plant's identified model and experiments, on the executor's workers when
-    there are some: the fits are independent, the same computation wherever it runs
-    (so the same bits), and the workers have nothing else to do before the campaigns,
-    which need the models."""
+    """Each plant's identified model and experiments (or why it has none: a plant
+    that cannot be identified is one failed case, the batch goes on), on the
+    executor's workers when there are some: the fits are independent, the same
+    computation wherever it runs (so the same bits), and the workers have nothing
+    else to do before the campaigns, which need the models."""
     with tqdm(total=len(batch), desc="models", unit="plant", disable=not progress,
               dynamic_ncols=True) as bar:
         if executor is None:
@@ -256,17 +319,29 @@ def prepare(batch: Sequence[BatchPlant], progress: bool = False,
         return [f.result() for f in futures]
 
 
+def _certify(plant: Plant, cells: Sequence[Cell], executor: int | Executor | None
+             ) -> Future[list[Certified | None]] | list[Certified | None]:
+    """The plant's local stage, on the executor's workers when it has some (queued
+    behind the campaigns' runs), else here."""
+    if isinstance(executor, Executor):
+        return executor.submit(certify_cells, plant, cells)
+    with one_blas_thread():
+        return certify_cells(plant, cells)
+
+
 def run_benchmark(batch_name: str, batch: Sequence[BatchPlant],
                   settings: BenchmarkSettings | None = None,
                   executor: int | Executor | None = None, *, store: Store | None = None,
                   progress: bool = False) -> BenchmarkResult:
-    """The benchmark (module docstring). The tuning campaigns run on ``executor``
-    while this process computes and measures the rules."""
+    """The benchmark (module docstring). The tuning campaigns and then each plant's
+    local stage run on ``executor`` while this process computes and measures the
+    rules."""
     settings = settings or BenchmarkSettings()
     start = time.perf_counter()
     cases = prepare(batch, progress, executor if isinstance(executor, Executor) else None)
-    campaigns = [optimal_campaigns(c.plant, c.model, c.experiments, settings.ms_levels,
-                                   settings.structures, settings.optimal) for c in cases]
+    campaigns = [[] if c.model is None or c.experiments is None else optimal_campaigns(
+        c.plant, c.model, c.experiments, settings.ms_levels, settings.structures,
+        settings.optimal) for c in cases]
     flat = [c for per_plant in campaigns for c in per_plant]
     executions = run_campaigns(flat, executor, store=store, progress=progress)
     entries: list[Entry] = []
@@ -279,16 +354,30 @@ def run_benchmark(batch_name: str, batch: Sequence[BatchPlant],
         with one_blas_thread():
             for case in tqdm(cases, desc="rules", unit="plant", disable=not progress,
                              dynamic_ncols=True):
-                rules.append(rule_entries(case, settings))
-        for case, per_plant, own in zip(cases, campaigns, rules, strict=True):
+                rules.append(failure_entries(case, settings) if case.failure
+                             else rule_entries(case, settings))
+        plants = []  # per plant: its records, its cells, their certification
+        for case, per_plant in zip(cases, campaigns, strict=True):
             records = []
             for _ in per_plant:
                 execution = pending.pop() if pending else next(executions)
                 records.append(execution.records)
                 computed += execution.computed
                 from_store += execution.skipped
-            with one_blas_thread():
-                entries += own + optimal_entries(case, settings, per_plant, records)
+            cells = certification_cells(per_plant, records)
+            plants.append((records, _certify(case.plant.plant, cells, executor)))
+        with tqdm(total=len(cases), desc="local stage", unit="plant", disable=not progress,
+                  dynamic_ncols=True) as bar:
+            for case, per_plant, own, (records, job) in zip(cases, campaigns, rules, plants,
+                                                              strict=True):
+                certified = job.result() if isinstance(job, Future) else job
+                bar.update(1)
+                if case.failure:
+                    entries += own
+                    continue
+                with one_blas_thread():
+                    entries += own + optimal_entries(case, settings, per_plant, records,
+                                                     certified)
     finally:
         executions.close()
     result = BenchmarkResult(batch_name, settings, cases, entries)

@@ -93,7 +93,7 @@ def winners(result: BenchmarkResult) -> list[dict[str, object]]:
     """Per plant and Ms: the method with the lowest load IAE and its margin over the
     runner-up (how much worse the second best is, %)."""
     rows: list[dict[str, object]] = []
-    tau = {c.plant.label: c.model.normalized_delay for c in result.cases}
+    tau = {c.plant.label: c.tau for c in result.cases}
     family = {c.plant.label: c.plant.family for c in result.cases}
     for target in result.settings.ms_levels:
         comp = comparison(result, target)

@@ -81,7 +81,7 @@ def family_figure(result: BenchmarkResult, family: str) -> Figure:
     """Load IAE relative to the best at each Ms, against the plant's τ = L/(L + T)."""
     fig, panels, style, rules = _panels(result, 4.0)
     labels = [c.plant.label for c in result.cases if c.plant.family == family]
-    tau = {c.plant.label: c.model.normalized_delay for c in result.cases}
+    tau = {c.plant.label: c.tau for c in result.cases}
     for k, (ax, target, comp) in enumerate(panels):
         order = sorted((comp.plants.index(p) for p in labels),
                        key=lambda i: tau[comp.plants[i]])
