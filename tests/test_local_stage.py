@@ -46,10 +46,10 @@ class Quadratic:
     x0 + x1 ≤ limit; bounds [0, 1]²; ``below`` exact (no abandoning)."""
 
     names = ("a", "b")
-    bounds = [(0.0, 1.0), (0.0, 1.0)]
 
     def __init__(self, a, limit=np.inf):
         self.a, self.limit = np.asarray(a, dtype=float), limit
+        self.bounds = [(0.0, 1.0), (0.0, 1.0)]
 
     def __call__(self, x):
         x = np.atleast_2d(x)

@@ -10,6 +10,8 @@ dropped: only a gain's structural lower bound 0 is kept) from every seed's resul
 and from the contained structure's refined optimum as gains of its own (the extra
 gains at 0) — a start no worse than the contained optimum, so the refined one is
 never worse: nesting holds by construction, and ``violations`` checks it anyway.
+A loop that has not settled at the experiment's end counts as infeasible there
+(``Settling``), as the criteria count it a failure.
 
 A plant is one task (its cells are few and the nesting makes them sequential), run
 on the benchmark's executor while the campaigns of later plants are still tuning.
@@ -23,10 +25,15 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
+from deadtime.benchmark.criteria import SETTLED
+from deadtime.cost.joint import Plan
 from deadtime.cost.objective import Objective
+from deadtime.cost.sensitivity import SensitivityConstrainedCost
 from deadtime.plant.model import Plant
 from deadtime.simulate.scenario import Scenario
+from deadtime.simulate.simulator import Simulator
 from deadtime.structures.base import Structure
 from deadtime.tuning.local import Certificate, embedded, refine
 from deadtime.tuning.tune import tuning_cost
@@ -34,7 +41,9 @@ from deadtime.tuning.tune import tuning_cost
 #: structure → the structure it contains (its gains, the extra ones at 0)
 CONTAINS: dict[str, str] = {"PID": "PI", "PI-PD": "PI", "SP-PI-PD": "SP-PI",
                             "MSP-PI-PD": "SP-PI-PD", "FSP-PI-PD": "FSP-PI"}
-NESTING_TOLERANCE = 1e-9  # relative: a containing structure may not cost more than this
+FloatArray = NDArray[np.float64]
+NESTING_TOLERANCE = 1e-9
+UNSETTLED = 1e-3  # the penalty of an unsettled loop above the base, at most  # relative: a containing structure may not cost more than this
 
 
 @dataclass(frozen=True)
@@ -65,6 +74,89 @@ class Certified:
     beyond_box: tuple[str, ...]
 
 
+class Settling:
+    """An Ms-constrained tuning cost that also counts a loop that has not settled at the
+    experiment's end (|e| there above ``criteria.SETTLED`` of its peak) as infeasible,
+    as the criteria count it a failure: the IAE over a finite horizon rewards a slow,
+    small tail, and an optimum that does not settle is not one the benchmark can use.
+    Only candidates that are feasible otherwise are simulated again for their trace;
+    the Ms constraint stays visible to the local stage's polish (``inner``, ``bound``,
+    ``sensitivity``)."""
+
+    def __init__(self, cost: SensitivityConstrainedCost, plant: Plant,
+                 structure: Structure, scenario: Scenario) -> None:
+        self.cost, self.inner, self.bound = cost, cost.inner, cost.bound
+        self.structure = structure
+        self._sim = Simulator(plant, structure, scenario)
+        self._r = self._sim.reference()
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return self.cost.names
+
+    @property
+    def bounds(self) -> list[tuple[float, float]]:
+        return self.cost.bounds
+
+    def sensitivity(self, free: ArrayLike) -> FloatArray:
+        return self.cost.sensitivity(free)
+
+    def feasible(self, free: ArrayLike) -> NDArray[np.bool_]:
+        x = np.atleast_2d(np.asarray(free, dtype=float))
+        ok = self.cost.feasible(x)
+        if ok.any():
+            ok[ok] = self._tail(x[ok]) <= SETTLED
+        return ok
+
+    def _tail(self, x: FloatArray) -> FloatArray:
+        """|e| at the experiment's end relative to its peak (inf: not finite)."""
+        out = self._sim.run(self.structure.expand(x), trace=True)
+        assert out.y is not None
+        e = np.abs(self._r[None, :] - out.y)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            tail: FloatArray = e[:, -1] / np.maximum(e.max(axis=1), 1e-300)
+        return np.where(np.isfinite(e).all(axis=1), tail, np.inf)
+
+    def below(self, free: FloatArray, thresholds: FloatArray) -> FloatArray:
+        x = np.atleast_2d(np.asarray(free, dtype=float))
+        values = np.array(self.cost.below(x, thresholds), dtype=float)
+        return self._checked(x, values, thresholds)
+
+    def __call__(self, free: ArrayLike, /) -> FloatArray:
+        x = np.atleast_2d(np.asarray(free, dtype=float))
+        return self._checked(x, np.array(self.cost(x), dtype=float), None)
+
+    def plan(self, free: ArrayLike, thresholds: ArrayLike | None = None) -> Plan[FloatArray]:
+        x = np.atleast_2d(np.asarray(free, dtype=float))
+        values = np.array((yield from self.cost.plan(x, thresholds)), dtype=float)
+        return self._checked(x, values, None if thresholds is None
+                             else np.asarray(thresholds, dtype=float))
+
+    def infeasibility(self, free: ArrayLike) -> str:
+        x = np.atleast_2d(np.asarray(free, dtype=float))
+        reason = self.cost.infeasibility(x)
+        if reason or self._tail(x)[0] <= SETTLED:
+            return reason
+        return "the loop has not settled at the experiment's end"
+
+    def _checked(self, x: FloatArray, values: FloatArray, thresholds: FloatArray | None
+                 ) -> FloatArray:
+        """``values`` with the unsettled feasible candidates (those that matter: below
+        their threshold) penalized just above the cost's base, graded by their tail
+        (base·(1 + 10⁻³·min(tail, 1))): worse than every feasible candidate, better
+        than one with Ms 0.1 % above the bound, so a search from an unsettled start
+        descends towards settling within the Ms bound."""
+        look = values < self.cost.base
+        if thresholds is not None:
+            look &= values <= thresholds
+        rows = np.flatnonzero(look)
+        if rows.size:
+            tail = self._tail(x[rows])
+            bad = tail > SETTLED
+            values[rows[bad]] = self.cost.base * (1.0 + UNSETTLED * np.minimum(tail[bad], 1.0))
+        return values
+
+
 def _order(labels: Sequence[str]) -> list[str]:
     """``labels`` with every contained structure before the one containing it."""
     out: list[str] = []
@@ -87,7 +179,8 @@ def _seed(plant: Plant, label: str, objective: Objective) -> int:
 
 
 def certify_cells(plant: Plant, cells: Sequence[Cell]) -> list[Certified | None]:
-    """Each cell's certified optimum (None: no start, so no controller), in the order
+    """Each cell's certified optimum (None: no start, or none that the local stage
+    brought within the Ms bound and settling, so no controller), in the order
     given, the cells sharing an objective refined in nesting order (module docstring)."""
     by_label = {(c.label, c.scenario_label, c.objective_label): c for c in cells}
     done: dict[tuple[str, str, str], Certified] = {}
@@ -103,9 +196,13 @@ def certify_cells(plant: Plant, cells: Sequence[Cell]) -> list[Certified | None]
             what.append(f"{inner}'s optimum")
         if not starts:
             continue
-        cost = tuning_cost(plant, structure, cell.scenario, cell.objective)
+        constrained = tuning_cost(plant, structure, cell.scenario, cell.objective)
+        assert isinstance(constrained, SensitivityConstrainedCost)
+        cost = Settling(constrained, plant, structure, cell.scenario)
         result = refine(cost, np.array(starts), seed=_seed(plant, cell.label, cell.objective),
                         keep_upper=False)
+        if not result.fun < constrained.base:  # no start reached a feasible, settled loop
+            continue
         full = structure.expand(result.x[None, :])[0]
         gains = dict(zip(structure.gain_names, map(float, full), strict=True))
         beyond = tuple(n for n, (_, hi) in zip(names, structure.bounds, strict=True)

@@ -4,9 +4,9 @@ A campaign underneath, so the runs are content-keyed, resumable from a store and
 run on any executor (``deadtime.campaign``). Per plant: the structures below
 (the predictors' model is the plant's identified model; the FSP's Fr the one for
 a tuned controller, ``tuned_fsp_filter``; every derivative filtered at N = 10/L),
-each tuned by HBO on the load experiment (unit load step, F = load IAE) with Ms ≤ each target, and the
-paper's MSP + PI-PD also without a bound (the HBO-tuned MSP at its published
-setting, unconstrained) — docs/benchmark.md, "Optimal at equal Ms".
+each tuned by HBO on the load experiment (unit load step, F = load IAE) with Ms ≤
+each target, and the paper's MSP + PI-PD also without a bound (the HBO-tuned MSP
+at its published setting, unconstrained) — docs/benchmark.md, "Optimal at equal Ms".
 """
 
 from __future__ import annotations

@@ -263,6 +263,10 @@ def optimal_entries(case: PlantCase, settings: BenchmarkSettings,
             local = None if free else next(refined)
             if (best if free else local) is None:
                 notes = {r.error or r.message for r in group}
+                if best is not None:  # seeds ended within the bound, but none settles
+                    notes = {f"no controller with Ms <= {target:g} that settles within the "
+                             f"experiment: the local stage from the {len(costs)} seeds' "
+                             "results (and the contained structure's optimum) found none"}
                 out.append(Entry(case.plant.label, method, kind, target, None,
                                  seed_costs=costs, note="; ".join(sorted(notes))))
                 continue

@@ -163,8 +163,70 @@ def claim_verdict(checks: list[ClaimCheck]) -> tuple[str, str]:
     return verdict, "; ".join(parts)
 
 
-__all__ = ["PAPER", "PUBLISHED_MSP", "ClaimCheck", "Comparison", "claim_checks",
-           "claim_verdict", "comparison", "headline", "winners"]
+@dataclass(frozen=True)
+class Certification:
+    """How the optimal controllers are known to be optima (docs/benchmark.md,
+    "Certified optima"): of ``optimal`` controllers, ``certified`` passed the local
+    stage's final poll, ``active`` of them with Ms on its bound (the others interior
+    stationary points), ``beyond_box`` took a gain above the global search's box,
+    ``at_box_bound`` have one on it (the box deciding them: 0 expected), and
+    ``violations`` are the (plant, Ms, objective, structure, contained, ratio) where a
+    structure costs more than one it contains."""
+
+    optimal: int
+    certified: int
+    active: int
+    beyond_box: int
+    at_box_bound: int
+    violations: tuple[tuple[str, float, str, str, str, float], ...]
+
+    def describe(self) -> str:
+        return (f"{self.certified} of {self.optimal} optimal controllers certified "
+                f"({self.active} with Ms on its bound, {self.certified - self.active} "
+                f"interior), {self.beyond_box} beyond the search box, {self.at_box_bound} on "
+                f"its bound, {len(self.violations)} nesting violations")
+
+
+def certification(result: BenchmarkResult) -> Certification:
+    """The ``Certification`` of a result (the boxes those of ``methods.search_bounds``
+    for each plant's model)."""
+    from deadtime.benchmark.certify import violations
+    from deadtime.benchmark.methods import search_bounds
+    from deadtime.benchmark.optimal import STRUCTURES
+
+    optimal = [e for e in result.entries if e.kind == "optimal" and e.certificate]
+    certified = [e for e in optimal if e.certificate and e.certificate["certified"]]
+    models = {c.plant.label: c.model for c in result.cases}
+    at_bound = 0
+    for e in optimal:
+        model = models[e.plant]
+        key, options = STRUCTURES[e.method.partition(" (")[0]]
+        fixed = options.get("fixed", {})
+        assert model is not None and isinstance(fixed, dict)
+        box = {n: b for n, b in search_bounds(model, key).items() if n not in fixed}
+        if any(abs(e.gains[n] - hi) <= 1e-6 * hi for n, (_, hi) in box.items()):
+            at_bound += 1
+    found = []
+    for target in result.settings.ms_levels:
+        groups: dict[tuple[str, str], dict[str, float]] = {}
+        for e in result.at(target):
+            if e.kind != "optimal":
+                continue
+            base, _, objective = e.method.partition(" (")
+            groups.setdefault((e.plant, objective.rstrip(")")), {})[base] = e.load_iae
+        for (plant, objective), costs in groups.items():
+            found += [(plant, target, objective or "load", outer, inner, ratio)
+                      for outer, inner, ratio in violations(costs)]
+    return Certification(
+        len(optimal), len(certified),
+        sum(bool(e.certificate and e.certificate["active"]) for e in certified),
+        sum(bool(e.certificate and e.certificate["beyond_box"]) for e in optimal),
+        at_bound, tuple(found))
+
+
+__all__ = ["PAPER", "PUBLISHED_MSP", "Certification", "ClaimCheck", "Comparison",
+           "certification", "claim_checks", "claim_verdict", "comparison", "headline",
+           "winners"]
 
 
 def _geomean(values: NDArray[np.float64]) -> float:

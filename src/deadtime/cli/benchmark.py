@@ -102,8 +102,9 @@ def benchmark(args: argparse.Namespace) -> int:
     print(f"{len(result.entries)} controllers on {len(result.cases)} plants in "
           f"{info['seconds']:.1f} s ({info['computed']} tuning runs computed, "
           f"{info['from_store']} from the store); report: {page}")
-    from deadtime.benchmark.summary import claim_checks, claim_verdict
+    from deadtime.benchmark.summary import certification, claim_checks, claim_verdict
 
+    print(f"  {certification(result).describe()}")
     verdict, why = claim_verdict(claim_checks(result))
     print(f"  MSP + PI-PD beats the PI-PD at equal Ms: {verdict} ({why})")
     return 0

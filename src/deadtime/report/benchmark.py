@@ -15,7 +15,9 @@ from matplotlib.figure import Figure
 
 from deadtime.benchmark.run import BenchmarkResult
 from deadtime.benchmark.summary import (
+    Certification,
     Comparison,
+    certification,
     claim_checks,
     claim_verdict,
     comparison,
@@ -188,6 +190,21 @@ def entry_rows(result: BenchmarkResult) -> list[dict[str, object]]:
     return rows
 
 
+def certificate_rows(result: BenchmarkResult) -> list[dict[str, object]]:
+    """Every optimal controller's certificate (``deadtime.tuning.local``), one row each."""
+    rows = []
+    for e in result.entries:
+        if e.kind != "optimal" or not e.certificate:
+            continue
+        c = dict(e.certificate)
+        rows.append({"plant": e.plant, "method": e.method, "ms_target": e.ms_target,
+                     "certified": c["certified"], "active": c["active"], "ms": c["ms"],
+                     "decrease": c["decrease"], "load_iae": c["fun"],
+                     "starts": "; ".join(c["starts"]), "spread": c["spread"],
+                     "beyond_box": " ".join(c["beyond_box"]), "nfev": c["nfev"]})
+    return rows
+
+
 def write_benchmark_report(result: BenchmarkResult, out: Path) -> Path:
     """Every file of the report into ``out``; returns the HTML page's path."""
     figures = out / "figures"
@@ -203,6 +220,8 @@ def write_benchmark_report(result: BenchmarkResult, out: Path) -> Path:
     write_csv(tables / "headline.csv", heads)
     write_csv(tables / "winners.csv", wins)
     write_csv(tables / "claim.csv", [c.__dict__ for c in checks])
+    certified = certification(result)
+    write_csv(tables / "certificates.csv", certificate_rows(result))
     pngs = {"profiles": _save(profiles_figure(result), figures, "profiles"),
             "winners": _save(winner_figure(result), figures, "winners"),
             "robustness": _save(robustness_figure(result), figures, "robustness")}
@@ -210,21 +229,24 @@ def write_benchmark_report(result: BenchmarkResult, out: Path) -> Path:
                 if sum(c.plant.family == f for c in result.cases) > 1]
     for f in families:
         pngs[f"family-{f}"] = _save(family_figure(result, f), figures, f"family-{f}")
-    write_json(out / "results.json", result.to_dict())
+    write_json(out / "results.json", result.to_dict() | {"certification": {
+        **certified.__dict__, "violations": [list(v) for v in certified.violations]}})
     page_path = out / "report.html"
-    write_text_atomic(page_path, _page(result, heads, verdict, why, pngs, families))
+    write_text_atomic(page_path, _page(result, heads, verdict, why, pngs, families,
+                                       certified))
     return page_path
 
 
 def _page(result: BenchmarkResult, heads: list[dict[str, object]], verdict: str, why: str,
-          pngs: dict[str, Path], families: list[str]) -> str:
+          pngs: dict[str, Path], families: list[str], certified: Certification) -> str:
     s = result.settings
     n = len(result.cases)
     lead = (f"<p class='note'>{n} plants (batch <code>{html.escape(result.batch)}</code>), "
             f"every controller on the true plant at Ms ≤ {', '.join(f'{b:g}' for b in s.ms_levels)}"
             f"; the optimal ones tuned by {s.optimal.optimizer.upper()} "
-            f"{s.optimal.pop_size} × {s.optimal.iterations}, best of {s.optimal.seeds} "
-            "seeds. The paper's claim, MSP + PI-PD beats the PI-PD, at equal Ms: "
+            f"{s.optimal.pop_size} × {s.optimal.iterations} ({s.optimal.seeds} seeds) and "
+            f"refined to certified local optima: {html.escape(certified.describe())}. "
+            "The paper's claim, MSP + PI-PD beats the PI-PD, at equal Ms: "
             f"<b class='{_cls(verdict)}'>{verdict}</b> — {html.escape(why)}.</p>")
     pivot, cols = _pivot(heads)
     sections = [
@@ -252,7 +274,8 @@ def _page(result: BenchmarkResult, heads: list[dict[str, object]], verdict: str,
                text_columns=("label", "family", "plant", "model"))),
         ("Files", "<p><a href='results.json'>results.json</a> · tables: "
          + " · ".join(f"<a href='tables/{t}.csv'>{t}.csv</a>"
-                      for t in ("headline", "controllers", "winners", "claim", "plants"))
+                      for t in ("headline", "controllers", "certificates", "winners", "claim",
+                                "plants"))
          + "</p>"),
     ]
     return page("deadtime benchmark", sections, lead=lead, open_sections=3)

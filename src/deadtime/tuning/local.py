@@ -43,6 +43,7 @@ LAST_STEP = 0.002  # the search stops once its step falls below this
 LARGEST_STEP = 2.0  # a step never grows beyond this (x changed by ≈ e^{±2})
 MAX_POLLS = 400  # per start; a start still moving then is not certified
 SCALE = 1e-3  # s: a gain's linear-to-logarithmic scale, relative to its box's width
+FAR = 1e3  # without the upper bounds, a gain stays below this × its box's width
 
 
 @dataclass(frozen=True)
@@ -95,7 +96,8 @@ class Refined:
 
 def _unit_rows(rng: np.random.Generator, n: int, d: int) -> FloatArray:
     v = rng.standard_normal((n, d))
-    return v / np.linalg.norm(v, axis=1, keepdims=True)
+    out: FloatArray = v / np.linalg.norm(v, axis=1, keepdims=True)
+    return out
 
 
 class _Coordinates:
@@ -190,6 +192,8 @@ class Constrained(Protocol):
     inner: TuningCost
     bound: float
 
+    def __call__(self, free: ArrayLike, /) -> FloatArray: ...
+
     def sensitivity(self, free: ArrayLike) -> FloatArray: ...
 
 
@@ -199,6 +203,7 @@ def _constraint(cost: TuningCost) -> Constrained | None:
 
 
 FD_STEP = 1e-6  # forward differences of F and of the constraint, in the coordinates y
+POLISH_ITERATIONS = 30  # SLSQP's; from a pattern-search optimum it needs a few
 MARGIN = 1e-6  # the polish keeps g this far (relative) inside the bound
 UNSTABLE_MS = 10.0  # g of an unstable loop, for the polish (Ms there is inf)
 
@@ -212,33 +217,44 @@ def _polish(cost: Constrained, coords: _Coordinates, y0: FloatArray, f0: float
     from scipy.optimize import minimize
 
     d = y0.size
-    cache: dict[bytes, tuple[FloatArray, FloatArray]] = {}
+    points: dict[bytes, tuple[float, float]] = {}  # y → (F, g) at y
+    slopes: dict[bytes, tuple[FloatArray, FloatArray]] = {}  # y → (∇F, ∇g)
     count = 0
 
-    def values(y: FloatArray) -> tuple[FloatArray, FloatArray]:
+    def evaluate(y: FloatArray) -> tuple[FloatArray, FloatArray]:
         nonlocal count
-        key = np.asarray(y, dtype=float).tobytes()
-        if key not in cache:
-            points = coords.clip(y[None, :] + FD_STEP * np.vstack([np.zeros(d), np.eye(d)]))
-            x = coords.to_x(points)
-            f = np.asarray(cost.inner(x), dtype=float)
-            g = np.minimum(np.asarray(cost.sensitivity(x), dtype=float), UNSTABLE_MS)
-            count += d + 1
-            cache[key] = (f, g)
-        return cache[key]
+        x = coords.to_x(coords.clip(y))
+        count += y.shape[0]
+        f = np.asarray(cost.inner(x), dtype=np.float64)
+        g = np.minimum(np.asarray(cost.sensitivity(x), dtype=np.float64), UNSTABLE_MS)
+        return f, g
 
-    def grad(v: FloatArray) -> FloatArray:
-        return (v[1:] - v[0]) / FD_STEP
+    def at(y: FloatArray) -> tuple[float, float]:
+        key = np.asarray(y, dtype=float).tobytes()
+        if key not in points:
+            f, g = evaluate(np.asarray(y, dtype=float)[None, :])
+            points[key] = (float(f[0]), float(g[0]))
+        return points[key]
+
+    def slope(y: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Forward differences, the d neighbours in one batch (a line search asks for
+        values only, so gradients are computed only where SLSQP wants them)."""
+        key = np.asarray(y, dtype=float).tobytes()
+        if key not in slopes:
+            f0_, g0_ = at(y)
+            f, g = evaluate(np.asarray(y, dtype=float)[None, :] + FD_STEP * np.eye(d))
+            slopes[key] = ((f - f0_) / FD_STEP, (g - g0_) / FD_STEP)
+        return slopes[key]
 
     limit = cost.bound * (1.0 - MARGIN)  # SLSQP may end a hair outside its constraint
-    bounds = list(zip(np.maximum(coords.lo, -1e6), np.minimum(coords.hi, 1e6), strict=True))
-    result = minimize(lambda y: values(y)[0][0] / f0, y0, jac=lambda y: grad(values(y)[0]) / f0,
+    bounds = list(zip(coords.lo, coords.hi, strict=True))
+    result = minimize(lambda y: at(y)[0] / f0, y0, jac=lambda y: slope(y)[0] / f0,
                       method="SLSQP", bounds=bounds,
-                      constraints=[{"type": "ineq", "fun": lambda y: limit - values(y)[1][0],
-                                    "jac": lambda y: -grad(values(y)[1])}],
-                      options={"maxiter": 60, "ftol": 1e-10})
+                      constraints=[{"type": "ineq", "fun": lambda y: limit - at(y)[1],
+                                    "jac": lambda y: -slope(y)[1]}],
+                      options={"maxiter": POLISH_ITERATIONS, "ftol": 1e-10})
     y = coords.clip(np.asarray(result.x, dtype=float))
-    value = float(np.asarray(cost(coords.to_x(y[None, :])), dtype=float)[0])
+    value = float(np.asarray(cost(coords.to_x(y[None, :])), dtype=np.float64)[0])
     count += 1
     if math.isfinite(value) and value < f0:
         return y, value, count
@@ -251,18 +267,21 @@ def refine(cost: TuningCost, starts: ArrayLike, *, seed: int = 0,
     docstring; the best one's result, never worse than the best start. Starts the
     cost penalizes are searched too (a penalized F descends towards feasibility).
 
-    ``keep_upper``: keep the cost's upper bounds (False: only its lower ones);
+    ``keep_upper``: keep the cost's upper bounds (False: only its lower ones, and a
+    gain at most ``FAR`` times its box's width: a loop no Ms bound allows);
     ``scale``: s per gain (default ``SCALE`` × the box's width, or × |x| of the
     largest start where the box is unbounded). The random directions come from
     ``seed``: the same starts and seed give the same result."""
     x0 = np.atleast_2d(np.asarray(starts, dtype=float))
     k, d = x0.shape
     bounds = np.asarray(cost.bounds, dtype=float).reshape(d, 2)
-    lower, upper = bounds[:, 0], (bounds[:, 1] if keep_upper else np.full(d, np.inf))
+    width = np.where(np.isfinite(bounds[:, 1] - bounds[:, 0]), bounds[:, 1] - bounds[:, 0],
+                     np.max(np.abs(x0), axis=0))
+    width = np.where(width > 0.0, width, 1.0)
+    lower = bounds[:, 0]
+    upper = bounds[:, 1] if keep_upper else np.maximum(bounds[:, 0], 0.0) + FAR * width
     if scale is None:
-        width = np.where(np.isfinite(bounds[:, 1] - bounds[:, 0]), bounds[:, 1] - bounds[:, 0],
-                         np.max(np.abs(x0), axis=0))
-        scale = SCALE * np.where(width > 0.0, width, 1.0)
+        scale = SCALE * width
     coords = _Coordinates(np.asarray(scale, dtype=float), lower, upper)
     rng = np.random.default_rng(seed)
     y = coords.to_y(x0)
