@@ -7,6 +7,9 @@ with random directions added, in the spirit of MADS: Audet & Dennis, SIAM J. Opt
 unstable) is worse than every feasible one, so a search that starts feasible stays
 feasible, and the IAE's kinks (|e|) need no gradient. Each start is searched in
 lockstep with the others, every poll of every start in one batch (one kernel call).
+Where the cost exposes its constraint (``Constrained``: the Ms bound), the best
+point is then polished by a gradient projection along it (``_polish``), where a
+pattern search stalls, and searched again.
 
 Coordinates: each gain x is searched as y = asinh(x/s), s a small scale per gain —
 logarithmic where gains span decades (a step h changes x by a factor ≈ e^{±h}),
@@ -203,62 +206,76 @@ def _constraint(cost: TuningCost) -> Constrained | None:
 
 
 FD_STEP = 1e-6  # forward differences of F and of the constraint, in the coordinates y
-POLISH_ITERATIONS = 30  # SLSQP's; from a pattern-search optimum it needs a few
-MARGIN = 1e-6  # the polish keeps g this far (relative) inside the bound
+POLISH_ITERATIONS = 40  # gradient-projection steps at most
+TRIAL_STEPS = 8  # step lengths tried per iteration: T, T/2, … T/2⁷
+PROGRESS = 1e-7  # an iteration lowering F by less (relative) ends the polish
+NEAR = 1e-3  # g within this (relative) of the bound: the constraint is followed
 UNSTABLE_MS = 10.0  # g of an unstable loop, for the polish (Ms there is inf)
+
+
+def _dot(a: FloatArray, b: FloatArray) -> float:
+    """a·b summed exactly (``math.fsum``): the same bits on every CPU and BLAS."""
+    return math.fsum((a * b).tolist())
 
 
 def _polish(cost: Constrained, coords: _Coordinates, y0: FloatArray, f0: float
             ) -> tuple[FloatArray, float, int]:
-    """SLSQP on min F(y) s.t. g(y) ≤ bound from y0, gradients by forward differences
-    (the point and its d neighbours in one batch); (y, F, evaluations), y0 and f0
-    unless it ends feasible and lower. A pattern search stalls where the constraint
-    is active and its descent cone is narrow; SLSQP follows the constraint."""
-    from scipy.optimize import minimize
+    """Gradient projection along the constraint g(y) ≤ bound from y0: (y, F,
+    evaluations), no worse than (y0, f0). A pattern search stalls where the
+    constraint is active and its feasible descent cone is narrow; this follows it.
 
+    Each iteration: ∇F and ∇g by forward differences (the d neighbours in one batch);
+    the direction −∇F, projected on the constraint's tangent plane where g is within
+    ``NEAR`` of the bound and ∇F points out of it (and with no component through a
+    lower bound the point sits on); ``TRIAL_STEPS`` step lengths at once, each point
+    above the bound pulled back along ∇g by a Newton step on g; the best feasible
+    point lower than the current one is taken (the next first step twice its length),
+    else the polish ends. Element-wise arithmetic and exact sums only, no BLAS (so
+    the same bits on every machine, as scipy's SLSQP, which calls BLAS, would not be)."""
     d = y0.size
-    points: dict[bytes, tuple[float, float]] = {}  # y → (F, g) at y
-    slopes: dict[bytes, tuple[FloatArray, FloatArray]] = {}  # y → (∇F, ∇g)
     count = 0
+    limit = cost.bound
 
-    def evaluate(y: FloatArray) -> tuple[FloatArray, FloatArray]:
+    def values(y: FloatArray, full: bool) -> tuple[FloatArray, FloatArray]:
+        """(F or the constrained cost, g) of the rows of ``y``."""
         nonlocal count
         x = coords.to_x(coords.clip(y))
         count += y.shape[0]
-        f = np.asarray(cost.inner(x), dtype=np.float64)
+        f = np.asarray(cost(x) if full else cost.inner(x), dtype=np.float64)
         g = np.minimum(np.asarray(cost.sensitivity(x), dtype=np.float64), UNSTABLE_MS)
         return f, g
 
-    def at(y: FloatArray) -> tuple[float, float]:
-        key = np.asarray(y, dtype=float).tobytes()
-        if key not in points:
-            f, g = evaluate(np.asarray(y, dtype=float)[None, :])
-            points[key] = (float(f[0]), float(g[0]))
-        return points[key]
-
-    def slope(y: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """Forward differences, the d neighbours in one batch (a line search asks for
-        values only, so gradients are computed only where SLSQP wants them)."""
-        key = np.asarray(y, dtype=float).tobytes()
-        if key not in slopes:
-            f0_, g0_ = at(y)
-            f, g = evaluate(np.asarray(y, dtype=float)[None, :] + FD_STEP * np.eye(d))
-            slopes[key] = ((f - f0_) / FD_STEP, (g - g0_) / FD_STEP)
-        return slopes[key]
-
-    limit = cost.bound * (1.0 - MARGIN)  # SLSQP may end a hair outside its constraint
-    bounds = list(zip(coords.lo, coords.hi, strict=True))
-    result = minimize(lambda y: at(y)[0] / f0, y0, jac=lambda y: slope(y)[0] / f0,
-                      method="SLSQP", bounds=bounds,
-                      constraints=[{"type": "ineq", "fun": lambda y: limit - at(y)[1],
-                                    "jac": lambda y: -slope(y)[1]}],
-                      options={"maxiter": POLISH_ITERATIONS, "ftol": 1e-10})
-    y = coords.clip(np.asarray(result.x, dtype=float))
-    value = float(np.asarray(cost(coords.to_x(y[None, :])), dtype=np.float64)[0])
-    count += 1
-    if math.isfinite(value) and value < f0:
-        return y, value, count
-    return y0, f0, count
+    y, f = coords.clip(y0.copy()), f0  # f: F at y (feasible, so the inner cost's F)
+    g = float(values(y[None, :], False)[1][0])
+    length = 0.1
+    for _ in range(POLISH_ITERATIONS):
+        fs, gs = values(y[None, :] + FD_STEP * np.eye(d), False)
+        grad_f, grad_g = (fs - f) / FD_STEP, (gs - g) / FD_STEP
+        direction = -grad_f
+        at_lower = (y <= coords.lo) & (direction < 0.0)
+        direction[at_lower] = 0.0
+        norm_g = _dot(grad_g, grad_g)
+        if limit - g <= NEAR * limit and norm_g > 0.0 and _dot(direction, grad_g) > 0.0:
+            direction = direction - (_dot(direction, grad_g) / norm_g) * grad_g
+            direction[at_lower] = 0.0
+        size = math.sqrt(_dot(direction, direction))
+        if not size > 0.0:
+            break
+        direction = direction / size
+        steps = np.array([length / 2.0**k for k in range(TRIAL_STEPS)])
+        trial = coords.clip(y[None, :] + steps[:, None] * direction[None, :])
+        _, g_trial = values(trial, False)
+        over = g_trial > limit
+        if over.any() and norm_g > 0.0:  # back onto g = bound, a little inside
+            pull = (g_trial[over] - limit * (1.0 - 1e-6)) / norm_g
+            trial[over] = coords.clip(trial[over] - pull[:, None] * grad_g[None, :])
+        f_trial, g_trial = values(trial, True)
+        best = int(np.argmin(f_trial))
+        if not f_trial[best] < f * (1.0 - PROGRESS):
+            break
+        y, f, g = trial[best], float(f_trial[best]), float(g_trial[best])
+        length = min(2.0 * float(steps[best]), LARGEST_STEP)
+    return y, f, count
 
 
 def refine(cost: TuningCost, starts: ArrayLike, *, seed: int = 0,
