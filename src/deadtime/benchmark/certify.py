@@ -42,14 +42,15 @@ from deadtime.tuning.tune import tuning_cost
 CONTAINS: dict[str, str] = {"PID": "PI", "PI-PD": "PI", "SP-PI-PD": "SP-PI",
                             "MSP-PI-PD": "SP-PI-PD", "FSP-PI-PD": "FSP-PI"}
 FloatArray = NDArray[np.float64]
-NESTING_TOLERANCE = 1e-9
-UNSETTLED = 1e-3  # the penalty of an unsettled loop above the base, at most  # relative: a containing structure may not cost more than this
+NESTING_TOLERANCE = 1e-9  # relative: a containing structure may not cost more than this
+UNSETTLED = 1e-3  # the penalty of an unsettled loop above the base (relative), at most
 
 
 @dataclass(frozen=True)
 class Cell:
-    """One structure to refine at one objective: what it is tuned for and its seeds'
-    results (each seed's gains, all of them; empty: no seed met the constraints)."""
+    """One structure to refine at one objective: what it is tuned for, its seeds'
+    results (each seed's gains, all of them; empty: no seed met the constraints), and
+    the other experiments in which it must settle too (the criteria's set-point step)."""
 
     label: str
     structure: Structure
@@ -58,6 +59,7 @@ class Cell:
     objective_label: str
     objective: Objective
     seeds: tuple[Mapping[str, float], ...]
+    settle: tuple[Scenario, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -76,7 +78,8 @@ class Certified:
 
 class Settling:
     """An Ms-constrained tuning cost that also counts a loop that has not settled at the
-    experiment's end (|e| there above ``criteria.SETTLED`` of its peak) as infeasible,
+    end of its experiment or of another (|e| there above ``criteria.SETTLED`` of its
+    peak: the criteria's set-point step too) as infeasible,
     as the criteria count it a failure: the IAE over a finite horizon rewards a slow,
     small tail, and an optimum that does not settle is not one the benchmark can use.
     Only candidates that are feasible otherwise are simulated again for their trace;
@@ -84,11 +87,10 @@ class Settling:
     ``sensitivity``)."""
 
     def __init__(self, cost: SensitivityConstrainedCost, plant: Plant,
-                 structure: Structure, scenario: Scenario) -> None:
+                 structure: Structure, scenarios: Sequence[Scenario]) -> None:
         self.cost, self.inner, self.bound = cost, cost.inner, cost.bound
         self.structure = structure
-        self._sim = Simulator(plant, structure, scenario)
-        self._r = self._sim.reference()
+        self._sims = [Simulator(plant, structure, s) for s in scenarios]
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -109,13 +111,17 @@ class Settling:
         return ok
 
     def _tail(self, x: FloatArray) -> FloatArray:
-        """|e| at the experiment's end relative to its peak (inf: not finite)."""
-        out = self._sim.run(self.structure.expand(x), trace=True)
-        assert out.y is not None
-        e = np.abs(self._r[None, :] - out.y)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            tail: FloatArray = e[:, -1] / np.maximum(e.max(axis=1), 1e-300)
-        return np.where(np.isfinite(e).all(axis=1), tail, np.inf)
+        """|e| at the end of each experiment relative to its peak, the largest (inf:
+        not finite)."""
+        worst = np.zeros(x.shape[0])
+        for sim in self._sims:
+            out = sim.run(self.structure.expand(x), trace=True)
+            assert out.y is not None
+            e = np.abs(sim.reference()[None, :] - out.y)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                tail = e[:, -1] / np.maximum(e.max(axis=1), 1e-300)
+            worst = np.maximum(worst, np.where(np.isfinite(e).all(axis=1), tail, np.inf))
+        return worst
 
     def below(self, free: FloatArray, thresholds: FloatArray) -> FloatArray:
         x = np.atleast_2d(np.asarray(free, dtype=float))
@@ -198,7 +204,8 @@ def certify_cells(plant: Plant, cells: Sequence[Cell]) -> list[Certified | None]
             continue
         constrained = tuning_cost(plant, structure, cell.scenario, cell.objective)
         assert isinstance(constrained, SensitivityConstrainedCost)
-        cost = Settling(constrained, plant, structure, cell.scenario)
+        others = tuple(s for s in cell.settle if s != cell.scenario)
+        cost = Settling(constrained, plant, structure, (cell.scenario, *others))
         result = refine(cost, np.array(starts), seed=_seed(plant, cell.label, cell.objective),
                         keep_upper=False)
         if not result.fun < constrained.base:  # no start reached a feasible, settled loop

@@ -43,6 +43,7 @@ from deadtime.campaign.spec import Campaign
 from deadtime.campaign.store import Store
 from deadtime.errors import DeadtimeError
 from deadtime.plant.model import Plant
+from deadtime.simulate.scenario import Scenario
 
 DEFAULT_MS = (1.4, 1.6, 2.0)
 DETUNABLE = tuple(k for k, rule in RULES.items() if rule.detune is not None)
@@ -223,9 +224,11 @@ def _grouped(records: Sequence[RunRecord]) -> dict[CellKey, list[RunRecord]]:
 
 
 def certification_cells(campaigns: Sequence[Campaign],
-                        records: Sequence[Sequence[RunRecord]]) -> list[Cell]:
+                        records: Sequence[Sequence[RunRecord]],
+                        settle: Sequence[Scenario] = ()) -> list[Cell]:
     """The Ms-constrained cells of a plant's campaigns, with their seeds' results, for
-    the local stage (``certify``); the free MSP is the paper's method as published."""
+    the local stage (``certify``; ``settle``: the other experiments the controllers
+    must settle in); the free MSP is the paper's method as published."""
     out = []
     for campaign, recs in zip(campaigns, records, strict=True):
         for (scenario, objective, label), group in _grouped(recs).items():
@@ -234,7 +237,7 @@ def certification_cells(campaigns: Sequence[Campaign],
             seeds = tuple(dict(r.gains) for r in group if r.done and math.isfinite(r.fun))
             out.append(Cell(label, campaign.structure(label), scenario,
                             next(e.value for e in campaign.scenarios if e.label == scenario),
-                            objective, campaign.objective(objective), seeds))
+                            objective, campaign.objective(objective), seeds, tuple(settle)))
     return out
 
 
@@ -368,7 +371,9 @@ def run_benchmark(batch_name: str, batch: Sequence[BatchPlant],
                 records.append(execution.records)
                 computed += execution.computed
                 from_store += execution.skipped
-            cells = certification_cells(per_plant, records)
+            both = case.experiments
+            cells = certification_cells(per_plant, records, () if both is None
+                                        else (both.load, both.setpoint))
             plants.append((records, _certify(case.plant.plant, cells, executor)))
         with tqdm(total=len(cases), desc="local stage", unit="plant", disable=not progress,
                   dynamic_ncols=True) as bar:
