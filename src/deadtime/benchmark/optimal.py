@@ -11,11 +11,12 @@ at its published setting, unconstrained) — docs/benchmark.md, "Optimal at equa
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 from deadtime.benchmark.batches import BatchPlant
-from deadtime.benchmark.methods import FILTER_PER_DELAY, fsp, search_bounds
+from deadtime.benchmark.methods import FILTER_PER_DELAY, search_bounds
 from deadtime.benchmark.models import Experiments, PlantModel
 from deadtime.campaign.spec import Campaign, campaign_from_mapping
 from deadtime.structures.filters import PredictionFilter, lead_lag
@@ -79,18 +80,18 @@ def _entry(label: str, key: str, options: dict[str, object], model: PlantModel
 
 
 def tuned_fsp_filter(model: PlantModel) -> PredictionFilter:
-    """The FSP's Fr for a tuned primary controller (docs/benchmark.md, "The FSP's
-    filter"). On an integrating model the rule's β = T0 + 2Tf + L is for its
-    proportional controller and leaves a load offset of K·T0 with one that integrates:
-    there β = L + 2Tf (Tf = L/2, the rule's), for which the load response
-    Pn·[1 − Fr·e^{−Ls}·T] (T the delay-free loop's complementary sensitivity,
-    1 − O(s²) at 0 with integral action) has no offset. On a stable model the rule's
-    Fr is kept (its slow pole cancelled for the rule's PI; docs/benchmark.md says
-    what that leaves for another)."""
+    """The FSP's Fr for a tuned primary controller, Tf = L/2 as the rule's
+    (docs/benchmark.md, "The FSP's filter"): the rule's β assumes the rule's own
+    controller (a PI cancelling the model's pole; a P on an integrating model); for
+    any controller with integral action that cancels nothing, the load response
+    Pn·[1 − Fr·e^{−Ls}·T] (T the delay-free loop's complementary sensitivity, 1 at
+    the model's pole and 1 − O(s²) at 0 on K/s) loses the slow pole −1/T with
+    β = T[1 − (1 − Tf/T)e^{−L/T}] and its offset on K/s with β = L + 2Tf."""
+    tf = model.delay / 2.0
     if model.kind == "integrating":
-        tf = model.delay / 2.0
         return lead_lag(model.delay + 2.0 * tf, tf, 2)
-    return fsp(model)[0].error_filter
+    t = model.tau
+    return lead_lag(t * (1.0 - (1.0 - tf / t) * math.exp(-model.delay / t)), tf, 1)
 
 
 def _safe(label: str) -> str:
