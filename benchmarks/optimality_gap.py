@@ -2,7 +2,8 @@
 
 For every plant × structure × Ms of a benchmark run (its ``results.json``), a much
 harder search on the same plant, model, experiment and Ms bound: DE and PSO with
-``--factor`` times the benchmark's global budget each (one run each), then the local
+``--factor`` times one seed's global budget each (one run each, population 50), then
+the local
 stage (``deadtime.tuning.local``) from their results and from ``--starts`` random
 controllers of the box that meet the bound. Prints, per entry, the benchmark's load
 IAE over the best found (1 = the benchmark found the best), and how many entries
@@ -82,7 +83,7 @@ def main() -> int:
     levels = tuple(float(v) for v in args.ms.split(","))
     data = json.loads(open(args.results).read())
     bench = data["settings"]["optimal"]
-    budget = bench["pop_size"] * bench["iterations"] * bench["seeds"] * args.factor
+    budget = bench["pop_size"] * bench["iterations"] * args.factor
     start = time.perf_counter()
     cases = prepare(load_batch(args.batch))
     structures = tuple(data["settings"]["structures"])

@@ -264,7 +264,8 @@ def optimal_entries(case: PlantCase, settings: BenchmarkSettings,
                 else f"{label} ({OBJECTIVES[scenario]})"
             kind = "published" if free else "optimal"
             local = None if free else next(refined)
-            if (best if free else local) is None:
+            found = local.gains if local is not None else best.gains if free and best else None
+            if found is None:
                 notes = {r.error or r.message for r in group}
                 if best is not None:  # seeds ended within the bound, but none settles
                     notes = {f"no controller with Ms <= {target:g} that settles within the "
@@ -274,7 +275,7 @@ def optimal_entries(case: PlantCase, settings: BenchmarkSettings,
                                  seed_costs=costs, note="; ".join(sorted(notes))))
                 continue
             structure = campaign.structure(label)
-            gains = dict(best.gains) if local is None else dict(local.gains)  # type: ignore[union-attr]
+            gains = dict(found)
             criteria = measure(case.plant.plant, structure, gains, case.experiments)
             certificate = None if local is None else local.certificate.to_dict() | {
                 "fun": local.fun, "starts": list(local.starts),
