@@ -137,11 +137,10 @@ class _Search:
         self.axes = np.vstack([np.eye(d), -np.eye(d)])
         self.nfev = 0
 
-    def run(self, y: FloatArray, f: FloatArray, steps: FloatArray
-            ) -> tuple[FloatArray, NDArray[np.int64]]:
+    def run(self, y: FloatArray, f: FloatArray, steps: FloatArray) -> FloatArray:
         """Search from every row of ``y`` (costs ``f``; both updated in place) until
         its final poll passes or ``MAX_POLLS``; each start's final-poll decrease (inf:
-        it never got there) and its polls. ``nfev`` counts this run's evaluations."""
+        it never got there). ``nfev`` counts this run's evaluations."""
         d, coords, k = self.d, self.coords, y.shape[0]
         self.nfev = 0
         steps = steps.astype(float).copy()
@@ -185,7 +184,7 @@ class _Search:
                     certifying[i] = steps[i] < LAST_STEP
                 if polls[i] >= MAX_POLLS and not certifying[i]:
                     done[i] = True
-        return decrease, polls
+        return decrease
 
 
 class Constrained(Protocol):
@@ -304,7 +303,7 @@ def refine(cost: TuningCost, starts: ArrayLike, *, seed: int = 0,
     y = coords.to_y(x0)
     f = np.asarray(cost(coords.to_x(y)), dtype=float)
     search = _Search(cost, coords, rng, d)
-    decrease, polls = search.run(y, f, np.full(k, FIRST_STEP))
+    decrease = search.run(y, f, np.full(k, FIRST_STEP))
     nfev = k + search.nfev
     best = int(np.argmin(f))
     constraint = _constraint(cost)
@@ -313,9 +312,8 @@ def refine(cost: TuningCost, starts: ArrayLike, *, seed: int = 0,
         nfev += polished[2]
         if polished[1] < f[best]:  # from there, a short search and the final poll again
             y[best], f[best] = polished[0], polished[1]
-            more, extra = search.run(y[best:best + 1], f[best:best + 1],
-                                     np.array([4.0 * LAST_STEP]))
-            decrease[best], polls[best] = more[0], polls[best] + extra[0]
+            decrease[best] = search.run(y[best:best + 1], f[best:best + 1],
+                                        np.array([4.0 * LAST_STEP]))[0]
             nfev += search.nfev
     best = int(np.argmin(f))
     x = coords.to_x(y[best : best + 1])
