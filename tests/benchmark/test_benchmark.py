@@ -20,6 +20,7 @@ from deadtime.benchmark.batches import load_batch
 from deadtime.benchmark.optimal import OptimalSettings
 from deadtime.benchmark.run import BenchmarkResult, BenchmarkSettings, run_benchmark
 from deadtime.report.benchmark import write_benchmark_report
+from deadtime.tuning.local import FAR
 from tests.stored import stored_runs
 
 from .reference import reference_ms
@@ -126,8 +127,10 @@ def test_every_optimum_is_certified_and_no_box_bound_decides_it(serial) -> None:
         assert c["decrease"] <= 1e-4 and c["ms"] <= e.ms_target + 1e-9
         assert c["active"] == (e.ms_target - c["ms"] <= 1e-3)
         structure = _structure(result, e)
-        for name, (_, high) in zip(structure.free_names, structure.bounds, strict=True):
+        for name, (low, high) in zip(structure.free_names, structure.bounds, strict=True):
             assert e.gains[name] != pytest.approx(high, rel=1e-6), (e.plant, e.method, name)
+            # nor the local stage's own far cap
+            assert e.gains[name] < (1 - 1e-6) * FAR * (high - low), (e.plant, e.method, name)
 
 
 def test_a_structure_never_loses_to_one_it_contains(serial) -> None:

@@ -169,7 +169,9 @@ class Certification:
     "Certified optima"): of ``optimal`` controllers, ``certified`` passed the local
     stage's final poll, ``active`` of them with Ms on its bound (the others interior
     stationary points), ``beyond_box`` took a gain above the global search's box,
-    ``at_box_bound`` have one on it (the box deciding them: 0 expected), and
+    ``at_box_bound`` have one on it (the box deciding them: 0 expected), ``at_cap`` one
+    at the local stage's cap (``local.FAR`` × the box's width: the IAE still falling
+    as that gain grows with Ms within the bound — a supremum, not an optimum), and
     ``violations`` are the (plant, Ms, objective, structure, contained, ratio) where a
     structure costs more than one it contains."""
 
@@ -179,12 +181,14 @@ class Certification:
     beyond_box: int
     at_box_bound: int
     violations: tuple[tuple[str, float, str, str, str, float], ...]
+    at_cap: int = 0
 
     def describe(self) -> str:
         return (f"{self.certified} of {self.optimal} optimal controllers certified "
                 f"({self.active} with Ms on its bound, {self.certified - self.active} "
                 f"interior), {self.beyond_box} beyond the search box, {self.at_box_bound} on "
-                f"its bound, {len(self.violations)} nesting violations")
+                f"its bound, {self.at_cap} at the local stage's cap (the IAE still falling "
+                f"as a gain grows), {len(self.violations)} nesting violations")
 
 
 def certification(result: BenchmarkResult) -> Certification:
@@ -193,11 +197,12 @@ def certification(result: BenchmarkResult) -> Certification:
     from deadtime.benchmark.certify import violations
     from deadtime.benchmark.methods import search_bounds
     from deadtime.benchmark.optimal import STRUCTURES
+    from deadtime.tuning.local import FAR
 
     optimal = [e for e in result.entries if e.kind == "optimal" and e.certificate]
     certified = [e for e in optimal if e.certificate and e.certificate["certified"]]
     models = {c.plant.label: c.model for c in result.cases}
-    at_bound = 0
+    at_bound = at_cap = 0
     for e in optimal:
         model = models[e.plant]
         key, options = STRUCTURES[e.method.partition(" (")[0]]
@@ -206,6 +211,8 @@ def certification(result: BenchmarkResult) -> Certification:
         box = {n: b for n, b in search_bounds(model, key).items() if n not in fixed}
         if any(abs(e.gains[n] - hi) <= 1e-6 * hi for n, (_, hi) in box.items()):
             at_bound += 1
+        if any(e.gains[n] >= (1.0 - 1e-6) * FAR * (hi - lo) for n, (lo, hi) in box.items()):
+            at_cap += 1
     found = []
     for target in result.settings.ms_levels:
         groups: dict[tuple[str, str], dict[str, float]] = {}
@@ -221,7 +228,7 @@ def certification(result: BenchmarkResult) -> Certification:
         len(optimal), len(certified),
         sum(bool(e.certificate and e.certificate["active"]) for e in certified),
         sum(bool(e.certificate and e.certificate["beyond_box"]) for e in optimal),
-        at_bound, tuple(found))
+        at_bound, tuple(found), at_cap)
 
 
 __all__ = ["PAPER", "PUBLISHED_MSP", "Certification", "ClaimCheck", "Comparison",
