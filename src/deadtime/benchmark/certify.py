@@ -188,16 +188,16 @@ def certify_cells(plant: Plant, cells: Sequence[Cell]) -> list[Certified | None]
     """Each cell's certified optimum (None: no start, or none that the local stage
     brought within the Ms bound and settling, so no controller), in the order
     given, the cells sharing an objective refined in nesting order (module docstring)."""
-    by_label = {(c.label, c.scenario_label, c.objective_label): c for c in cells}
     done: dict[tuple[str, str, str], Certified] = {}
-    for cell in sorted(cells, key=lambda c: _order([x.label for x in cells]).index(c.label)):
+    order = _order([c.label for c in cells])
+    for cell in sorted(cells, key=lambda c: order.index(c.label)):
         structure = cell.structure
         names = structure.free_names
         starts = [np.array([g[n] for n in names]) for g in cell.seeds]
         what = [f"seed {k + 1}" for k in range(len(starts))]
         inner = CONTAINS.get(cell.label)
         key = (inner, cell.scenario_label, cell.objective_label) if inner else None
-        if key in done and key in by_label:
+        if key in done:
             starts.append(embedded(dict(done[key].gains), names))
             what.append(f"{inner}'s optimum")
         if not starts:
