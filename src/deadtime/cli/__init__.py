@@ -14,7 +14,7 @@ from collections.abc import Sequence
 from typing import Any, TextIO
 
 from deadtime import __version__
-from deadtime.cli import app, benchmark, loop, studies, workflow
+from deadtime.cli import app, benchmark, design, loop, studies, workflow
 from deadtime.cli.options import Parser, UsageError
 from deadtime.errors import DeadtimeError, WorkerDied
 
@@ -30,6 +30,7 @@ def build_parser() -> argparse.ArgumentParser:
     loop.register(sub)
     studies.register(sub)
     benchmark.register(sub)
+    design.register(sub)
     workflow.register(sub)
     app.register(sub)
     return parser

@@ -91,6 +91,8 @@ class Identification:
         n_fit: samples fitted.
         alternatives: with ``auto``, every model's (name, criterion, fit %), and
             ``reason`` says why this one.
+        covariance: the parameters' covariance (σ²·(JᵀJ)⁺, rows and columns in the
+            order of ``parameters``), from which ``stderr`` comes.
     """
 
     model: ProcessModel
@@ -108,6 +110,7 @@ class Identification:
     n_fit: int
     alternatives: tuple[tuple[str, float, float], ...] = field(default=())
     reason: str = ""
+    covariance: FloatArray | None = field(default=None, compare=False, repr=False)
 
     @property
     def plant(self) -> Plant:
@@ -516,7 +519,7 @@ def _statistics(problem: _Problem, z: FloatArray, theta: float, beta: FloatArray
         nrmse=_norm(residuals) / (math.sqrt(n_fit) * span),
         whiteness=_whiteness(residuals),
         criterion=_criterion(criterion_part, point.size, span),
-        record=record, u0=problem.u0, y_model=y_model, n_fit=n_fit,
+        record=record, u0=problem.u0, y_model=y_model, n_fit=n_fit, covariance=cov,
     )
 
 

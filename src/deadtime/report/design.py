@@ -1,0 +1,271 @@
+"""Outputs of ``deadtime design``: design.json, candidates.csv, the recommended
+controller as code, figures and a self-contained report.html (docs/design.md).
+Everything here formats what ``deadtime.design`` computed; nothing is re-run."""
+
+from __future__ import annotations
+
+import html
+import math
+import shlex
+from pathlib import Path
+from typing import Any
+
+from matplotlib.figure import Figure
+
+from deadtime import __version__
+from deadtime.codegen.export import check_law, law_of, render
+from deadtime.cost.loop import Loop
+from deadtime.design.choice import MS_SLACK, SIMPLER_WITHIN, Candidate
+from deadtime.design.run import DesignResult, price_points
+from deadtime.design.spread import Band
+from deadtime.files import write_csv, write_json
+from deadtime.report.figures import save
+from deadtime.report.html import embed_png, page, table
+from deadtime.report.identify import identification_figure
+from deadtime.tuning.record import TunedController
+
+CONTROLLER = "controller"  # the exported files' name
+
+
+def _row(c: Candidate, rank: int, theta: float) -> dict[str, Any]:
+    s, t = c.spread, c.tuned
+    cov = c.coverage(theta)
+    crit = t.criteria
+    return {"rank": rank, "structure": c.label,
+            "qualifies": c.qualifies,
+            "nominal": s.nominal if s else math.nan, "worst case": s.worst if s else math.nan,
+            "Ms nominal": s.ms_nominal if s else math.nan,
+            "Ms worst": s.ms_worst if s else math.nan,
+            "delay lo [s]": t.interval[0] if t.interval else math.nan,
+            "delay hi [s]": t.interval[1] if t.interval else math.nan,
+            "delay lo %": cov[0] if cov else math.nan, "delay hi %": cov[1] if cov else math.nan,
+            "|C(j∞)|": crit.hf_gain if crit else math.nan,
+            "gains": ", ".join(f"{k} = {v:.5g}" for k, v in t.gains.items()),
+            "why not": "; ".join(c.reasons)}
+
+
+def responses_figure(result: DesignResult) -> Figure:
+    """Load and set-point responses of the candidates drawn: the nominal model (line)
+    and the envelope over the draws (band)."""
+    fig = Figure(figsize=(10.0, 6.5))
+    axes = fig.subplots(2, 2, sharex="col")
+    for col, (key, title) in enumerate((("load", "unit load step at the plant input"),
+                                        ("setpoint", "unit set-point step"))):
+        ax_y, ax_u = axes[0][col], axes[1][col]
+        for i, (label, both) in enumerate(result.responses.items()):
+            b: Band = both[key]
+            color = f"C{i}"
+            ax_y.fill_between(b.t, b.y_low, b.y_high, color=color, alpha=0.18, lw=0)
+            ax_y.plot(b.t, b.y, color=color, lw=1.3, label=label)
+            ax_u.fill_between(b.t, b.u_low, b.u_high, color=color, alpha=0.18, lw=0)
+            ax_u.plot(b.t, b.u, color=color, lw=1.1)
+        if key == "setpoint":
+            first = next(iter(result.responses.values()))[key]
+            ax_y.plot(first.t, first.reference, "k--", lw=0.8, label="r")
+        ax_y.set_title(title, fontsize=10)
+        ax_u.set_xlabel("t [s]")
+        for ax in (ax_y, ax_u):
+            ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel("y")
+    axes[1][0].set_ylabel("u")
+    axes[0][0].legend(fontsize=8, loc="best")
+    fig.suptitle(f"On the model (lines) and across the uncertainty ({result.region.describe()}"
+                 ": bands)", fontsize=10)
+    return fig
+
+
+def price_figure(result: DesignResult) -> Figure:
+    """Every structure's nominal score against the delay range it is stable over (the
+    largest ± % of θ its interval covers), one point per Ms target: the price of
+    robustness for this plant. The declared range's need is the dashed line."""
+    fig = Figure(figsize=(8.0, 5.0))
+    ax = fig.subplots()
+    for i, (label, points) in enumerate(sorted(price_points(result).items())):
+        points = sorted(points)
+        xs = [p[1] for p in points]
+        ys = [p[2] for p in points]
+        ax.plot(xs, ys, "o-", color=f"C{i % 10}", lw=1.2, ms=4, label=label)
+        for ms, x, y in points:
+            ax.annotate(f"{ms:g}", (x, y), fontsize=6, color="0.35",
+                        textcoords="offset points", xytext=(3, 3))
+    theta = result.theta
+    if theta > 0.0:
+        lo, hi = result.delay_range
+        need = max(100.0 * (1.0 - lo / theta), 100.0 * (hi / theta - 1.0))
+        ax.axvline(need, color="k", ls="--", lw=0.8, label="the delay range's need")
+    ax.set_xlabel("delay variation covered, ± % of θ (the smaller side of the interval)")
+    ax.set_ylabel(f"{result.what} on the model")
+    ax.set_yscale("log")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8, loc="best")
+    ax.set_title("The price of robustness: each structure tuned at every Ms target "
+                 "(annotated)", fontsize=10)
+    return fig
+
+
+def _tuned_controller(result: DesignResult, c: Candidate) -> TunedController:
+    """The pick as a tuned-controller record, its delay range the design's (so the
+    export checks the exported law still covers it)."""
+    from deadtime.cost.delay_range import DelayRobustness
+    from deadtime.cost.objective import Objective
+
+    t = c.tuned
+    assert t.structure is not None
+    lo, hi = result.delay_range
+    objective = Objective({"iae": 1.0}, DelayRobustness(lo, hi, relative=False))
+    loop = Loop(result.case.plant, t.structure, t.gains, result.case.experiments.load,
+                objective)
+    fun = t.criteria.load_iae if t.criteria is not None else math.nan
+    return TunedController(loop, fun, result.settings.optimal.optimizer)
+
+
+def controller_content(tuned: TunedController) -> dict[str, Any]:
+    """The pick as ``deadtime export`` reads a result.json (``tuning.record``)."""
+    from deadtime.campaign.keys import scenario_content
+
+    s = tuned.structure
+    span = tuned.loop.objective.robustness
+    assert span is not None
+    theta = tuned.plant.delay
+    return {
+        "plant": str(tuned.plant), "structure": s.key, "fixed": dict(s.fixed),
+        "derivative": s.derivative, "filter_n": s.filter_n,
+        "model": str(s.model) if s.uses_predictor and s.model is not None else None,
+        **({} if s.error_filter.is_identity else {"fr": {
+            "num": list(s.error_filter.num), "den": list(s.error_filter.den)}}),
+        "optimizer": {"name": tuned.optimizer}, "scenario": scenario_content(tuned.scenario),
+        "weights": {"iae": 1.0, "iau": 0.0},
+        "delay_range": {"range": span.describe(), "seconds": list(span.bounds(theta)),
+                        "grid": list(span.delays(theta)), "profiles": [],
+                        "aggregate": span.aggregate},
+        "gains": tuned.gains, "F": tuned.fun,
+    }
+
+
+def _commands(result: DesignResult, c: Candidate | None) -> list[str]:
+    s = result.settings
+    design = ["deadtime design", shlex.quote(result.source) if result.fit is not None
+              else f"--plant {shlex.quote(result.source)}", f"--ms {s.ms:g}",
+              f"--delay-range {result.delay_range[0]:.6g}:{result.delay_range[1]:.6g}",
+              f"--objective {s.objective}", f"--draws {s.draws}", f"--seed {s.seed}",
+              "--out DIR"]
+    out = []
+    if result.fit is not None:
+        out.append(f"deadtime identify {shlex.quote(result.source)} --model "
+                   f"{result.fit.model.name} --out identified")
+    out.append(" ".join(design))
+    if c is not None and c.tuned.structure is not None:
+        out.append("deadtime export DIR/controller.json --format c --out controller   "
+                   "(or --format python)")
+    return out
+
+
+def _export(result: DesignResult, out: Path) -> dict[str, Any]:
+    """The pick as Python and C code, checked as ``deadtime export`` checks it."""
+    c = result.pick
+    if c is None:
+        return {"exported": False, "why": "no candidate meets the rule"}
+    tuned = _tuned_controller(result, c)
+    write_json(out / "controller.json", controller_content(tuned))
+    dt = tuned.scenario.dt
+    check = check_law(tuned, dt)
+    if not check.ok:
+        return {"exported": False, "why": "; ".join(check.reasons), "check": check.to_dict()}
+    law = law_of(tuned, dt)
+    files: dict[str, str] = {}
+    for fmt in ("python", "c"):
+        files |= render(law, fmt, CONTROLLER)
+    from deadtime.files import write_text_atomic
+
+    for name, text in files.items():
+        write_text_atomic(out / name, text)
+    return {"exported": True, "files": ["controller.json", *files], "dt": dt,
+            "check": check.to_dict(), "law": law.to_dict()}
+
+
+def design_data(result: DesignResult, exported: dict[str, Any]) -> dict[str, Any]:
+    s = result.settings
+    theta = result.theta
+    return {
+        "version": __version__, "source": result.source,
+        "identification": result.fit.to_dict() if result.fit is not None else None,
+        "model": str(result.case.plant), "predictor_model": result.case.model.expression,
+        "settings": {"ms": s.ms, "objective": s.objective, "structures": list(s.structures),
+                     "draws": s.draws, "seed": s.seed, "price_ms": list(s.price_ms)},
+        "delay_range": list(result.delay_range), "delay_range_source": result.range_source,
+        "rule": {"ms_slack": MS_SLACK, "simpler_within": SIMPLER_WITHIN,
+                 "text": RULE_TEXT},
+        "region": {"draws": len(result.region.draws), "requested": result.region.requested,
+                   "seed": result.region.seed, "parameters": list(result.region.parameters)},
+        "candidates": [{**_row(c, i + 1, theta), "gains": c.tuned.gains,
+                        "ms_target": c.tuned.ms_target,
+                        "structure_key": c.tuned.structure.key if c.tuned.structure else None,
+                        "certificate": c.tuned.certificate,
+                        "criteria": c.tuned.criteria.to_dict() if c.tuned.criteria else None}
+                       for i, c in enumerate(result.order)],
+        "recommended": result.pick.label if result.pick is not None else None,
+        "explanation": result.words, "export": exported,
+        "price": {k: [{"ms": a, "coverage_pct": b, "score": c} for a, b, c in v]
+                  for k, v in price_points(result).items()},
+        "commands": _commands(result, result.pick), "info": result.info,
+    }
+
+
+RULE_TEXT = (f"A candidate qualifies when its loop works (stable, internally stable, "
+             f"settling) on the nominal model and on every draw of the confidence region, "
+             f"its worst-case Ms is at most the target + {MS_SLACK:g}, and its exact "
+             f"delay-stability interval covers the delay range. Qualifying candidates are "
+             f"ranked by their worst-case score; the recommendation is the simplest (no "
+             f"predictor before a predictor, then fewer tuned gains) within "
+             f"{100 * SIMPLER_WITHIN:g} % of the best.")
+
+
+def write_design_report(result: DesignResult, out: Path) -> Path:
+    """Every output of ``design`` under ``out``; returns report.html."""
+    out.mkdir(parents=True, exist_ok=True)
+    exported = _export(result, out)
+    data = design_data(result, exported)
+    write_json(out / "design.json", data)
+    theta = result.theta
+    rows = [_row(c, i + 1, theta) for i, c in enumerate(result.order)]
+    write_csv(out / "candidates.csv", rows)
+    figures = []
+    if result.fit is not None:
+        figures.append(("the data and the fit", save(identification_figure(result.fit), out,
+                                                     "identification")[0]))
+    if result.responses:
+        figures.append(("responses", save(responses_figure(result), out, "responses")[0]))
+    if price_points(result):
+        figures.append(("price of robustness", save(price_figure(result), out, "price")[0]))
+    pick = result.pick
+    lead = "<div class='note'>" + "".join(f"<p>{html.escape(w)}</p>" for w in result.words)
+    lead += "</div>"
+    lo, hi = result.delay_range
+    sections = [
+        ("Recommendation", f"<p><b>{html.escape(pick.label) if pick else 'none'}</b> for "
+         f"{html.escape(str(result.case.plant))} at Ms ≤ {result.settings.ms:g}, stable for "
+         f"delays in [{lo:.4g}, {hi:.4g}] s ({html.escape(result.range_source)}); "
+         f"uncertainty: {html.escape(result.region.describe())}.</p>"
+         f"<p>{html.escape(RULE_TEXT)}</p>"),
+        ("Candidates", f"<p>Scores: {html.escape(result.what)} in the benchmark's experiments "
+         "scaled to the model; worst case over the nominal model and every draw.</p>"
+         + table(rows, text_columns=("structure", "gains", "why not"))),
+    ]
+    for caption, path in figures:
+        sections.append((caption.capitalize(), f"<figure>{embed_png(path)}</figure>"))
+    code = ("<p>Exported: " + ", ".join(html.escape(f) for f in exported.get("files", []))
+            + f" (dt = {exported.get('dt', math.nan):g} s; "
+            + html.escape(str(exported.get("check", {}).get("delay_interval", ""))) + ")</p>"
+            if exported.get("exported") else
+            f"<p>Not exported: {html.escape(str(exported.get('why')))}</p>")
+    sections.append(("The controller and how to reproduce it", code + "<pre>"
+                     + html.escape("\n".join(data["commands"])) + "</pre>"))
+    text = page(f"deadtime design: {result.source}", sections, lead=lead)
+    path = out / "report.html"
+    from deadtime.files import write_text_atomic
+
+    write_text_atomic(path, text)
+    return path
+
+
+__all__ = ["design_data", "price_figure", "responses_figure", "write_design_report"]
