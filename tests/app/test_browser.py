@@ -232,3 +232,37 @@ def test_the_token_leaves_the_address_bar_and_a_tab_over_the_limit_is_told_why(
         assert console.errors == [] and extra_console.errors == []
         extra.close()
         page.close()
+
+
+@pytest.mark.slow
+def test_design_from_this_data_recommends_what_deadtime_design_does(
+        browser: Any, url: str, tmp_path: Path) -> None:
+    from deadtime.design import DesignSettings, design_fit
+    from deadtime.identify import identify_record, load_csv
+    from tests.test_data_to_controller import _bump_test
+
+    csv = tmp_path / "bump.csv"
+    _bump_test(csv)
+    page, console = open_page(browser, url)
+    page.click("summary:has-text('identify from a CSV record')")
+    page.set_input_files("#csv", str(csv))
+    page.click("#design")
+    fit = identify_record(load_csv(csv), "auto")
+    expected = design_fit(fit, DesignSettings(price_ms=()))  # as the command computes it
+    assert expected.pick is not None
+    page.wait_for_selector("#design-pick", timeout=600_000)
+    assert page.text_content("#design-pick") == f"recommended: {expected.pick.label}"
+    assert page.input_value("#plant") == fit.expression
+    rows = page.eval_on_selector_all("#design-table tr", "rs => rs.length")
+    assert rows == 1 + len(expected.order)
+    with page.expect_download() as info:
+        page.click("#design-result a[download='design-controller.json']")
+    path = tmp_path / "controller.json"
+    info.value.save_as(str(path))
+    assert json.loads(path.read_text())["gains"] == expected.pick.tuned.gains
+    settle(page)  # the pick is loaded into the page, as designed
+    assert page.input_value("#structure") == expected.pick.tuned.structure.key
+    assert _gains(page) == pytest.approx(expected.pick.tuned.gains, rel=1e-12)
+    page.screenshot(path=str(SHOTS / "design.png"), full_page=True)
+    assert console.errors == []
+    page.close()

@@ -7,13 +7,14 @@ import json
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 pytest.importorskip("fastapi")
 
 from deadtime.app.loop import FieldError, evaluate, page_loop, starting_gains
 from deadtime.cli import main
-from deadtime.plant import get_plant
+from deadtime.plant import Plant, get_plant
 from deadtime.structures import STRUCTURE_NAMES
 from tests.app.client import client as app_client
 
@@ -270,3 +271,28 @@ def test_a_bad_delay_range_is_named(text: str, fragment: str) -> None:
     with pytest.raises(FieldError) as caught:
         page_loop(_page(delay_range=text))
     assert caught.value.field == "delay_range" and fragment in str(caught.value)
+
+
+def test_a_design_request_is_checked_and_a_rejected_fit_says_why() -> None:
+    from tests.identify.records import exact_output
+
+    true = Plant((1.5,), (6.0, 5.5, 1.0), 3.43)
+    t = np.arange(1500) * 0.1
+    u = (t >= 2.0).astype(float)
+    y = exact_output(true, t, u)  # noise-free second order: an FOPDT leaves structure
+    text = "t,u,y\n" + "\n".join(f"{a!r},{b!r},{c!r}" for a, b, c in
+                                 zip(t.tolist(), u.tolist(), y.tolist(), strict=True))
+    client = app_client()
+    with client.websocket_connect("/ws") as ws:
+        _receive(ws, "hello")
+        ws.send_json({"type": "design", "csv": text, "model": "fopdt", "ms": "0.9"})
+        bad = _receive(ws, "tune_error")
+        assert bad["field"] == "design_ms" and "> 1" in bad["message"]
+        ws.send_json({"type": "design", "csv": "", "model": "fopdt"})
+        assert _receive(ws, "tune_error")["field"] == "csv"
+        ws.send_json({"type": "design", "csv": text, "model": "fopdt", "ms": 1.6})
+        assert _receive(ws, "designing")["type"] == "designing"
+        refused = _receive(ws, "tune_error")
+        assert refused["field"] == "csv"
+        assert "no design from this fopdt model" in refused["message"]
+        assert "residuals are not white" in refused["message"]

@@ -1,4 +1,4 @@
-"""A tuning run of one page, in its own process.
+"""A tuning run (or a design from a record) of one page, in its own process.
 
 The kernel holds the GIL, so a tuning run in a thread would stall every other
 tab's redraws; a process does not, and it can be stopped whatever it is doing.
@@ -45,6 +45,100 @@ class TuneRequest:
     pop_size: int = 25
     seed: int = 0
     delay_range: str = ""
+
+
+@dataclass(frozen=True)
+class DesignRequest:
+    """``deadtime design`` on a CSV record's text: the model family, whether the record
+    starts in a transient, the Ms target."""
+
+    csv: str
+    model: str = "auto"
+    initial: str = "steady"
+    ms: float = 1.6
+
+
+def check_design_request(data: Mapping[str, object]) -> DesignRequest:
+    """The page's design fields, checked (``FieldError`` names a bad one)."""
+    from deadtime.app.loop import FieldError
+    from deadtime.identify import MODEL_NAMES
+
+    model = str(data.get("model") or "auto")
+    if model not in MODEL_NAMES:
+        raise FieldError("csv", f"unknown model {model!r}; choose one of "
+                                f"{', '.join(MODEL_NAMES)}")
+    initial = str(data.get("initial") or "steady")
+    if initial not in ("steady", "estimate"):
+        raise FieldError("csv", f"initial must be steady or estimate, got {initial!r}")
+    raw = data.get("ms", 1.6)
+    try:
+        ms = float(raw) if isinstance(raw, int | float | str) and not isinstance(raw, bool) \
+            else math.nan
+    except ValueError:
+        ms = math.nan
+    if not (math.isfinite(ms) and ms > 1.0):
+        raise FieldError("design_ms", f"the Ms target must be a number > 1, got {raw!r}")
+    csv = data.get("csv")
+    if not isinstance(csv, str) or not csv.strip():
+        raise FieldError("csv", "choose a CSV file first")
+    return DesignRequest(csv, model, initial, ms)
+
+
+def run_design(request: DesignRequest) -> Message:
+    """``deadtime design`` on the record, as the command runs it (in this process; the
+    price-of-robustness figure's other Ms targets left out, which moves nothing at
+    the target): what the page shows, the report and the pick's controller.json."""
+    import json
+    import tempfile
+    from pathlib import Path
+
+    from deadtime.app.loop import FieldError
+    from deadtime.design import DesignSettings, design_fit
+    from deadtime.errors import DeadtimeError
+    from deadtime.identify import identify_record, load_csv
+    from deadtime.report.design import write_design_report
+
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "record.csv"
+        path.write_text(request.csv, encoding="utf-8")
+        try:
+            fit = identify_record(load_csv(path), request.model, initial=request.initial)
+            result = design_fit(fit, DesignSettings(ms=request.ms, price_ms=()),
+                                source="the record")
+        except DeadtimeError as exc:
+            raise FieldError("csv", str(exc).replace(str(path), "the file")) from None
+        out = Path(folder) / "design"
+        page = write_design_report(result, out)
+        report = page.read_text(encoding="utf-8")
+        controller = out / "controller.json"
+        content = json.loads(controller.read_text()) if controller.exists() else None
+    lo, hi = result.delay_range
+    rows = [{"structure": c.label, "qualifies": c.qualifies,
+             "worst": c.spread.worst if c.spread else None,
+             "ms_worst": c.spread.ms_worst if c.spread else None,
+             "interval": list(c.tuned.interval) if c.tuned.interval else None,
+             "why_not": "; ".join(c.reasons)} for c in result.order]
+    return {"design": True, "plant": fit.expression, "delay_range": f"{lo:.4g}:{hi:.4g}",
+            "summary": fit.summary(), "words": result.words,
+            "pick": result.pick.label if result.pick is not None else None, "rows": rows,
+            "use": None if content is None else _page_fields(content),
+            "report": report, "controller": content}
+
+
+def _page_fields(controller: Mapping[str, object]) -> Message:
+    """The pick (controller.json's content) as the page's controller fields."""
+
+    def poly(p: object) -> str:
+        assert isinstance(p, list)
+        n = len(p) - 1
+        return "(" + " + ".join(f"{c!r}*s^{n - k}" if n > k else f"{c!r}"
+                                for k, c in enumerate(p)) + ")"
+
+    fr = controller.get("fr")
+    return {"structure": controller["structure"], "derivative": controller["derivative"],
+            "filter_n": controller["filter_n"], "model": controller.get("model") or "",
+            "fr": "" if not isinstance(fr, Mapping) else f"{poly(fr['num'])}/{poly(fr['den'])}",
+            "gains": controller["gains"]}
 
 
 def check_request(data: Mapping[str, object],
@@ -117,13 +211,17 @@ def run_tuning(request: TuneRequest, progress: Callable[[Message], object] | Non
             "message": result.optimization.message}
 
 
-def _worker(request: TuneRequest, out: Queue[tuple[str, Message]], cancel: Event) -> None:
+def _worker(request: TuneRequest | DesignRequest, out: Queue[tuple[str, Message]],
+            cancel: Event) -> None:
     from deadtime.app.loop import FieldError
     from deadtime.errors import DeadtimeError
 
     try:
-        done = run_tuning(request, progress=lambda p: out.put(("progress", p)),
-                          stop=cancel.is_set)
+        if isinstance(request, DesignRequest):
+            done = run_design(request)
+        else:
+            done = run_tuning(request, progress=lambda p: out.put(("progress", p)),
+                              stop=cancel.is_set)
         out.put(("cancelled", {}) if cancel.is_set() else ("done", done))
     except FieldError as exc:
         out.put(("error", {"field": exc.field, "message": str(exc)}))
@@ -133,8 +231,8 @@ def _worker(request: TuneRequest, out: Queue[tuple[str, Message]], cancel: Event
         out.put(("error", {"field": "tuning", "message": f"internal error: {exc!r}"}))
 
 
-def _standby(inbox: Queue[TuneRequest | None], out: Queue[tuple[str, Message]],
-             cancel: Event) -> None:
+def _standby(inbox: Queue[TuneRequest | DesignRequest | None],
+             out: Queue[tuple[str, Message]], cancel: Event) -> None:
     """Import and warm up, then wait for the one request this process will run."""
     from deadtime.app.loop import evaluate, page_loop, starting_gains
     from deadtime.plant import get_plant
@@ -188,10 +286,11 @@ class Standby:
 
 
 class TuningJob:
-    """One tuning run in its own process (a ``Standby`` when given one); ``poll``
-    drains its messages."""
+    """One tuning run (or design) in its own process (a ``Standby`` when given one);
+    ``poll`` drains its messages."""
 
-    def __init__(self, request: TuneRequest, standby: Standby | None = None) -> None:
+    def __init__(self, request: TuneRequest | DesignRequest,
+                 standby: Standby | None = None) -> None:
         if standby is None or not standby.process.is_alive():
             standby = Standby()
         # Hold the whole standby: its queues' semaphores are named, and a child still
@@ -282,7 +381,7 @@ class Workers:
                 self._warm = Standby()
             self._warm_since = time.monotonic()
 
-    def start(self, request: TuneRequest) -> TuningJob | None:
+    def start(self, request: TuneRequest | DesignRequest) -> TuningJob | None:
         """Run ``request`` in the warm process (or a new one); None when ``limit``
         tunings are running already."""
         with self._lock:

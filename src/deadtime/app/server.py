@@ -123,6 +123,15 @@ def _download(session: Session, name: str) -> tuple[bytes, str]:
         if session.tuned is None:
             raise DeadtimeError("nothing tuned yet in this page: run a tuning first")
         return (json_text(session.tuned, indent=1) + "\n").encode(), "application/json"
+    if name in ("design.html", "design-controller.json"):
+        design = session.design
+        if design is None:
+            raise DeadtimeError("nothing designed yet in this page: run a design first")
+        if name == "design.html":
+            return str(design["report"]).encode(), "text/html"
+        if design.get("controller") is None:
+            raise DeadtimeError("the design recommended no controller")
+        return (json_text(design["controller"], indent=1) + "\n").encode(), "application/json"
     if name == "response.csv":
         return loop.evaluate().response.to_csv(0).encode(), "text/csv"
     if name == "response.png":

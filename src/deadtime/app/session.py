@@ -9,8 +9,11 @@ Messages from the page:
   tuning run in a process of the server's (``jobs.Workers``); ``progress``, then
   ``tuned`` or ``tune_error`` or ``cancelled``;
 * ``cancel``: stop the run; ``identify`` {csv, model, initial}: fit a model to a
-  record, answered by ``identified`` or ``invalid``; ``start`` {page}: starting
-  gains for a new plant or structure.
+  record, answered by ``identified`` or ``invalid``; ``design`` {csv, model,
+  initial, ms}: ``deadtime design`` on a record in a process of the server's,
+  ``designing`` then ``designed`` (the words, the ranked candidates; the report and
+  the pick's controller.json as downloads) or ``tune_error``; ``start`` {page}:
+  starting gains for a new plant or structure.
 
 The server says ``hello`` first (the session's id, the structures, optimizers and
 limits), or ``refused`` when it has its limit of tabs open. Closing the tab closes
@@ -31,7 +34,14 @@ from pathlib import Path
 from fastapi import WebSocket, WebSocketDisconnect
 
 from deadtime.app.guard import LOG, Access
-from deadtime.app.jobs import TuningJob, Workers, check_request
+from deadtime.app.jobs import (
+    DesignRequest,
+    TuneRequest,
+    TuningJob,
+    Workers,
+    check_design_request,
+    check_request,
+)
 from deadtime.app.limits import Limits
 from deadtime.app.loop import FieldError, evaluate, page_loop, starting_gains, structure_info
 from deadtime.cost.loop import Loop
@@ -49,6 +59,7 @@ class Session:
         self.loop: Loop | None = None
         self.page: object = None
         self.tuned: Message | None = None
+        self.design: Message | None = None
         self.job: TuningJob | None = None
 
 
@@ -168,7 +179,7 @@ class Connection:
     async def _dispatch(self, kind: str, message: Message) -> None:
         handlers: dict[str, Callable[[Message], Awaitable[None]]] = {
             "evaluate": self._evaluate, "tune": self._tune, "cancel": self._cancel,
-            "identify": self._identify, "start": self._start}
+            "identify": self._identify, "design": self._design, "start": self._start}
         handler = handlers.get(kind)
         if handler is None:
             await self.send({"type": "invalid", "field": "page",
@@ -205,13 +216,28 @@ class Connection:
         return data
 
     async def _tune(self, message: Message) -> None:
+        await self._run(message, design=False)
+
+    async def _design(self, message: Message) -> None:
+        await self._run(message, design=True)
+
+    async def _run(self, message: Message, *, design: bool) -> None:
         session, state = self.session, self.state
         if session.job is not None and not session.job.finished:
             await self.send({"type": "tune_error", "field": "tuning",
-                             "message": "a tuning run is already going; cancel it first"})
+                             "message": "a tuning run or design is already going; cancel "
+                                        "it first"})
             return
         try:
-            request = check_request(message, state.limits.max_evaluations)
+            if design:
+                csv = message.get("csv")
+                if isinstance(csv, str) and len(csv) > state.limits.upload_bytes:
+                    raise FieldError("csv", f"the record is {len(csv) / 1e6:.1f} MB; this "
+                                     f"app designs from records up to "
+                                     f"{state.limits.max_upload_mb:g} MB (deadtime design)")
+                request: TuneRequest | DesignRequest = check_design_request(message)
+            else:
+                request = check_request(message, state.limits.max_evaluations)
         except DeadtimeError as exc:
             await self.send({**invalid(exc), "type": "tune_error"})
             return
@@ -224,7 +250,10 @@ class Connection:
                              "finished"})
             return
         session.job = job
-        await self.send({"type": "tuning", "total": request.iterations})
+        if isinstance(request, TuneRequest):
+            await self.send({"type": "tuning", "total": request.iterations})
+        else:
+            await self.send({"type": "designing"})
 
     async def _watch_job(self) -> None:
         while True:
@@ -235,6 +264,11 @@ class Connection:
             for kind, data in job.poll():
                 if kind == "progress":
                     await self.send({"type": "progress", **data})
+                elif kind == "done" and data.get("design"):
+                    self.session.design = data
+                    await self.send({"type": "designed", **{k: v for k, v in data.items()
+                                                            if k not in ("report",
+                                                                         "controller")}})
                 elif kind == "done":
                     result = data["result"]
                     self.session.tuned = result if isinstance(result, dict) else None

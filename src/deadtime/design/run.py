@@ -98,6 +98,11 @@ class DesignResult:
     info: dict[str, Any] = field(default_factory=dict)
 
     @property
+    def model_text(self) -> str:
+        """The model as the user reads it (the fit's own parametrization)."""
+        return self.fit.expression if self.fit is not None else self.source
+
+    @property
     def theta(self) -> float:
         return self.case.plant.delay
 

@@ -189,7 +189,7 @@ def design_data(result: DesignResult, exported: dict[str, Any]) -> dict[str, Any
     return {
         "version": __version__, "source": result.source,
         "identification": result.fit.to_dict() if result.fit is not None else None,
-        "model": str(result.case.plant), "predictor_model": result.case.model.expression,
+        "model": result.model_text, "predictor_model": result.case.model.expression,
         "settings": {"ms": s.ms, "objective": s.objective, "structures": list(s.structures),
                      "draws": s.draws, "seed": s.seed, "price_ms": list(s.price_ms)},
         "delay_range": list(result.delay_range), "delay_range_source": result.range_source,
@@ -243,7 +243,7 @@ def write_design_report(result: DesignResult, out: Path) -> Path:
     lo, hi = result.delay_range
     sections = [
         ("Recommendation", f"<p><b>{html.escape(pick.label) if pick else 'none'}</b> for "
-         f"{html.escape(str(result.case.plant))} at Ms ≤ {result.settings.ms:g}, stable for "
+         f"{html.escape(result.model_text)} at Ms ≤ {result.settings.ms:g}, stable for "
          f"delays in [{lo:.4g}, {hi:.4g}] s ({html.escape(result.range_source)}); "
          f"uncertainty: {html.escape(result.region.describe())}.</p>"
          f"<p>{html.escape(RULE_TEXT)}</p>"),

@@ -250,6 +250,32 @@ function onMessage(event) {
       $("catalog").value = "";
       newStructureOrPlant();
       break;
+    case "designing":
+      $("design").disabled = true; $("tune").disabled = true; $("cancel").disabled = false;
+      $("design-status").textContent = "designing: every structure tuned at the Ms target " +
+        "and checked across the fit's uncertainty (about a minute)…";
+      $("design-result").textContent = "";
+      break;
+    case "designed":
+      designEnded("");
+      $("id-summary").textContent = msg.summary;
+      $("plant").value = msg.plant;
+      $("delay_range").value = msg.delay_range;
+      $("catalog").value = "";
+      showDesign(msg);
+      if (msg.use) {  // the recommended controller, as designed, into the page
+        $("structure").value = msg.use.structure;
+        $("derivative").value = msg.use.derivative;
+        $("filter_n").value = msg.use.filter_n;
+        $("model").value = msg.use.model;
+        $("model_delay").value = "";
+        $("fr").value = msg.use.fr;
+        buildGains(msg.use.structure, msg.use.gains);
+        changed();
+      } else {
+        newStructureOrPlant();
+      }
+      break;
     case "tuning":
       state.tuning = true;
       state.convergence = [];
@@ -276,15 +302,62 @@ function onMessage(event) {
       break;
     case "cancelled":
       tuningEnded("cancelled");
+      designEnded("");
       break;
     case "tune_error":
       tuningEnded("");
+      designEnded("");
       showError(msg.field === "page" ? "tuning" : msg.field, msg.message);
       if (msg.field !== "tuning") showError("tuning", msg.message);
       break;
     default:
       break;
   }
+}
+
+function designEnded(text) {
+  $("design").disabled = false; $("tune").disabled = false; $("cancel").disabled = true;
+  $("design-status").textContent = text;
+}
+
+function showDesign(msg) {
+  const box = $("design-result");
+  box.textContent = "";
+  const head = document.createElement("p");
+  head.id = "design-pick";
+  head.textContent = msg.pick ? `recommended: ${msg.pick}` : "no structure meets the rule";
+  box.appendChild(head);
+  for (const line of msg.words) {
+    const p = document.createElement("p");
+    p.textContent = line;
+    box.appendChild(p);
+  }
+  const table = document.createElement("table");
+  table.id = "design-table";
+  const header = table.insertRow();
+  for (const h of ["structure", "qualifies", "worst-case IAE", "worst-case Ms", "delays [s]", "why not"]) {
+    const th = document.createElement("th"); th.textContent = h; header.appendChild(th);
+  }
+  for (const r of msg.rows) {
+    const row = table.insertRow();
+    const interval = r.interval ? `${fmt(r.interval[0], 4)}–${fmt(r.interval[1], 4)}` : "";
+    for (const v of [r.structure, r.qualifies ? "yes" : "no",
+                     r.worst === null ? "" : fmt(r.worst, 4),
+                     r.ms_worst === null ? "" : fmt(r.ms_worst, 3), interval, r.why_not]) {
+      row.insertCell().textContent = v;
+    }
+  }
+  box.appendChild(table);
+  const links = document.createElement("div");
+  links.className = "downloads";
+  for (const name of msg.pick ? ["design.html", "design-controller.json"] : ["design.html"]) {
+    const a = document.createElement("a");
+    a.textContent = name;
+    a.href = `/download/${state.session}/${name}`;
+    a.download = name;
+    links.appendChild(a);
+  }
+  box.appendChild(links);
 }
 
 function tuningEnded(text) {
@@ -348,6 +421,18 @@ $("identify").addEventListener("click", async () => {
   }
   send({ type: "identify", csv: await file.text(), model: $("id-model").value,
          initial: $("id-transient").checked ? "estimate" : "steady" });
+});
+$("design").addEventListener("click", async () => {
+  const file = $("csv").files[0];
+  if (!file) { showError("csv", "choose a CSV file first"); return; }
+  const limit = state.limits.max_upload_bytes;
+  if (limit && file.size > limit) {
+    showError("csv", `the file is ${(file.size / 1e6).toFixed(1)} MB; this app designs from ` +
+              `records up to ${limit / 1e6} MB (deadtime design)`);
+    return;
+  }
+  send({ type: "design", csv: await file.text(), model: $("id-model").value,
+         initial: $("id-transient").checked ? "estimate" : "steady", ms: $("design_ms").value });
 });
 document.querySelectorAll(".downloads a").forEach((a) => {
   a.addEventListener("click", (event) => {
