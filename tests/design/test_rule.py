@@ -112,3 +112,17 @@ def test_a_negative_number_of_draws_is_refused(draws: int) -> None:
 
     with pytest.raises(DeadtimeError, match="--draws"):
         confidence_region(_noisy_fit(), draws, 0)
+
+
+def test_a_containing_structure_at_the_picks_loop_is_named_so_and_not_the_runner_up() -> None:
+    sp = _candidate("SP-PI-PD", ModifiedSmithPredictor(fixed={"Kc1": 0.0, "Kc2": 0.0}), 5.0,
+                    6.0, 1.62, (8.0, 12.0))
+    msp = _candidate("MSP-PI-PD", ModifiedSmithPredictor(), 5.0, 6.0 * (1 - 4e-6), 1.62,
+                     (8.0, 12.0))
+    pipd = _candidate("PI-PD", PIPD(), 6.5, 6.5, 1.62, (7.0, 14.0))
+    order = ranked([pipd, sp, msp])
+    pick = recommended(order)
+    assert pick is sp
+    words = explanation(order, pick, 10.0, 1.6, "load IAE")
+    assert words[1].startswith("MSP-PI-PD reduces to it here")
+    assert words[2].startswith("Runner-up: PI-PD")

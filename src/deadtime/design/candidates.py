@@ -6,12 +6,12 @@ certified optimum, nesting kept (``deadtime.benchmark.certify``)."""
 from __future__ import annotations
 
 from collections.abc import Sequence
-from concurrent.futures import Executor
+from concurrent.futures import Executor, Future
 from dataclasses import dataclass
 
 from deadtime.analysis.delay_stability import stability_interval
 from deadtime.benchmark.batches import BatchPlant
-from deadtime.benchmark.certify import certify_cells
+from deadtime.benchmark.certify import CONTAINS, Cell, Certified, certify_cells
 from deadtime.benchmark.criteria import Criteria, measure
 from deadtime.benchmark.models import Experiments, PlantModel, experiments, identify_model
 from deadtime.benchmark.optimal import OptimalSettings, ms_label, optimal_campaigns, unusable
@@ -83,8 +83,7 @@ def tune_structures(case: ModelCase, labels: Sequence[str], ms_levels: Sequence[
     runs = case.experiments
     cells = certification_cells(campaigns, records, (runs.load, runs.setpoint))
     with one_blas_thread():
-        certified = (executor.submit(certify_cells, case.plant, cells).result()
-                     if isinstance(executor, Executor) else certify_cells(case.plant, cells))
+        certified = _certified(case.plant, cells, executor)
         found = {(c.label, c.objective_label): (c.structure, r)
                  for c, r in zip(cells, certified, strict=True)}
         out = []
@@ -103,6 +102,32 @@ def tune_structures(case: ModelCase, labels: Sequence[str], ms_levels: Sequence[
                 out.append(Tuned(label, b, structure, gains, criteria,
                                  _interval(case.plant, structure, gains),
                                  result.certificate.to_dict() | {"fun": result.fun}))
+    return out
+
+
+def _root(label: str) -> str:
+    while label in CONTAINS:
+        label = CONTAINS[label]
+    return label
+
+
+def _certified(plant: Plant, cells: Sequence[Cell], executor: int | Executor | None
+               ) -> list[Certified | None]:
+    """``certify_cells`` on the cells, one task per Ms target and nesting chain (PI's,
+    SP-PI's, FSP-PI's) on the executor's workers when it has some: the chains share
+    nothing, so the results are those of one call over all the cells."""
+    groups: dict[tuple[str, str], list[int]] = {}
+    for i, c in enumerate(cells):
+        groups.setdefault((c.objective_label, _root(c.label)), []).append(i)
+    out: list[Certified | None] = [None] * len(cells)
+    jobs = []
+    for rows in groups.values():
+        part = [cells[i] for i in rows]
+        jobs.append((rows, executor.submit(certify_cells, plant, part)
+                     if isinstance(executor, Executor) else certify_cells(plant, part)))
+    for rows, job in jobs:
+        for i, r in zip(rows, job.result() if isinstance(job, Future) else job, strict=True):
+            out[i] = r
     return out
 
 

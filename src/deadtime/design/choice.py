@@ -22,6 +22,7 @@ from deadtime.design.spread import Spread
 
 MS_SLACK = 0.1
 SIMPLER_WITHIN = 0.02
+SAME_LOOP = 1e-4  # a containing structure this close to the pick is the pick's loop
 
 
 @dataclass(frozen=True)
@@ -103,6 +104,17 @@ def recommended(order: Sequence[Candidate]) -> Candidate | None:
     return min(close, key=lambda c: (c.complexity, _worst(c)))
 
 
+def _contains(outer: str, inner: str) -> bool:
+    """Whether structure ``outer`` contains ``inner`` (``benchmark.certify.CONTAINS``)."""
+    from deadtime.benchmark.certify import CONTAINS
+
+    while outer in CONTAINS:
+        outer = CONTAINS[outer]
+        if outer == inner:
+            return True
+    return False
+
+
 def _pct(a: float, b: float) -> str:
     return f"{100.0 * (a / b - 1.0):+.1f} %"
 
@@ -139,6 +151,13 @@ def explanation(order: Sequence[Candidate], pick: Candidate | None, theta: float
              f"worst-case Ms {pick.spread.ms_worst:.3g}.")
     lines = [text]
     others = [c for c in ok if c is not pick]
+    same = [c for c in others if _contains(c.label, pick.label) and c.spread is not None
+            and abs(c.spread.worst - pick.spread.worst) <= SAME_LOOP * pick.spread.worst]
+    if same:
+        lines.append(f"{', '.join(c.label for c in same)} reduce{'s' if len(same) == 1 else ''}"
+                     f" to it here (within {100 * SAME_LOOP:g} %: the {pick.label}'s loop, its "
+                     "extra gains at or near 0).")
+        others = [c for c in others if c not in same]
     if others:
         r = others[0]
         assert r.spread is not None

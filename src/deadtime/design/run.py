@@ -16,7 +16,8 @@ from __future__ import annotations
 
 import math
 import time
-from concurrent.futures import Executor
+from collections.abc import Sequence
+from concurrent.futures import Executor, Future
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -26,7 +27,7 @@ from deadtime.benchmark.optimal import OBJECTIVES, STRUCTURES, OptimalSettings
 from deadtime.design.candidates import ModelCase, Tuned, model_case, tune_structures
 from deadtime.design.choice import Candidate, explanation, judge, ranked, recommended
 from deadtime.design.region import Region, confidence_region, nominal_region
-from deadtime.design.spread import Band, bands, spread
+from deadtime.design.spread import Band, Spread, bands, spread
 from deadtime.errors import DeadtimeError
 from deadtime.identify import Identification, delay_range_hint
 from deadtime.plant.model import Plant
@@ -139,11 +140,9 @@ def design_model(plant: Plant, settings: DesignSettings | None = None, *,
     tuned = tune_structures(case, settings.structures, levels, settings.objective,
                             settings.optimal, executor, progress)
     at_target = [t for t in tuned if t.ms_target == settings.ms]
-    candidates = []
-    for t in tqdm(at_target, desc="uncertainty", unit="structure", disable=not progress,
-                  dynamic_ncols=True):
-        s = spread(t, case, region, settings.objective) if t.structure is not None else None
-        candidates.append(judge(t, s, settings.ms, span))
+    spreads = _spreads(at_target, case, region, settings.objective, executor, progress)
+    candidates = [judge(t, s, settings.ms, span) for t, s in zip(at_target, spreads,
+                                                                 strict=True)]
     order = ranked(candidates)
     pick = recommended(order)
     words = explanation(order, pick, plant.delay, settings.ms, OBJECTIVES[settings.objective])
@@ -155,6 +154,25 @@ def design_model(plant: Plant, settings: DesignSettings | None = None, *,
                           order, pick, words, tuned, responses)
     result.info = {"seconds": time.perf_counter() - start}
     return result
+
+
+def _spreads(tuned: Sequence[Tuned], case: ModelCase, region: Region, objective: str,
+             executor: int | Executor | None, progress: bool) -> list[Spread | None]:
+    """Each controller across the region (``spread``), on the executor's workers when it
+    has some (one task per candidate: the same computation wherever it runs)."""
+    jobs: list[Future[Spread] | Spread | None] = []
+    for t in tuned:
+        if t.structure is None:
+            jobs.append(None)
+        elif isinstance(executor, Executor):
+            jobs.append(executor.submit(spread, t, case, region, objective))
+        else:
+            jobs.append(spread(t, case, region, objective))
+    out: list[Spread | None] = []
+    for job in tqdm(jobs, desc="uncertainty", unit="structure", disable=not progress,
+                    dynamic_ncols=True):
+        out.append(job.result() if isinstance(job, Future) else job)
+    return out
 
 
 def rejection(fit: Identification) -> str:
@@ -186,8 +204,8 @@ def design_fit(fit: Identification, settings: DesignSettings | None = None, *,
 
 
 def price_points(result: DesignResult) -> dict[str, list[tuple[float, float, float]]]:
-    """Per structure: (Ms target, symmetric delay coverage in % of θ, nominal score)
-    at every Ms tuned, for the price-of-robustness figure."""
+    """Per structure: (Ms target, the delay interval's width (hi − lo)/θ in %, nominal
+    score) at every Ms tuned, for the price-of-robustness figure."""
     from deadtime.design.spread import score
 
     theta = result.theta
@@ -195,11 +213,10 @@ def price_points(result: DesignResult) -> dict[str, list[tuple[float, float, flo
     for t in result.price:
         if t.criteria is None or t.interval is None or theta <= 0.0:
             continue
-        cover = min(100.0 * (1.0 - t.interval[0] / theta), 100.0 * (t.interval[1] / theta - 1))
-        out.setdefault(t.label, []).append((t.ms_target, cover,
+        width = 100.0 * (t.interval[1] - t.interval[0]) / theta
+        out.setdefault(t.label, []).append((t.ms_target, width,
                                             score(t.criteria, result.settings.objective)))
     return out
-
 
 
 __all__ = ["PRICE_MS", "DesignResult", "DesignSettings", "design_fit", "design_model",

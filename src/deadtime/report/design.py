@@ -75,27 +75,28 @@ def responses_figure(result: DesignResult) -> Figure:
 
 
 def price_figure(result: DesignResult) -> Figure:
-    """Every structure's nominal score against the delay range it is stable over (the
-    largest ± % of θ its interval covers), one point per Ms target: the price of
-    robustness for this plant. The declared range's need is the dashed line."""
+    """Every structure's nominal score against the width of its delay-stability
+    interval, one point per Ms target (annotated): the price of robustness for this
+    plant. The declared delay range's width is the dashed line."""
     fig = Figure(figsize=(8.0, 5.0))
+    fig.subplots_adjust(left=0.12, right=0.97, bottom=0.12, top=0.9)
     ax = fig.subplots()
     for i, (label, points) in enumerate(sorted(price_points(result).items())):
         points = sorted(points)
-        xs = [p[1] for p in points]
-        ys = [p[2] for p in points]
-        ax.plot(xs, ys, "o-", color=f"C{i % 10}", lw=1.2, ms=4, label=label)
+        ax.plot([p[1] for p in points], [p[2] for p in points], "o-", color=f"C{i % 10}",
+                lw=1.2, ms=4, label=label)
         for ms, x, y in points:
             ax.annotate(f"{ms:g}", (x, y), fontsize=6, color="0.35",
                         textcoords="offset points", xytext=(3, 3))
     theta = result.theta
     if theta > 0.0:
         lo, hi = result.delay_range
-        need = max(100.0 * (1.0 - lo / theta), 100.0 * (hi / theta - 1.0))
-        ax.axvline(need, color="k", ls="--", lw=0.8, label="the delay range's need")
-    ax.set_xlabel("delay variation covered, ± % of θ (the smaller side of the interval)")
-    ax.set_ylabel(f"{result.what} on the model")
+        ax.axvline(100.0 * (hi - lo) / theta, color="k", ls="--", lw=0.8,
+                   label="the delay range's width")
+    ax.set_xscale("log")
     ax.set_yscale("log")
+    ax.set_xlabel("width of the delay-stability interval, % of θ")
+    ax.set_ylabel(f"{result.what} on the model")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8, loc="best")
     ax.set_title("The price of robustness: each structure tuned at every Ms target "
@@ -236,7 +237,8 @@ def write_design_report(result: DesignResult, out: Path) -> Path:
     if result.responses:
         figures.append(("responses", save(responses_figure(result), out, "responses")[0]))
     if price_points(result):
-        figures.append(("price of robustness", save(price_figure(result), out, "price")[0]))
+        figures.append(("price of robustness", save(price_figure(result), out, "price",
+                                                    margins=False)[0]))
     pick = result.pick
     lead = "<div class='note'>" + "".join(f"<p>{html.escape(w)}</p>" for w in result.words)
     lead += "</div>"
