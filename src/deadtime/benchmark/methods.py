@@ -258,13 +258,13 @@ def search_bounds(model: PlantModel, key: str) -> dict[str, tuple[float, float]]
     controller (it sees the delay-free model), Kc1 in [0, 5/K], Kc2 in [0, 1/K]."""
     ref = reference_gains(model)
     kc, ki = ref["Kp"], ref["Ki"]
-    scale = 4.0 if key.startswith(("sp-", "msp-", "fsp-")) else 1.0
+    structure = make_structure(key)
+    scale = 4.0 if structure.uses_predictor else 1.0
     k = abs(model.gain)
     box = {"Kp": (0.0, 5.0 * scale * kc), "Kp1": (0.0, 5.0 * scale * kc),
            "Ki": (0.0, 5.0 * scale * ki), "Kd": (0.0, 5.0 * scale * kc * model.delay),
            "Kp2": (0.0, 5.0 * scale * kc), "Kc1": (0.0, 5.0 / k), "Kc2": (0.0, 1.0 / k)}
-    names = make_structure(key).gain_names
-    return {n: box[n] for n in names if n in box}
+    return {n: box[n] for n in structure.gain_names if n in box}
 
 
 FILTER_PER_DELAY = 10.0  # the tuned structures' derivative filter N = 10/L

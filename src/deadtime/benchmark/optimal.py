@@ -19,6 +19,7 @@ from deadtime.benchmark.batches import BatchPlant
 from deadtime.benchmark.methods import FILTER_PER_DELAY, search_bounds
 from deadtime.benchmark.models import Experiments, PlantModel
 from deadtime.campaign.spec import Campaign, campaign_from_mapping
+from deadtime.structures import make_structure
 from deadtime.structures.filters import PredictionFilter, lead_lag
 
 #: label → (structure key, options): the structures compared at equal Ms.
@@ -41,7 +42,8 @@ FREE = "free"
 
 def unusable(label: str, model: PlantModel) -> str | None:
     """Why a structure is not tuned for this plant (None: it is)."""
-    if model.kind == "integrating" and STRUCTURES[label][0].startswith("sp-"):
+    if model.kind == "integrating" and not make_structure(STRUCTURES[label][0]).signals\
+            .integrating_loads:
         return ("the classical Smith predictor is not internally stable on an integrating "
                 "plant (a load leaves a drift): not tuned, counted as a failure")
     return None
@@ -71,9 +73,10 @@ def _entry(label: str, key: str, options: dict[str, object], model: PlantModel
     entry: dict[str, object] = {"name": key, "label": label, "bounds": bounds, **options}
     if "Kd" in bounds:
         entry |= {"derivative": "filtered", "filter_n": FILTER_PER_DELAY / model.delay}
-    if key.startswith(("sp-", "msp-", "fsp-")):
+    structure = make_structure(key)
+    if structure.uses_predictor:
         entry["model"] = model.expression
-    if key.startswith("fsp-"):
+    if structure.signals.prediction_filter:
         fr = tuned_fsp_filter(model)
         entry["fr"] = {"num": list(fr.num), "den": list(fr.den)}
     return entry

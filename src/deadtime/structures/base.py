@@ -71,11 +71,22 @@ class Signals:
             predictor cannot be internally stable for such plants.
         feedback: the controller acts on y at all (False: the open loop, nothing to
             export).
+        prediction_filter: the prediction error reaches the law through a filter Fr
+            (the filtered Smith predictor), which can be designed to reject a load on
+            an integrating plant.
     """
 
     predictor: bool = False
     model_error_loop: bool = False
     feedback: bool = True
+    prediction_filter: bool = False
+
+    @property
+    def integrating_loads(self) -> bool:
+        """Whether the loop can reject a load on an integrating plant: no predictor, or
+        one with the model-error loop or a prediction-error filter (the classical Smith
+        predictor leaves a drift: it is not internally stable there)."""
+        return not self.predictor or self.model_error_loop or self.prediction_filter
 
 
 @dataclass(frozen=True)

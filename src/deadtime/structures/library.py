@@ -214,6 +214,7 @@ class FilteredSmithPredictor(SmithPredictor):
     fr: PredictionFilter = field(default_factory=PredictionFilter)
 
     title = "filtered Smith predictor"
+    signals = Signals(predictor=True, prediction_filter=True)
 
     @property
     def key(self) -> str:  # type: ignore[override]
