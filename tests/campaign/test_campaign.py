@@ -453,7 +453,7 @@ def test_lockstep_groups_are_families_of_at_most_sixteen_runs_longest_first() ->
     assert any(len({r.labels.objective for r in g}) == 3 for g in groups)
     # the longest first: robust runs with a predictor lead, stand-alone loops close
     assert groups[0][0].structure.uses_predictor and any(
-        r.objective.robustness is not None for r in groups[0])
+        r.objective.delay_range is not None for r in groups[0])
     assert not groups[-1][0].structure.uses_predictor
 
 

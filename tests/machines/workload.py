@@ -117,7 +117,7 @@ def tuning() -> dict[str, Any]:
 
     result = dt.tune(dt.G2, dt.ModifiedSmithPredictor(), dt.HBO(), max_iter=30, seed=3,
                      objective=dt.Objective.paper(10.0, 1.0, ms_max=1.6))
-    margins = result.loop.robustness(points=20_001)
+    margins = result.loop.margins(points=20_001)
     return {"fun": result.fun, "gains": dict(result.gains), "nfev": result.optimization.nfev,
             "best": list(result.optimization.history.best),
             "margins": margins.to_dict()}

@@ -182,7 +182,7 @@ def _tuned_loop(request: TuneRequest, loop: Loop | None = None) -> Loop:
     from deadtime.app.loop import page_loop, parse_delay_range
 
     loop = loop or page_loop(request.page)
-    objective = replace(loop.objective, robustness=parse_delay_range(request.delay_range))
+    objective = replace(loop.objective, delay_range=parse_delay_range(request.delay_range))
     return replace(loop, objective=objective)
 
 
@@ -206,7 +206,7 @@ def run_tuning(request: TuneRequest, progress: Callable[[Message], object] | Non
                   objective=loop.objective, max_iter=request.iterations, seed=request.seed,
                   callback=callback)
     tuned = result.loop
-    content = tune_result_content(result, robustness=tuned.robustness(), runs=tuned.cases())
+    content = tune_result_content(result, margins=tuned.margins(), runs=tuned.cases())
     return {"gains": result.gains, "F": result.fun, "result": content,
             "message": result.optimization.message}
 

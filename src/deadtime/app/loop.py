@@ -7,7 +7,7 @@ as a ``FieldError`` keyed by the page's field, never an exception out of the
 server. ``evaluate`` then gives the response, the costs, the margins with the
 exact delay-stability interval, and the loop's Bode data, exactly as ``deadtime
 simulate`` and ``deadtime margins`` compute them (``Loop.evaluate``,
-``Loop.robustness``), and with a delay range filled in, the response and F at its
+``Loop.margins``), and with a delay range filled in, the response and F at its
 two ends.
 """
 
@@ -156,11 +156,11 @@ def evaluate(loop: Loop) -> dict[str, object]:
     responses at the ends of the page's delay range)."""
     from deadtime.analysis import loop_response
 
-    runs = loop.cases() if loop.objective.robustness is not None else [loop.evaluate()]
+    runs = loop.cases() if loop.objective.delay_range is not None else [loop.evaluate()]
     run = runs[0]
     response = run.response
     step = max(1, math.ceil(response.t.size / PLOT_POINTS))
-    robust = loop.robustness(points=20_001)
+    robust = loop.margins(points=20_001)
     m = robust.margins
     iv = robust.interval
     w = np.logspace(-3, 1.5, 400)

@@ -130,7 +130,7 @@ def _expected_work(run: Run) -> float:
     """A rough relative cost of a run, for ordering only: its scenarios (a robust
     objective's delays and profiles, about half of which a losing candidate skips),
     twice as much with a predictor's models."""
-    robustness = run.objective.robustness
+    robustness = run.objective.delay_range
     scenarios = 1.0 if robustness is None else 1.0 + 0.5 * (robustness.grid
                                                             + len(robustness.profiles))
     return scenarios * (2.0 if run.structure.uses_predictor else 1.0)

@@ -97,8 +97,8 @@ def objective_content(objective: Objective) -> JSONValue:
     """The weights, and the delay robustness and Ms bound only when there are (so that
     the content of a plain objective is what it was before either existed)."""
     out: dict[str, object] = {"weights": dict(sorted(objective.weights.items()))}
-    if objective.robustness is not None:
-        r = objective.robustness
+    if objective.delay_range is not None:
+        r = objective.delay_range
         out["robustness"] = {"low": r.low, "high": r.high, "relative": r.relative,
                              "grid": r.grid, "profiles": list(r.profiles),
                              "aggregate": r.aggregate}

@@ -216,7 +216,7 @@ def tune(args: argparse.Namespace) -> int:
     iterations = args.iterations if args.budget is None and args.iterations is not None else (
         30 if args.budget is None else None)
     deltas, profiles = parse_robust(args.robust) if args.robust else (None, ())
-    if objective.robustness is not None and args.robust:
+    if objective.delay_range is not None and args.robust:
         raise UsageError("give --delay-range or --robust, not both")
     from tqdm import tqdm
 
@@ -237,9 +237,9 @@ def tune(args: argparse.Namespace) -> int:
     finally:
         bar.close()
     loop = result.loop
-    robust = loop.robustness()
+    robust = loop.margins()
     runs = loop.cases()
-    paths = write_tune_outputs(result, out, robustness=robust, runs=runs)
+    paths = write_tune_outputs(result, out, margins=robust, runs=runs)
     gains = ", ".join(f"{k} = {v:.5g}" for k, v in result.gains.items())
     print(f"{structure.describe()} on {plant}, {optimizer.name}: F = {result.fun:.6g}"
           + _tuned_over(objective, args))
@@ -290,8 +290,8 @@ def _designed(args: argparse.Namespace, out: Path) -> int:
         raise UsageError(f"--rule {args.rule}: {exc}") from None
     result = designed_result(plant, design, scenario=scenario, objective=objective)
     loop = result.loop
-    robust = loop.robustness()
-    paths = write_tune_outputs(result, out, robustness=robust)
+    robust = loop.margins()
+    paths = write_tune_outputs(result, out, margins=robust)
     gains = ", ".join(f"{k} = {v:.5g}" for k, v in result.gains.items())
     print(f"{design.structure.describe()} on {plant}: F = {result.fun:.6g}")
     print(f"  designed by {describe(design)}")
@@ -333,8 +333,8 @@ def _delay_uncertainty(text: str, plant: Plant) -> float:
 def _tuned_over(objective: Objective, args: argparse.Namespace) -> str:
     """What F is of, beside it, for a tuning over delays ("" for a nominal one)."""
     what = "worst case" if args.aggregate == "max" else "mean"
-    if objective.robustness is not None:
-        return f" ({what} over {objective.robustness.describe()})"
+    if objective.delay_range is not None:
+        return f" ({what} over {objective.delay_range.describe()})"
     return f" ({what} over the --robust set)" if args.robust else ""
 
 
@@ -342,7 +342,7 @@ def margins(args: argparse.Namespace) -> int:
     from deadtime.files import json_text
 
     loop = _loop(args)
-    result = loop.robustness()
+    result = loop.margins()
     print(json_text({"plant": str(loop.plant), "structure": loop.structure.key,
                      "derivative": loop.structure.derivative,
                      "gains": parse_assignments(args.gains, "--gains"),

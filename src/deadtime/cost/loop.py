@@ -126,8 +126,7 @@ class Loop:
         ends of the objective's delay range (or of its ``delay_set``) as constant delays,
         and each delay profile. Without any, the scenario alone, labelled by the
         structure."""
-        robustness = self.objective.robustness
-        others = delay_cases(self.plant, self.scenario, robustness,
+        others = delay_cases(self.plant, self.scenario, self.objective.delay_range,
                              self.delay_set.deltas, self.delay_set.profiles)
         if not others:
             return [self.evaluate()]
@@ -137,7 +136,7 @@ class Loop:
             tuned = self.scenario.plant_delay.describe()
         return [self.evaluate(tuned), *(self.at(sc).evaluate(label) for label, sc in others)]
 
-    def robustness(self, points: int = 200_001) -> LoopRobustness:
+    def margins(self, points: int = 200_001) -> LoopRobustness:
         """Margins at the plant input and the exact delay-stability interval."""
         from deadtime.analysis.robustness import loop_robustness
 
@@ -149,10 +148,10 @@ class Loop:
         theta = self.plant.delay
         spans: list[float] = []
         profiles: Sequence[DelayProfile] = self.delay_set.profiles
-        robustness = self.objective.robustness
-        if robustness is not None:
-            spans += list(robustness.bounds(theta))
-            profiles = robustness.delay_profiles(theta)
+        span = self.objective.delay_range
+        if span is not None:
+            spans += list(span.bounds(theta))
+            profiles = span.delay_profiles(theta)
         spans += [theta * (1.0 + d) for d in self.delay_set.deltas]
         own = () if self.scenario.plant_delay is None else (self.scenario.plant_delay,)
         sc = self.scenario

@@ -32,7 +32,7 @@ class Objective:
 
     Attributes:
         weights: metric name → weight (names from ``METRIC_NAMES``).
-        robustness: when set, tuning minimizes the worst case (or mean) of F over
+        delay_range: when set, tuning minimizes the worst case (or mean) of F over
             true delays in a range and delay profiles, and only controllers whose
             exact stability interval covers the range are simulated
             (``deadtime.cost.robust.GuaranteedRobustCost``). ``BatchCost`` itself
@@ -45,7 +45,7 @@ class Objective:
     """
 
     weights: Mapping[str, float] = field(default_factory=lambda: {"iae": 1.0, "iau": 1.0})
-    robustness: DelayRobustness | None = None
+    delay_range: DelayRobustness | None = None
     ms_max: float | None = None
 
     def __post_init__(self) -> None:
@@ -71,10 +71,10 @@ class Objective:
 
     @classmethod
     def paper(cls, w1: float = 1.0, w2: float = 1.0,
-              robustness: DelayRobustness | None = None,
+              delay_range: DelayRobustness | None = None,
               ms_max: float | None = None) -> Objective:
         """The seed paper's F = w1·∫|e| dt + w2·∫|u| dt."""
-        return cls({"iae": w1, "iau": w2}, robustness, ms_max)
+        return cls({"iae": w1, "iau": w2}, delay_range, ms_max)
 
     def penalty_base(self, scenario: Scenario) -> float:
         """An upper bound of F for any candidate that stays within the divergence bound.

@@ -243,11 +243,11 @@ class GuaranteedRobustCost:
     _order: tuple[int, ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        robustness = self.objective.robustness
+        robustness = self.objective.delay_range
         if robustness is None:
             raise DeadtimeError("a guaranteed robust cost needs an objective with a delay range")
         low, high = robustness.bounds(self.plant.delay)  # above 0: DelayRobustness checks
-        nominal = replace(self.objective, robustness=None)
+        nominal = replace(self.objective, delay_range=None)
         scenarios = [replace(self.scenario, plant_delay=ConstantDelay(d))
                      for d in robustness.delays(self.plant.delay)]
         scenarios += [replace(self.scenario, plant_delay=p)

@@ -132,7 +132,7 @@ def _infeasible_note(result: StudyResult) -> str:
         by = ", ".join(f"{o} {sum(r.labels.optimizer == o for r in mine)}"
                        for o in result.optimizers
                        if any(r.labels.optimizer == o for r in mine))
-        range_text = result.objective(objective).robustness
+        range_text = result.objective(objective).delay_range
         parts.append(f"under <b>{_html.escape(objective)}</b>, {len(mine)} of {total} runs "
                      f"({_html.escape(by)}) found no controller stable over the whole range "
                      f"{_html.escape(range_text.describe() if range_text else '')}")
@@ -187,9 +187,9 @@ def _setting(result: StudyResult) -> str:
         "<div class='note'><p>Objectives: "
         + "; ".join(f"<b>{_html.escape(e.label)}</b>: F = {e.given['w1']:g}·IAE + "
                     f"{e.given['w2']:g}·∫|u|" + (
-                        f", the worst case over true delays {e.value.robustness.describe()} "
+                        f", the worst case over true delays {e.value.delay_range.describe()} "
                         "of θ0 (and the listed delay profiles), only for controllers stable "
-                        "at every delay of that range" if e.value.robustness else "")
+                        "at every delay of that range" if e.value.delay_range else "")
                     for e in c.objectives)
         + ". The paper states F = w1·IAE + w2·∫|u| without its weights; with w1 = w2 = 1 over "
         "100 s, switching the controller off (u ≡ 0) scores lower than any controller that "

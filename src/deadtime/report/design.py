@@ -125,7 +125,7 @@ def controller_content(tuned: TunedController) -> dict[str, Any]:
     from deadtime.campaign.keys import scenario_content
 
     s = tuned.structure
-    span = tuned.loop.objective.robustness
+    span = tuned.loop.objective.delay_range
     assert span is not None
     theta = tuned.plant.delay
     return {

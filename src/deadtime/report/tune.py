@@ -53,8 +53,8 @@ def tune_response_figure(result: TuneResult, runs: Sequence[Evaluation]) -> Figu
         return responses_figure([(f"{result.structure.title}, F = {result.fun:.5g}",
                                   runs[0].response)], title)
     drawn = [(f"{r.label}, {r.note()}", r.response) for r in runs]
-    robustness = result.objective.robustness
-    aggregate = robustness.aggregate if robustness is not None else result.delay_set.aggregate
+    span = result.objective.delay_range
+    aggregate = span.aggregate if span is not None else result.delay_set.aggregate
     what = "worst case" if aggregate == "max" else "mean"
     return responses_figure(drawn, f"{title}\nF = {result.fun:.5g}: the {what} over the "
                                    "delays it was tuned for")
@@ -75,7 +75,7 @@ def _weights(objective: Objective) -> dict[str, float]:
     return {"iae": w.pop("iae", 0.0), "iau": w.pop("iau", 0.0), **w}
 
 
-def tune_result_content(result: TuneResult, *, robustness: LoopRobustness | None = None,
+def tune_result_content(result: TuneResult, *, margins: LoopRobustness | None = None,
                         runs: Sequence[Evaluation] = ()) -> dict[str, object]:
     """What result.json holds (``deadtime tune``, the app; ``tuning.record.load_tuned``
     reads it back): the tuned controller's record, its metrics and history, and
@@ -83,7 +83,7 @@ def tune_result_content(result: TuneResult, *, robustness: LoopRobustness | None
     opt = result.optimization
     history = opt.history
     structure = result.structure
-    delay_range = result.objective.robustness
+    delay_range = result.objective.delay_range
     theta = result.plant.delay
     return {
         "plant": str(result.plant),
@@ -106,7 +106,7 @@ def tune_result_content(result: TuneResult, *, robustness: LoopRobustness | None
             "grid": list(delay_range.delays(theta)),
             "profiles": list(delay_range.profiles), "aggregate": delay_range.aggregate},
         "over_delays": [r.to_dict() for r in runs] if len(runs) > 1 else None,
-        "robustness": robustness.to_dict() if robustness is not None else None,
+        "robustness": margins.to_dict() if margins is not None else None,
         "gains": result.gains,
         "F": result.fun,
         "metrics": result.metrics.to_dict(),
@@ -120,7 +120,7 @@ def tune_result_content(result: TuneResult, *, robustness: LoopRobustness | None
 
 
 def write_tune_outputs(result: TuneResult, out: Path, *,
-                       robustness: LoopRobustness | None = None,
+                       margins: LoopRobustness | None = None,
                        runs: Sequence[Evaluation] | None = None) -> list[Path]:
     """result.json, history.csv, response.{png,svg}, convergence.{png,svg} under ``out``
     (a rule's design: result.json and the response);
@@ -129,7 +129,7 @@ def write_tune_outputs(result: TuneResult, out: Path, *,
     runs = list(runs) if runs is not None else result.loop.cases()
     out.mkdir(parents=True, exist_ok=True)
     history = result.optimization.history
-    write_json(out / "result.json", tune_result_content(result, robustness=robustness,
+    write_json(out / "result.json", tune_result_content(result, margins=margins,
                                                         runs=runs))
     if result.optimization.optimizer.get("name") == "rule":  # designed: nothing converged
         return [out / "result.json", *save(tune_response_figure(result, runs), out,

@@ -96,7 +96,7 @@ def resimulate_paper_gains(result: StudyResult) -> list[ReferenceController]:
     return rows
 
 
-def robustness_table(result: StudyResult) -> list[RobustnessRow]:
+def robustness_rows(result: StudyResult) -> list[RobustnessRow]:
     """F and stability of each cell's best controller when the plant delay is θ(1 + δ),
     and under a sine-varying delay θ(1 + a·sin(2πt/P)); the model keeps θ."""
     settings = result.campaign.report
@@ -115,7 +115,7 @@ def robustness_table(result: StudyResult) -> list[RobustnessRow]:
     return rows
 
 
-def margins_table(result: StudyResult) -> list[MarginsRow]:
+def margins_rows(result: StudyResult) -> list[MarginsRow]:
     """Margins (loop broken at the plant input) and the exact delay-stability interval of
     every cell's best controller."""
     rows = []
@@ -156,8 +156,8 @@ def run_study(campaign: Campaign, executor: int | Executor | None = None, *,
         with one_blas_thread():  # next to the workers, still running the trade-off
             result.baselines = classical_baselines(result)
             result.paper_gains = resimulate_paper_gains(result)
-            result.robustness = robustness_table(result)
-            result.margins = margins_table(result)
+            result.robustness = robustness_rows(result)
+            result.margins = margins_rows(result)
         if tradeoff is not None:
             extra = next(executions)
             result.tradeoff = tradeoff_points(tradeoff, extra.records)

@@ -101,7 +101,7 @@ class TradeoffPoint:
 
 def tradeoff_points(campaign: Campaign, records: Sequence[RunRecord]) -> list[TradeoffPoint]:
     """Nominal F and the stability interval of every tuned controller."""
-    widths = {e.label: (e.value.robustness.high if e.value.robustness else 0.0)
+    widths = {e.label: (e.value.delay_range.high if e.value.delay_range else 0.0)
               for e in campaign.objectives}
     points = []
     for r in records:
@@ -113,7 +113,7 @@ def tradeoff_points(campaign: Campaign, records: Sequence[RunRecord]) -> list[Tr
                                         (math.nan, math.nan), r.error))
             continue
         structure = campaign.structure(r.labels.structure)
-        objective = replace(campaign.objective(r.labels.objective), robustness=None)
+        objective = replace(campaign.objective(r.labels.objective), delay_range=None)
         nominal = Loop(plant, structure, r.gains, campaign.scenarios[0].value,
                        objective).evaluate().F
         iv = stability_interval(plant, structure, r.gains)

@@ -251,7 +251,7 @@ def _robustness(result: StudyResult, objective: str) -> Verdict:
     """
     report = result.campaign.report
     deltas = report.delay_deltas
-    goal = result.objective(objective).robustness
+    goal = result.objective(objective).delay_range
     tuned = (f"MSP+PI-PD tuned for true delays {goal.describe()} of nominal" if goal
              else "nominally tuned MSP+PI-PD")
     claim = (f"The {tuned} stays stable at every plant delay from "

@@ -62,7 +62,7 @@ def designed_result(plant: Plant, design: CompensatorDesign, *,
     metrics in ``scenario`` (default: the paper's), the rule in ``optimization``."""
     scenario = scenario or Scenario()
     objective = objective or Objective()
-    if objective.robustness is not None or objective.ms_max is not None:
+    if objective.delay_range is not None or objective.ms_max is not None:
         raise DeadtimeError("a rule is not tuned: no delay range or Ms bound applies (the "
                             "FSP rule's delay uncertainty chooses its filter)")
     structure = design.structure

@@ -65,7 +65,7 @@ class TunedController:
     @property
     def delay_range(self) -> tuple[float, float] | None:
         """The delay range in seconds, if it was tuned over one."""
-        robustness = self.loop.objective.robustness
+        robustness = self.loop.objective.delay_range
         return None if robustness is None else robustness.bounds(self.loop.plant.delay)
 
     @property

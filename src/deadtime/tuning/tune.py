@@ -76,7 +76,7 @@ def tuning_cost(plant: Plant, structure: Structure, scenario: Scenario, objectiv
     """What ``tune`` minimizes (see there)."""
     delay_set = delay_set or DelaySet()
     cost: TuningCost
-    if objective.robustness is not None:
+    if objective.delay_range is not None:
         if delay_set:
             raise DeadtimeError("give a delay range or robust deltas/profiles, not both")
         cost = GuaranteedRobustCost(plant, structure, scenario, objective)
@@ -182,7 +182,7 @@ def tune(
     objective = objective or Objective()
     delay_set = DelaySet(tuple(robust_deltas or ()), tuple(robust_profiles), aggregate)
     cost = tuning_cost(plant, structure, scenario, objective, delay_set)
-    nominal = BatchCost(plant, structure, scenario, replace(objective, robustness=None))
+    nominal = BatchCost(plant, structure, scenario, replace(objective, delay_range=None))
     optimized = minimize(cost, optimizer, bounds=structure.bounds, max_iter=max_iter,
                          budget=budget, seed=seed, callback=callback)
     missed, start = _restarts(cost, plant, structure, objective, [optimized])
@@ -280,7 +280,7 @@ def tune_many(
         cost = costs[c]
         if not runs or isinstance(cost, DeadtimeError):
             continue
-        nominal = BatchCost(plant, structure, scenario, replace(o, robustness=None))
+        nominal = BatchCost(plant, structure, scenario, replace(o, delay_range=None))
 
         def made(k: int, result: OptimizeResult, gains: dict[str, float],
                  metrics: ControllerMetrics, o: Objective = o,
