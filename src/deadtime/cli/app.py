@@ -52,10 +52,10 @@ def register(sub: Any) -> None:
     lim.add_argument("--max-evaluations", type=int, default=defaults.max_evaluations,
                      metavar="N", help="largest tuning budget, iterations × population "
                                        f"({defaults.max_evaluations})")
-    app.set_defaults(handler=run)
+    app.set_defaults(handler=cmd_run)
 
 
-def run(args: argparse.Namespace) -> int:
+def cmd_run(args: argparse.Namespace) -> int:
     try:
         import fastapi  # noqa: F401
         import uvicorn  # noqa: F401

@@ -46,7 +46,7 @@ def register(sub: Any) -> None:
                           "dask:tcp://HOST:PORT")
     ben.add_argument("--out", required=True, metavar="DIR")
     ben.add_argument("--force", action="store_true", help="write into a non-empty --out")
-    ben.set_defaults(handler=benchmark)
+    ben.set_defaults(handler=cmd_benchmark)
 
 
 def _list(text: str) -> tuple[str, ...]:
@@ -64,7 +64,7 @@ def _levels(text: str) -> tuple[float, ...]:
     return levels
 
 
-def benchmark(args: argparse.Namespace) -> int:
+def cmd_benchmark(args: argparse.Namespace) -> int:
     from deadtime.benchmark.batches import load_batch
     from deadtime.benchmark.optimal import OptimalSettings
     from deadtime.benchmark.run import BenchmarkSettings, run_benchmark

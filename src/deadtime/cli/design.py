@@ -67,7 +67,7 @@ def register(sub: Any) -> None:
                      help="serial | process[:N] | dask:local | dask:tcp://HOST:PORT")
     des.add_argument("--out", required=True, metavar="DIR")
     des.add_argument("--force", action="store_true", help="write into a non-empty --out")
-    des.set_defaults(handler=design)
+    des.set_defaults(handler=cmd_design)
 
 
 def _levels(text: str) -> tuple[float, ...]:
@@ -88,7 +88,7 @@ def _span(text: str | None, theta: float) -> tuple[float, float] | None:
     return span.bounds(theta)
 
 
-def design(args: argparse.Namespace) -> int:
+def cmd_design(args: argparse.Namespace) -> int:
     from deadtime.benchmark.optimal import OptimalSettings
     from deadtime.campaign import open_executor
     from deadtime.campaign.spec import LIMITS

@@ -45,7 +45,7 @@ def register(sub: Any) -> None:
     add_scenario_options(sim)
     sim.add_argument("--out", default=None, metavar="FILE.csv", help="write t,r,y,u here")
     sim.add_argument("--json", action="store_true", help="print one JSON object of every cost")
-    sim.set_defaults(handler=simulate)
+    sim.set_defaults(handler=cmd_simulate)
 
     _add_tune(sub, names)
 
@@ -56,7 +56,7 @@ def register(sub: Any) -> None:
     add_loop_options(mar, names)
     mar.add_argument("--gains", required=True, metavar="K=V,...",
                      help="every gain of the structure")
-    mar.set_defaults(handler=margins)
+    mar.set_defaults(handler=cmd_margins)
 
 
 def _add_tune(sub: Any, names: Sequence[str]) -> None:
@@ -114,7 +114,7 @@ def _add_tune(sub: Any, names: Sequence[str]) -> None:
     add_scenario_options(tun)
     tun.add_argument("--out", required=True, metavar="DIR")
     tun.add_argument("--force", action="store_true", help="write into a non-empty --out")
-    tun.set_defaults(handler=tune)
+    tun.set_defaults(handler=cmd_tune)
 
 
 def _plant(args: argparse.Namespace) -> Plant:
@@ -136,7 +136,7 @@ def _loop(args: argparse.Namespace, objective: Objective | None = None) -> Loop:
     return Loop(plant, structure, gains, scenario, objective or Objective())
 
 
-def simulate(args: argparse.Namespace) -> int:
+def cmd_simulate(args: argparse.Namespace) -> int:
     from deadtime.campaign.keys import scenario_content
     from deadtime.files import json_text
 
@@ -185,7 +185,7 @@ def _warm_beside(plant: Any, structure: Any, columns: frozenset[int] | None) -> 
               "cores, once; later runs load them)", file=sys.stderr)
 
 
-def tune(args: argparse.Namespace) -> int:
+def cmd_tune(args: argparse.Namespace) -> int:
     from deadtime.optimize import make_optimizer
     from deadtime.report.tune import write_tune_outputs
     from deadtime.tuning import tune
@@ -338,7 +338,7 @@ def _tuned_over(objective: Objective, args: argparse.Namespace) -> str:
     return f" ({what} over the --robust set)" if args.robust else ""
 
 
-def margins(args: argparse.Namespace) -> int:
+def cmd_margins(args: argparse.Namespace) -> int:
     from deadtime.files import json_text
 
     loop = _loop(args)

@@ -46,7 +46,7 @@ def register(sub: Any) -> None:
     crep.add_argument("--out", required=True, metavar="DIR")
     crep.add_argument("--spec", default=None, metavar="SPEC.toml", help=spec_help)
     crep.add_argument("--force", action="store_true")
-    camp.set_defaults(handler=campaign)
+    camp.set_defaults(handler=cmd_campaign)
 
     tra = sub.add_parser("tradeoff", help="nominal F against the guaranteed delay range",
                          description="Tune each structure for guaranteed delay ranges "
@@ -74,7 +74,7 @@ def register(sub: Any) -> None:
                      help="keep the runs here (resumable)")
     tra.add_argument("--out", required=True, metavar="DIR")
     tra.add_argument("--force", action="store_true", help="write into a non-empty --out")
-    tra.set_defaults(handler=tradeoff)
+    tra.set_defaults(handler=cmd_tradeoff)
 
     rep = sub.add_parser("reproduce", help="run the seed paper's study and write a report",
                          description="G1–G3 × {PI-PD, SP + PI-PD, MSP + PI-PD} × {HBO, FPA, "
@@ -95,7 +95,7 @@ def register(sub: Any) -> None:
     rep.add_argument("--workers", type=int, default=None,
                      help="local worker processes, the same as --executor process:N")
     rep.add_argument("--force", action="store_true", help="write into a non-empty --out")
-    rep.set_defaults(handler=reproduce)
+    rep.set_defaults(handler=cmd_reproduce)
 
 
 def _spec_id(store: Any, args: argparse.Namespace) -> int:
@@ -111,7 +111,7 @@ def _spec_id(store: Any, args: argparse.Namespace) -> int:
     return int(spec_id)
 
 
-def campaign(args: argparse.Namespace) -> int:
+def cmd_campaign(args: argparse.Namespace) -> int:
     from deadtime.campaign import load_campaign, open_executor, run_campaign
 
     if args.action == "run":
@@ -166,7 +166,7 @@ def campaign(args: argparse.Namespace) -> int:
     return 0
 
 
-def reproduce(args: argparse.Namespace) -> int:
+def cmd_reproduce(args: argparse.Namespace) -> int:
     from deadtime.campaign import campaign_from_mapping, load_campaign, open_executor
     from deadtime.report import write_report
     from deadtime.study import paper_study, run_study
@@ -209,7 +209,7 @@ def reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
-def tradeoff(args: argparse.Namespace) -> int:
+def cmd_tradeoff(args: argparse.Namespace) -> int:
     from deadtime.campaign import open_executor
     from deadtime.report.tradeoff import write_tradeoff
     from deadtime.study.tradeoff import robustness_tradeoff, summarize_tradeoff, tradeoff_campaign

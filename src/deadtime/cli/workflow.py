@@ -48,11 +48,11 @@ def register(sub: Any) -> None:
     ide.add_argument("--out", default=None, metavar="DIR",
                      help="write identification.json, .csv and a figure here")
     ide.add_argument("--force", action="store_true", help="write into a non-empty --out")
-    ide.set_defaults(handler=identify)
+    ide.set_defaults(handler=cmd_identify)
     register_export(sub)
 
 
-def identify(args: argparse.Namespace) -> int:
+def cmd_identify(args: argparse.Namespace) -> int:
     from deadtime.identify import delay_range_hint, identify_record, load_csv
     from deadtime.identify.fit import check_holdout
 
@@ -116,7 +116,7 @@ def register_export(sub: Any) -> None:
                         help="actuator lower limit")
     direct.add_argument("--u-max", type=finite_float, default=math.inf,
                         help="actuator upper limit")
-    exp.set_defaults(handler=export)
+    exp.set_defaults(handler=cmd_export)
 
 
 def _direct_controller(args: argparse.Namespace) -> Any:
@@ -140,7 +140,7 @@ def _direct_controller(args: argparse.Namespace) -> Any:
     return plant, structure, np.asarray(structure.gains_from_mapping(gains)).reshape(-1)
 
 
-def export(args: argparse.Namespace) -> int:
+def cmd_export(args: argparse.Namespace) -> int:
     from deadtime.codegen.export import check_law, law_of, render, retune_command
     from deadtime.files import json_text, write_text_atomic
     from deadtime.tuning.record import load_tuned

@@ -24,7 +24,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from deadtime.analysis.delay_stability import Coverage, delay_coverage
 from deadtime.plant.model import Plant
-from deadtime.simulate.simulator import Abandon, DelayLanes, KernelOutput, Simulator
+from deadtime.simulate.batch import KernelOutput
+from deadtime.simulate.simulator import Abandon, DelayLanes, Simulator
 from deadtime.structures.base import Structure
 
 FloatArray = NDArray[np.float64]

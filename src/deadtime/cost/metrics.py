@@ -9,6 +9,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 from numpy.typing import NDArray
 
+from deadtime.simulate.batch import KernelOutput
 from deadtime.simulate.kernel import (
     IAE,
     IAU,
@@ -21,7 +22,7 @@ from deadtime.simulate.kernel import (
     T90,
     T_OUT,
 )
-from deadtime.simulate.simulator import KernelOutput, Simulator
+from deadtime.simulate.simulator import Simulator
 
 FloatArray = NDArray[np.float64]
 

@@ -15,9 +15,10 @@ from deadtime.cost.metrics import METRIC_NAMES, Metrics, evaluate_metrics
 from deadtime.cost.protocol import Unconstrained
 from deadtime.errors import DeadtimeError
 from deadtime.plant.model import Plant
+from deadtime.simulate.batch import KernelOutput
 from deadtime.simulate.kernel import IAE, IAU, ISE, ISU, ITAE, ITSE
 from deadtime.simulate.scenario import Scenario
-from deadtime.simulate.simulator import Abandon, KernelOutput, Simulator
+from deadtime.simulate.simulator import Abandon, Simulator
 from deadtime.structures.base import Structure
 
 FloatArray = NDArray[np.float64]

@@ -22,8 +22,9 @@ from deadtime.cost.protocol import Unconstrained
 from deadtime.delay.profiles import ConstantDelay, DelayProfile
 from deadtime.errors import DeadtimeError
 from deadtime.plant.model import Plant
+from deadtime.simulate.batch import KernelOutput
 from deadtime.simulate.scenario import Scenario
-from deadtime.simulate.simulator import DelayLanes, KernelOutput
+from deadtime.simulate.simulator import DelayLanes
 from deadtime.structures.base import Structure
 
 FloatArray = NDArray[np.float64]

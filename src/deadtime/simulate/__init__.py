@@ -7,10 +7,11 @@ from collections.abc import Mapping
 from numpy.typing import ArrayLike
 
 from deadtime.plant.model import Plant
+from deadtime.simulate.batch import KernelOutput
 from deadtime.simulate.discretize import DelayedZOH, discretize, split_delay
 from deadtime.simulate.response import Response
 from deadtime.simulate.scenario import Scenario
-from deadtime.simulate.simulator import KernelOutput, Simulator
+from deadtime.simulate.simulator import Simulator
 from deadtime.structures.base import Structure
 
 

@@ -184,15 +184,24 @@ class Sources(NamedTuple):
     varying: BoolArray
 
 
-class Outputs(NamedTuple):
-    """What the kernel fills: accumulators (n, 10), divergence and abandoning steps (n,),
-    and the traces (n, K + 1), or (0, 0) arrays when not traced."""
+class KernelOutput(NamedTuple):
+    """The kernel's results for n candidates: what ``run_batch`` fills, and what a
+    ``Simulator`` returns.
+
+    Attributes:
+        acc: (n, 10) accumulators, columns ``kernel.ACC_COLUMNS``.
+        div_step: (n,) sample index where a candidate diverged, −1 if it did not.
+        y, u: (n, K+1) traces; (0, 0) arrays for ``run_batch`` when not traced, None in
+            a simulator's result then.
+        stop_step: (n,) sample index where a candidate was abandoned (its running
+            cost passed its threshold), −1 if it ran to the end.
+    """
 
     acc: FloatArray
     div_step: IntArray
-    stop_step: IntArray
-    trace_y: FloatArray
-    trace_u: FloatArray
+    y: FloatArray | None
+    u: FloatArray | None
+    stop_step: IntArray | None = None
 
 
 # Runs a campaign tunes in lockstep: a sequential optimizer's candidates of this many
@@ -274,7 +283,7 @@ def _specialization(constants: tuple[Any, ...], args: tuple[Any, ...]) -> Callab
 
 
 def run_batch(law: FloatArray, loop: LoopTables, ideal: bool, options: RunOptions,
-              abandon: Abandoning, outputs: Outputs, sources: Sources = SHARED_DELAY,
+              abandon: Abandoning, outputs: KernelOutput, sources: Sources = SHARED_DELAY,
               detail: tuple[bool, bool] = (True, True)) -> None:
     """Simulate every row of ``law`` (n, 7) and fill ``outputs``.
 
@@ -287,9 +296,11 @@ def run_batch(law: FloatArray, loop: LoopTables, ideal: bool, options: RunOption
              delayed_c, taps)
     nx = plant.c.shape[0]
     nm = m.c.shape[0]
+    assert outputs.y is not None and outputs.u is not None and outputs.stop_step is not None
+    filled = (outputs.acc, outputs.div_step, outputs.stop_step, outputs.y, outputs.u)
     for lanes, first, count in blocks(law.shape[0], detail):
         args = (first, count, law, *plant, *sources, *model, *fr, *options, *abandon,
-                *outputs)
+                *filled)
         computed = ONE_LANE_DETAIL if lanes == 1 else detail
         constants = (nx, nm, fr.order, lanes, bool(predictor), split is not None,
                      bool(ideal), *(bool(d) for d in computed))
@@ -358,7 +369,7 @@ def specialization_count() -> int:
     return len(_ENTRY_POINTS)
 
 
-__all__ = ["Abandoning", "FilterTables", "LoopTables", "Outputs", "PlantTables",
+__all__ = ["Abandoning", "FilterTables", "KernelOutput", "LoopTables", "PlantTables",
            "PredictorTables", "RunOptions", "Sources", "SplitTables", "WarmJob", "blocks",
            "matrix_coefficients", "predictor_tables", "run_batch", "switches", "warm_jobs",
            "warm_up"]

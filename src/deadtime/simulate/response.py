@@ -9,7 +9,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 if TYPE_CHECKING:
-    from deadtime.simulate.simulator import KernelOutput, Simulator
+    from deadtime.simulate.batch import KernelOutput
+    from deadtime.simulate.simulator import Simulator
 
 FloatArray = NDArray[np.float64]
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass, field, replace
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -16,8 +16,8 @@ from deadtime.simulate.batch import (
     NO_FILTER,
     SHARED_DELAY,
     Abandoning,
+    KernelOutput,
     LoopTables,
-    Outputs,
     PlantTables,
     RunOptions,
     Sources,
@@ -119,24 +119,6 @@ def check_internal_stability(plant: Plant, structure: Structure) -> None:
         text = "the classical Smith predictor leaves an offset after a load on an integrating plant"
     warnings.warn(f"{structure.key}: {text} (poles {poles_text}): {why}. {advice}",
                   InternalStabilityWarning, stacklevel=3)
-
-
-class KernelOutput(NamedTuple):
-    """Raw kernel results for n candidates.
-
-    Attributes:
-        acc: (n, 10) accumulators, columns ``kernel.ACC_COLUMNS``.
-        div_step: (n,) sample index where a candidate diverged, −1 if it did not.
-        y, u: (n, K+1) traces, or None when not traced.
-        stop_step: (n,) sample index where a candidate was abandoned (its running
-            cost passed its threshold), −1 if it ran to the end.
-    """
-
-    acc: FloatArray
-    div_step: NDArray[np.int64]
-    y: FloatArray | None
-    u: FloatArray | None
-    stop_step: NDArray[np.int64] | None = None
 
 
 @dataclass(frozen=True)
@@ -295,14 +277,15 @@ class Simulator:
             args = Abandoning(np.ascontiguousarray(abandon.thresholds, dtype=float),
                               np.ascontiguousarray(columns, dtype=np.int64),
                               np.ascontiguousarray(weights, dtype=float), ABANDON_CHECK)
-        run_batch(law, loop, ideal, self._options, args, Outputs(acc, div, stop, ty, tu),
-                  sources, switches(None if trace or outputs is None else frozenset(outputs)))
+        filled = KernelOutput(acc, div, ty, tu, stop)
+        run_batch(law, loop, ideal, self._options, args, filled, sources,
+                  switches(None if trace or outputs is None else frozenset(outputs)))
         if trace:
             for i in np.flatnonzero(div >= 0):
                 ty[i, div[i]:] = np.nan
                 tu[i, div[i]:] = np.nan
-            return KernelOutput(acc, div, ty, tu, stop)
-        return KernelOutput(acc, div, None, None, stop)
+            return filled
+        return filled._replace(y=None, u=None)
 
     def gains_array(self, gains: Mapping[str, float] | ArrayLike) -> FloatArray:
         """Accept a name → value mapping, one gain vector (d,) or a batch (n, d)."""
