@@ -67,7 +67,7 @@ def test_heap_invariant_after_every_replacement(n: int) -> None:
         x = opt.ask(state)
         opt.tell(state, x, sphere(x))
         if state.initialized:
-            heap_f, heap_i = state.extra["heap_f"], state.extra["heap_i"]
+            heap_f, heap_i = state.memory.heap_f, state.memory.heap_i
             assert sorted(heap_i) == list(range(n))
             np.testing.assert_array_equal(heap_f, state.F[heap_i])
             for c in range(1, n):

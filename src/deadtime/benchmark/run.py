@@ -126,7 +126,7 @@ class Entry:
         return c.load_iae if c is not None and c.works and math.isfinite(c.load_iae) \
             else math.inf
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self) -> dict[str, object]:
         out = asdict(self)
         out["criteria"] = self.criteria.to_dict() if self.criteria else None
         out["gains"] = dict(self.gains)
@@ -150,7 +150,7 @@ class PlantCase:
         """τ = L/(L + T) of the model (NaN: no model)."""
         return self.model.normalized_delay if self.model is not None else math.nan
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self) -> dict[str, object]:
         out = {"label": self.plant.label, "family": self.plant.family,
                "parameter": self.plant.parameter, "plant": str(self.plant.plant)}
         m, runs = self.model, self.experiments
@@ -167,13 +167,13 @@ class BenchmarkResult:
     settings: BenchmarkSettings
     cases: list[PlantCase]
     entries: list[Entry]
-    info: dict[str, Any] = field(default_factory=dict)
+    info: dict[str, object] = field(default_factory=dict)
 
     def at(self, ms_target: float) -> list[Entry]:
         """The controllers compared at this Ms: detuned rules and optimal structures."""
         return [e for e in self.entries if e.ms_target == ms_target]
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self) -> dict[str, object]:
         s = self.settings
         return {"batch": self.batch,
                 "settings": {"ms_levels": list(s.ms_levels), "methods": list(s.methods),

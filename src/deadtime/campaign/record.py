@@ -82,7 +82,7 @@ class RunRecord:
         """The same result under the names of another spec that plans the same run."""
         return replace(self, labels=labels)
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self) -> dict[str, object]:
         """JSON-ready (NaN → None); ``from_dict`` reads it back."""
         c = self.convergence
         return {

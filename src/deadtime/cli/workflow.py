@@ -170,7 +170,7 @@ def cmd_export(args: argparse.Namespace) -> int:
         if tuned.structure.derivative == "ideal":
             notes.insert(0, "tuned with the ideal derivative, which needs the plant's exact "
                             "dy/dt; exported with the filtered one")
-        checked: dict[str, Any] = check.to_dict()
+        checked: dict[str, object] = check.to_dict()
     else:
         from deadtime.analysis import stability_interval
         from deadtime.codegen.law import discrete_law

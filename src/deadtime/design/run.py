@@ -19,7 +19,6 @@ import time
 from collections.abc import Sequence
 from concurrent.futures import Executor, Future
 from dataclasses import dataclass, field
-from typing import Any
 
 from tqdm.auto import tqdm
 
@@ -96,7 +95,7 @@ class DesignResult:
     words: list[str]
     price: list[Tuned]
     responses: dict[str, dict[str, Band]]
-    info: dict[str, Any] = field(default_factory=dict)
+    info: dict[str, float] = field(default_factory=dict)
 
     @property
     def model_text(self) -> str:

@@ -183,7 +183,7 @@ class Identification:
                 "in a transient), or another model fits it better (--model sopdt, "
                 "sopdt-zero, integrating or auto)")
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self) -> dict[str, object]:
         return {
             "model": self.model.name, "form": self.model.form,
             "parameters": self.parameters, "stderr": self.stderr,

@@ -11,7 +11,7 @@ import math
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass, field, fields
-from typing import Any, ClassVar
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -36,6 +36,10 @@ def as_bounds(bounds: Sequence[tuple[float, float]] | ArrayLike) -> tuple[FloatA
     return lower, upper
 
 
+class Memory:
+    """Base of an optimizer's own state between steps (a dataclass per optimizer)."""
+
+
 @dataclass
 class State:
     """Mutable run state. ``X``/``F`` is the population and its costs."""
@@ -51,7 +55,8 @@ class State:
     nit: int = 0  # completed iterations (0 while the initial population is pending)
     nfev: int = 0
     initialized: bool = False
-    extra: dict[str, Any] = field(default_factory=dict)
+    cursor: int = 0  # a sequential optimizer's next agent within the iteration
+    memory: Memory | None = None  # what the optimizer keeps between steps (its own type)
 
     @property
     def dim(self) -> int:
@@ -71,11 +76,11 @@ class State:
 
     def next_agent(self, agents: int) -> None:
         """Sequential updates: move to the next agent; after the last, an iteration is done."""
-        cursor = self.extra["cursor"] + 1
+        cursor = self.cursor + 1
         if cursor == agents:
             cursor = 0
             self.nit += 1
-        self.extra["cursor"] = cursor
+        self.cursor = cursor
 
     def offer_best(self, x: FloatArray, f: float, *, ties: bool = False) -> None:
         """Keep (x, f) as the best so far if it is better (or equal, with ties=True)."""

@@ -18,7 +18,22 @@ from typing import ClassVar
 import numpy as np
 
 from deadtime.errors import DeadtimeError
-from deadtime.optimize.base import FloatArray, Optimizer, State, check_probability
+from deadtime.optimize.base import FloatArray, Memory, Optimizer, State, check_probability
+
+
+@dataclass
+class SwarmMemory(Memory):
+    """PSO's state between steps: velocities, personal bests and their costs."""
+
+    v: FloatArray
+    p: FloatArray
+    pf: FloatArray
+
+
+def _swarm(state: State) -> SwarmMemory:
+    memory = state.memory
+    assert isinstance(memory, SwarmMemory)
+    return memory
 
 
 @dataclass(frozen=True)
@@ -55,33 +70,33 @@ class PSO(Optimizer):
         super()._initialize(state)
         width = state.upper - state.lower
         v = (2.0 * state.rng.random(state.X.shape) - 1.0) * width * self.v_max
-        state.extra.update(v=v, p=state.X.copy(), pf=state.F.copy())
+        state.memory = SwarmMemory(v, state.X.copy(), state.F.copy())
 
     def _ask(self, state: State) -> FloatArray:
-        ex, rng = state.extra, state.rng
+        ex, rng = _swarm(state), state.rng
         r1 = rng.random(state.X.shape)
         r2 = rng.random(state.X.shape)
         limit = (state.upper - state.lower) * self.v_max
-        v = (self.inertia * ex["v"] + self.cognitive * r1 * (ex["p"] - state.X)
+        v = (self.inertia * ex.v + self.cognitive * r1 * (ex.p - state.X)
              + self.social * r2 * (state.best_x - state.X))
         v = np.clip(v, -limit, limit)
         x = state.X + v
         clipped = state.clip(x)
         v[clipped != x] = 0.0
-        ex["v"] = v
+        ex.v = v
         return clipped
 
     def _thresholds(self, state: State, X: FloatArray) -> FloatArray:
         """A particle's F matters only below its personal best (the best so far is at most
         that); its current F is kept but never read."""
-        return np.asarray(state.extra["pf"], dtype=float).copy()
+        return np.asarray(_swarm(state).pf, dtype=float).copy()
 
     def _tell(self, state: State, X: FloatArray, f: FloatArray) -> None:
-        ex = state.extra
+        ex = _swarm(state)
         state.X, state.F = X.copy(), f.copy()
-        better = f < ex["pf"]
-        ex["p"][better] = X[better]
-        ex["pf"][better] = f[better]
+        better = f < ex.pf
+        ex.p[better] = X[better]
+        ex.pf[better] = f[better]
         i = int(np.argmin(f))
         state.offer_best(X[i], f[i])
         state.nit += 1

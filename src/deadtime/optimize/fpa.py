@@ -12,7 +12,7 @@ References:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import ClassVar, Literal
 
 import numpy as np
@@ -21,7 +21,14 @@ from numba import njit
 from deadtime import portable
 from deadtime.compile_cache import UntilCached, serialize_saves
 from deadtime.errors import DeadtimeError
-from deadtime.optimize.base import FloatArray, Optimizer, State, check_choice, check_probability
+from deadtime.optimize.base import (
+    FloatArray,
+    Memory,
+    Optimizer,
+    State,
+    check_choice,
+    check_probability,
+)
 
 # Mantegna (1994) states his algorithm for 0.3 ≤ β ≤ 1.99; at β = 2, sin(πβ/2) = 0
 # makes σ_u = 0 and every Lévy move a no-op.
@@ -60,6 +67,26 @@ def _move_kernel(x, best, base, xj, xk, is_global, step, eps, lower, upper):  # 
 # interpreted on a fresh machine until compiled (deadtime.compile_cache.UntilCached;
 # same bits: tests/optimize/test_move_kernels.py)
 _move = UntilCached(_move_kernel)
+
+
+@dataclass
+class FlowerMemory(Memory):
+    """FPA's state between steps: each flower's previous proposal (the local move's base
+    in the authors' code), and one iteration's draws (global or local per flower, Lévy
+    steps, ε, the two partner flowers j ≠ k)."""
+
+    previous: FloatArray
+    pollinate_globally: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    steps: FloatArray = field(default_factory=lambda: np.zeros((0, 0)))
+    eps: FloatArray = field(default_factory=lambda: np.zeros(0))
+    j: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    k: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+
+
+def _flowers(state: State) -> FlowerMemory:
+    memory = state.memory
+    assert isinstance(memory, FlowerMemory)
+    return memory
 
 
 @dataclass(frozen=True)
@@ -120,30 +147,32 @@ class FPA(Optimizer):
 
     def _initialize(self, state: State) -> None:
         super()._initialize(state)
-        state.extra.update(previous=state.X.copy(), cursor=0)
+        state.memory = FlowerMemory(state.X.copy())
+        state.cursor = 0
 
     def _draw_iteration(self, state: State) -> None:
         """One iteration's random numbers at once: switch draws, Lévy steps, ε, partners."""
-        n, rng, ex = self.pop_size, state.rng, state.extra
+        n, rng, ex = self.pop_size, state.rng, _flowers(state)
         draw = rng.random(n)
-        ex["global"] = draw > self.switch_probability if self.global_when == "above" \
-            else draw < self.switch_probability
-        ex["steps"] = self.levy_scale * levy_steps(rng, (n, state.dim), self.beta)
-        ex["eps"] = rng.random(n)
+        ex.pollinate_globally = draw > self.switch_probability \
+            if self.global_when == "above" else draw < self.switch_probability
+        ex.steps = self.levy_scale * levy_steps(rng, (n, state.dim), self.beta)
+        ex.eps = rng.random(n)
         # Two distinct random flowers per move (randperm(n)(1:2) in the code).
         j = rng.integers(0, n, n)
         k = rng.integers(0, n - 1, n)
-        ex["j"], ex["k"] = j, k + (k >= j)
+        ex.j, ex.k = j, k + (k >= j)
 
     def _move(self, state: State, i: int) -> FloatArray:
-        ex = state.extra
+        ex = _flowers(state)
         x = state.X[i]
-        base = ex["previous"][i] if self.local_base == "previous" else x
+        base = ex.previous[i] if self.local_base == "previous" else x
         new: FloatArray = _move(
-            x, state.best_x, base, state.X[ex["j"][i]], state.X[ex["k"][i]],
-            bool(ex["global"][i]), ex["steps"][i], float(ex["eps"][i]), state.lower, state.upper,
+            x, state.best_x, base, state.X[ex.j[i]], state.X[ex.k[i]],
+            bool(ex.pollinate_globally[i]), ex.steps[i], float(ex.eps[i]), state.lower,
+            state.upper,
         )
-        ex["previous"][i] = new
+        ex.previous[i] = new
         return new
 
     def _accept(self, state: State, i: int, x: FloatArray, f: float) -> None:
@@ -154,21 +183,21 @@ class FPA(Optimizer):
 
     def _ask(self, state: State) -> FloatArray:
         if self.update == "sequential":
-            if state.extra["cursor"] == 0:
+            if state.cursor == 0:
                 self._draw_iteration(state)
-            return self._move(state, state.extra["cursor"])[None, :]
+            return self._move(state, state.cursor)[None, :]
         self._draw_iteration(state)
         return np.array([self._move(state, i) for i in range(self.pop_size)])
 
     def _thresholds(self, state: State, X: FloatArray) -> FloatArray:
         """A flower replaces its solution when not worse (≤), and g* is at most that."""
         if self.update == "sequential":
-            return np.array([state.F[state.extra["cursor"]]])
+            return np.array([state.F[state.cursor]])
         return state.F.copy()
 
     def _tell(self, state: State, X: FloatArray, f: FloatArray) -> None:
         if self.update == "sequential":
-            self._accept(state, state.extra["cursor"], X[0], float(f[0]))
+            self._accept(state, state.cursor, X[0], float(f[0]))
             state.next_agent(self.pop_size)
             return
         for i in range(self.pop_size):

@@ -11,7 +11,7 @@ References:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import ClassVar, Literal
 
 import numpy as np
@@ -19,7 +19,7 @@ from numba import njit
 
 from deadtime.compile_cache import UntilCached, serialize_saves
 from deadtime.errors import DeadtimeError
-from deadtime.optimize.base import FloatArray, Optimizer, State, check_choice
+from deadtime.optimize.base import FloatArray, Memory, Optimizer, State, check_choice
 
 GammaForm = Literal["code", "formula", "linear"]
 
@@ -93,6 +93,32 @@ _move = UntilCached(_move_kernel)
 _NO_MATE = np.zeros(0)
 
 
+@dataclass
+class HeapMemory(Memory):
+    """HBO's state between steps: the heap (each node's cost and solution index), each
+    node's colleague range, the order nodes move in, and one iteration's random
+    numbers (r, λ per node and dimension, u per node, γ, p1, p2) with the solutions
+    that move (generational updates)."""
+
+    heap_f: FloatArray
+    heap_i: np.ndarray
+    ranges: list[tuple[int, int]]
+    order: list[int]
+    r: FloatArray = field(default_factory=lambda: np.zeros((0, 0)))
+    lam: FloatArray = field(default_factory=lambda: np.zeros((0, 0)))
+    u: FloatArray = field(default_factory=lambda: np.zeros(0))
+    gamma: float = 0.0
+    p1: float = 0.0
+    p2: float = 0.0
+    movers: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+
+
+def _heap(state: State) -> HeapMemory:
+    memory = state.memory
+    assert isinstance(memory, HeapMemory)
+    return memory
+
+
 @dataclass(frozen=True)
 class HBO(Optimizer):
     """Heap-Based Optimizer.
@@ -159,8 +185,8 @@ class HBO(Optimizer):
             self._sift_up(heap_f, heap_i, c)
             state.offer_best(state.X[c], state.F[c], ties=True)
         ranges = [colleague_range(c, self.degree, n) for c in range(n)]
-        state.extra.update(heap_f=heap_f, heap_i=heap_i, ranges=ranges,
-                           order=self._order(), cursor=0)
+        state.memory = HeapMemory(heap_f, heap_i, ranges, self._order())
+        state.cursor = 0
 
     def _order(self) -> list[int]:
         """Nodes in the order they move within an iteration (HBO.m: c = N..2)."""
@@ -183,11 +209,11 @@ class HBO(Optimizer):
         if self.colleagues == "any":
             low, high = 0, self.pop_size - 1
         else:
-            low, high = state.extra["ranges"][node]
+            low, high = _heap(state).ranges[node]
         if high <= low:
             return -1
         # uniform over [low, high] minus ``node``: draw from high − low values, skip ``node``
-        pick = low + min(int(state.extra["u"][node] * (high - low)), high - low - 1)
+        pick = low + min(int(_heap(state).u[node] * (high - low)), high - low - 1)
         return pick + 1 if pick >= node else pick
 
     def _draw_iteration(self, state: State) -> None:
@@ -195,29 +221,29 @@ class HBO(Optimizer):
         n, d = self.pop_size, state.dim
         it, T = state.nit + 1, state.max_iter
         p1 = 1.0 - it / T
-        ex = state.extra
-        ex["gamma"] = hbo_gamma(it, T, self.gamma_form)
-        ex["r"] = state.rng.random((n, d))
-        ex["lam"] = 2.0 * state.rng.random((n, d)) - 1.0
-        ex["u"] = state.rng.random(n)
-        ex["p1"], ex["p2"] = p1, p1 + (1.0 - p1) / 2.0
+        ex = _heap(state)
+        ex.gamma = hbo_gamma(it, T, self.gamma_form)
+        ex.r = state.rng.random((n, d))
+        ex.lam = 2.0 * state.rng.random((n, d)) - 1.0
+        ex.u = state.rng.random(n)
+        ex.p1, ex.p2 = p1, p1 + (1.0 - p1) / 2.0
 
     def _move(self, state: State, node: int) -> FloatArray:
         """The new position proposed for heap node ``node`` (HBO.m's position update)."""
-        ex = state.extra
-        heap_f, heap_i = ex["heap_f"], ex["heap_i"]
+        ex = _heap(state)
+        heap_f, heap_i = ex.heap_f, ex.heap_i
         x = state.X[heap_i[node]]
         boss = state.best_x if self.boss == "best" else \
             state.X[heap_i[heap_parent(node, self.degree)]]
         mate = self._draw_colleague(state, node)
         mate_x = state.X[heap_i[mate]] if mate >= 0 else _NO_MATE
         fitter = mate >= 0 and heap_f[mate] < heap_f[node]
-        out: FloatArray = _move(x, boss, mate_x, fitter, ex["r"][node], ex["lam"][node],
-                                ex["gamma"], ex["p1"], ex["p2"], state.lower, state.upper)
+        out: FloatArray = _move(x, boss, mate_x, fitter, ex.r[node], ex.lam[node],
+                                ex.gamma, ex.p1, ex.p2, state.lower, state.upper)
         return out
 
     def _accept(self, state: State, node: int, x: FloatArray, f: float) -> None:
-        heap_f, heap_i = state.extra["heap_f"], state.extra["heap_i"]
+        heap_f, heap_i = _heap(state).heap_f, _heap(state).heap_i
         if f < heap_f[node]:
             heap_f[node] = f
             state.X[heap_i[node]] = x
@@ -227,32 +253,34 @@ class HBO(Optimizer):
 
     # ------------------------------------------------------------------ ask / tell
     def _ask(self, state: State) -> FloatArray:
-        order = state.extra["order"]
+        ex = _heap(state)
+        order = ex.order
         if self.update == "sequential":
-            if state.extra["cursor"] == 0:
+            if state.cursor == 0:
                 self._draw_iteration(state)
-            return self._move(state, order[state.extra["cursor"]])[None, :]
+            return self._move(state, order[state.cursor])[None, :]
         self._draw_iteration(state)
         # Remember whose move each row is: sift-ups during tell reorder the heap.
-        state.extra["movers"] = state.extra["heap_i"][order].copy()
+        ex.movers = ex.heap_i[order].copy()
         return np.array([self._move(state, node) for node in order])
 
     def _thresholds(self, state: State, X: FloatArray) -> FloatArray:
         """A move replaces its node's solution only if strictly better than it, and then
         it is not the best so far either (the best is at most the node's value)."""
-        ex = state.extra
+        ex = _heap(state)
         if self.update == "sequential":
-            return np.array([ex["heap_f"][ex["order"][ex["cursor"]]]])
-        return np.array([ex["heap_f"][node] for node in ex["order"]])
+            return np.array([ex.heap_f[ex.order[state.cursor]]])
+        return np.array([ex.heap_f[node] for node in ex.order])
 
     def _tell(self, state: State, X: FloatArray, f: FloatArray) -> None:
-        order = state.extra["order"]
+        ex = _heap(state)
+        order = ex.order
         if self.update == "sequential":
-            self._accept(state, order[state.extra["cursor"]], X[0], float(f[0]))
+            self._accept(state, order[state.cursor], X[0], float(f[0]))
             state.next_agent(len(order))
             return
-        heap_i = state.extra["heap_i"]
-        for solution, x, value in zip(state.extra["movers"], X, f, strict=True):
+        heap_i = ex.heap_i
+        for solution, x, value in zip(ex.movers, X, f, strict=True):
             node = int(np.flatnonzero(heap_i == solution)[0])
             self._accept(state, node, x, float(value))
         state.nit += 1

@@ -7,13 +7,13 @@ from __future__ import annotations
 import html
 import math
 import shlex
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 from matplotlib.figure import Figure
 
 from deadtime import __version__
-from deadtime.codegen.export import check_law, law_of, render
+from deadtime.codegen.export import LawCheck, check_law, law_of, render
 from deadtime.cost.loop import Loop
 from deadtime.design.choice import MS_SLACK, SIMPLER_WITHIN, Candidate
 from deadtime.design.run import DesignResult, price_points
@@ -27,7 +27,7 @@ from deadtime.tuning.record import TunedController
 CONTROLLER = "controller"  # the exported files' name
 
 
-def _row(c: Candidate, rank: int, theta: float) -> dict[str, Any]:
+def _row(c: Candidate, rank: int, theta: float) -> dict[str, object]:
     s, t = c.spread, c.tuned
     cov = c.coverage(theta)
     crit = t.criteria
@@ -120,7 +120,7 @@ def _tuned_controller(result: DesignResult, c: Candidate) -> TunedController:
     return TunedController(loop, fun, result.settings.optimal.optimizer)
 
 
-def controller_content(tuned: TunedController) -> dict[str, Any]:
+def controller_content(tuned: TunedController) -> dict[str, object]:
     """The pick as ``deadtime export`` reads a result.json (``tuning.record``)."""
     from deadtime.campaign.keys import scenario_content
 
@@ -161,17 +161,41 @@ def _commands(result: DesignResult, c: Candidate | None) -> list[str]:
     return out
 
 
-def _export(result: DesignResult, out: Path) -> dict[str, Any]:
+@dataclass(frozen=True)
+class Exported:
+    """What became of the pick's code: the files written, at which dt, export's check
+    (None: no pick), and why not when nothing was exported."""
+
+    files: tuple[str, ...] = ()
+    dt: float = math.nan
+    check: LawCheck | None = None
+    why: str = ""
+    law: dict[str, object] | None = None
+
+    def to_dict(self) -> dict[str, object]:
+        return {"exported": bool(self.files), "files": list(self.files), "dt": self.dt,
+                "why": self.why, "check": self.check.to_dict() if self.check else None,
+                "law": self.law}
+
+    def html(self) -> str:
+        if not self.files:
+            return f"<p>Not exported: {html.escape(self.why)}</p>"
+        assert self.check is not None
+        return (f"<p>Exported: {html.escape(', '.join(self.files))} (dt = {self.dt:g} s; "
+                f"{html.escape(self.check.summary())})</p>")
+
+
+def _export(result: DesignResult, out: Path) -> Exported:
     """The pick as Python and C code, checked as ``deadtime export`` checks it."""
     c = result.pick
     if c is None:
-        return {"exported": False, "why": "no candidate meets the rule"}
+        return Exported(why="no candidate meets the rule")
     tuned = _tuned_controller(result, c)
     write_json(out / "controller.json", controller_content(tuned))
     dt = tuned.scenario.dt
     check = check_law(tuned, dt)
     if not check.ok:
-        return {"exported": False, "why": "; ".join(check.reasons), "check": check.to_dict()}
+        return Exported(dt=dt, check=check, why="; ".join(check.reasons))
     law = law_of(tuned, dt)
     files: dict[str, str] = {}
     for fmt in ("python", "c"):
@@ -180,11 +204,10 @@ def _export(result: DesignResult, out: Path) -> dict[str, Any]:
 
     for name, text in files.items():
         write_text_atomic(out / name, text)
-    return {"exported": True, "files": ["controller.json", *files], "dt": dt,
-            "check": check.to_dict(), "law": law.to_dict()}
+    return Exported(("controller.json", *files), dt, check, law=law.to_dict())
 
 
-def design_data(result: DesignResult, exported: dict[str, Any]) -> dict[str, Any]:
+def design_data(result: DesignResult, exported: Exported) -> dict[str, object]:
     s = result.settings
     theta = result.theta
     return {
@@ -205,7 +228,7 @@ def design_data(result: DesignResult, exported: dict[str, Any]) -> dict[str, Any
                         "criteria": c.tuned.criteria.to_dict() if c.tuned.criteria else None}
                        for i, c in enumerate(result.order)],
         "recommended": result.pick.label if result.pick is not None else None,
-        "explanation": result.words, "export": exported,
+        "explanation": result.words, "export": exported.to_dict(),
         "price": {k: [{"ms": a, "coverage_pct": b, "score": c} for a, b, c in v]
                   for k, v in price_points(result).items()},
         "commands": _commands(result, result.pick), "info": result.info,
@@ -255,13 +278,8 @@ def write_design_report(result: DesignResult, out: Path) -> Path:
     ]
     for caption, path in figures:
         sections.append((caption.capitalize(), f"<figure>{embed_png(path)}</figure>"))
-    code = ("<p>Exported: " + ", ".join(html.escape(f) for f in exported.get("files", []))
-            + f" (dt = {exported.get('dt', math.nan):g} s; "
-            + html.escape(str(exported.get("check", {}).get("delay_interval", ""))) + ")</p>"
-            if exported.get("exported") else
-            f"<p>Not exported: {html.escape(str(exported.get('why')))}</p>")
-    sections.append(("The controller and how to reproduce it", code + "<pre>"
-                     + html.escape("\n".join(data["commands"])) + "</pre>"))
+    sections.append(("The controller and how to reproduce it", exported.html() + "<pre>"
+                     + html.escape("\n".join(_commands(result, pick))) + "</pre>"))
     text = page(f"deadtime design: {result.source}", sections, lead=lead)
     path = out / "report.html"
     from deadtime.files import write_text_atomic

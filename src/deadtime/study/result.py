@@ -214,7 +214,7 @@ class StudyResult:
                                                               "diverged")})
         return pd.DataFrame(rows)
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self) -> dict[str, object]:
         """Everything, as plain values (``deadtime.files.json_text`` makes it JSON)."""
         derived: dict[str, list[Any]] = {
                    "statistics": self.statistics(), "rank_sums": self.rank_sums(),
