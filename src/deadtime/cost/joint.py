@@ -15,8 +15,9 @@ every value is the one the cost gives alone.
 
 from __future__ import annotations
 
-from collections.abc import Generator, Sequence
+from collections.abc import Callable, Generator, Iterable, Sequence
 from dataclasses import dataclass
+from enum import Enum
 from typing import Any, Protocol, TypeVar
 
 import numpy as np
@@ -32,10 +33,13 @@ FloatArray = NDArray[np.float64]
 T = TypeVar("T")
 
 
-# The pools of kernel calls (see KernelCall). Screening calls run first in a step, so
-# that the full calls they lead to (a robust cost's survivors) merge with the full
-# calls already waiting (the nominal costs').
-SCREENING, FULL = "screening", "full"
+class Pool(Enum):
+    """The pools of kernel calls (see ``KernelCall``). Screening calls run first in a
+    step, so that the full calls they lead to (a robust cost's survivors) merge with
+    the full calls already waiting (the nominal costs')."""
+
+    SCREENING = "screening"
+    FULL = "full"
 
 
 @dataclass(frozen=True)
@@ -44,9 +48,9 @@ class KernelCall:
     of ``loop.simulators[which[i]]`` (DelayLanes).
 
     Calls merge only within their ``pool``: a block runs until its last lane stops,
-    so lanes that are usually abandoned early (``SCREENING``: a robust cost's far
-    end) would lose their savings next to lanes that usually run to the end
-    (``FULL``: a nominal cost's, a robust cost's other scenarios). ``columns``: the
+    so lanes that are usually abandoned early (``Pool.SCREENING``: a robust cost's
+    far end) would lose their savings next to lanes that usually run to the end
+    (``Pool.FULL``: a nominal cost's, a robust cost's other scenarios). ``columns``: the
     accumulator columns the caller reads (None: all; see ``Simulator.run``); a
     merged call computes the union.
     """
@@ -55,7 +59,7 @@ class KernelCall:
     gains: FloatArray
     which: NDArray[np.int64] | None = None
     abandon: Abandon | None = None
-    pool: str = FULL
+    pool: Pool = Pool.FULL
     columns: frozenset[int] | None = None
 
     @property
@@ -119,24 +123,19 @@ class JointEvaluation:
     Call it with ``(cost, candidates, thresholds)`` items (costs with ``plan``); it
     returns each item's values. Simulators it has seen are sorted into families
     (those that fit one ``DelayLanes``), each family's lanes built once and grown
-    when a new member turns up (the families hold their simulators, so the ids
-    that seat them stay theirs), so a step costs one kernel call per family, pool
+    when a new member turns up, so a step costs one kernel call per family, pool
     and stage of the costs' plans.
     """
 
     def __init__(self) -> None:
         self._families: list[list[Simulator]] = []
         self._lanes: list[DelayLanes] = []
-        self._seat: dict[int, tuple[int, int]] = {}  # id(simulator) → (family, index)
 
     def __call__(self, items: Sequence[tuple[PlannedCost, ArrayLike, ArrayLike | None]]
                  ) -> list[FloatArray]:
         # the items of one cost as one plan: its Python work (scoring, the exact
         # stability checks) then runs once per step for all of them
-        by_cost: dict[int, list[int]] = {}
-        for i, (cost, _, _) in enumerate(items):
-            by_cost.setdefault(id(cost), []).append(i)
-        groups = list(by_cost.values())
+        groups = _grouped(range(len(items)), lambda i, j: items[i][0] is items[j][0])
         candidates = [[np.atleast_2d(np.asarray(items[i][1], dtype=float)) for i in g]
                       for g in groups]
         values = self._run([items[g[0]][0].plan(np.concatenate(x), _thresholds(
@@ -165,22 +164,23 @@ class JointEvaluation:
         for i in range(len(plans)):
             advance(i, None)
         while pending:
-            kernel: dict[tuple[int, str], list[int]] = {}
-            checks: dict[tuple[int, int], list[int]] = {}
+            kernel: dict[tuple[int, Pool], list[int]] = {}
+            coverage: list[int] = []
             for i, call in pending.items():
                 if isinstance(call, CoverageCall):
-                    checks.setdefault((id(call.plant), id(call.structure)), []).append(i)
+                    coverage.append(i)
                 else:
                     kernel.setdefault((self._family_of(call), call.pool), []).append(i)
-            if any(pool == SCREENING for _, pool in kernel):  # the full calls wait
+            checks = _grouped(coverage, lambda i, j: _same_loop(pending[i], pending[j]))
+            if any(pool is Pool.SCREENING for _, pool in kernel):  # the full calls wait
                 kernel = {key: members for key, members in kernel.items()
-                          if key[1] == SCREENING}
+                          if key[1] is Pool.SCREENING}
             batches: list[tuple[list[int], Sequence[Any]]] = []
             for (family, _), members in kernel.items():
                 calls = [c for c in (pending[i] for i in members) if isinstance(c, KernelCall)]
                 batches.append((members, [calls[0].run()] if len(calls) == 1
                                 else self._merged(family, calls)))
-            for members in checks.values():
+            for members in checks:
                 tests = [c for c in (pending[i] for i in members) if isinstance(c, CoverageCall)]
                 batches.append((members, [tests[0].run()] if len(tests) == 1
                                 else _merged_coverage(tests)))
@@ -190,19 +190,20 @@ class JointEvaluation:
         return results
 
     def _seat_of(self, sim: Simulator) -> tuple[int, int]:
-        seat = self._seat.get(id(sim))
-        if seat is None:
-            for f, family in enumerate(self._families):
-                if DelayLanes.fit([family[0], sim]):
-                    family.append(sim)
-                    self._lanes[f] = DelayLanes(tuple(family))
-                    break
-            else:
-                f = len(self._families)
-                self._families.append([sim])
-                self._lanes.append(DelayLanes((sim,)))
-            seat = self._seat[id(sim)] = (f, len(self._families[f]) - 1)
-        return seat
+        """(family, index) of ``sim``, seating it in the first family whose lanes it fits
+        (the same loop but for the true delay: ``DelayLanes.fit``) when it is new."""
+        for f, family in enumerate(self._families):
+            for k, member in enumerate(family):
+                if member is sim:
+                    return f, k
+        for f, family in enumerate(self._families):
+            if DelayLanes.fit([family[0], sim]):
+                family.append(sim)
+                self._lanes[f] = DelayLanes(tuple(family))
+                return f, len(family) - 1
+        self._families.append([sim])
+        self._lanes.append(DelayLanes((sim,)))
+        return len(self._families) - 1, 0
 
     def _family_of(self, call: KernelCall) -> int:
         """The family of the call's simulators (they must all be of one)."""
@@ -226,6 +227,25 @@ class JointEvaluation:
                                       None if out.stop_step is None else out.stop_step[rows]))
             start += size
         return parts
+
+
+def _grouped(indices: Iterable[int], same: Callable[[int, int], bool]) -> list[list[int]]:
+    """``indices`` in groups of those ``same`` pairs with the group's first, in order."""
+    groups: list[list[int]] = []
+    for i in indices:
+        for g in groups:
+            if same(g[0], i):
+                g.append(i)
+                break
+        else:
+            groups.append([i])
+    return groups
+
+
+def _same_loop(a: KernelCall | CoverageCall, b: KernelCall | CoverageCall) -> bool:
+    """Two stability checks of one loop: the same plant and structure, by content."""
+    assert isinstance(a, CoverageCall) and isinstance(b, CoverageCall)
+    return a.plant == b.plant and a.structure == b.structure
 
 
 def _merged_coverage(calls: Sequence[CoverageCall]) -> list[Coverage]:

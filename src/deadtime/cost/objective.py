@@ -10,7 +10,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from deadtime.cost.delay_range import DelayRobustness
-from deadtime.cost.joint import FULL, KernelCall, Plan
+from deadtime.cost.joint import KernelCall, Plan, Pool, run_plan
 from deadtime.cost.metrics import METRIC_NAMES, Metrics, evaluate_metrics
 from deadtime.cost.protocol import Unconstrained
 from deadtime.errors import DeadtimeError
@@ -96,22 +96,36 @@ class Objective:
         }
         return sum(w * bounds[name] for name, w in self.weights.items())
 
-    def combine(self, metrics: Metrics, scenario: Scenario,
+    def combine(self, result: Metrics | KernelOutput, scenario: Scenario,
                 base: float | None = None) -> FloatArray:
         """F for every candidate; diverged ones get a finite penalty graded by how early.
 
-        ``base`` is ``penalty_base(scenario)``, passed in by callers that cache it.
+        ``result``: the candidates' ``Metrics``, or straight the kernel's output when F
+        needs only its integrals (``uses_accumulators_only``: the same sums in the same
+        order, without building Metrics). ``base`` is ``penalty_base(scenario)``,
+        passed in by callers that cache it.
         """
-        total = np.zeros_like(metrics.iae)
-        for name, w in self.weights.items():
-            value = getattr(metrics, name)
-            if name in ("rise_time", "settling_time"):
-                # a rise that never reaches 90 % counts as the whole horizon
-                value = np.where(np.isnan(value), scenario.t_final, value)
-            total += w * value
+        if isinstance(result, KernelOutput):
+            acc = result.acc
+            diverged = result.div_step >= 0
+            diverged_at = np.where(diverged, result.div_step * scenario.dt, np.nan)
+            total = np.zeros(acc.shape[0])
+            for name, w in self.weights.items():
+                total += w * acc[:, ACCUMULATED[name]]
+        else:
+            diverged, diverged_at = result.diverged, result.diverged_at
+            total = np.zeros_like(result.iae)
+            for name, w in self.weights.items():
+                value = getattr(result, name)
+                if name in ("rise_time", "settling_time"):
+                    # a rise that never reaches 90 % counts as the whole horizon
+                    value = np.where(np.isnan(value), scenario.t_final, value)
+                total += w * value
+        if not diverged.any():
+            return total
         if base is None:
             base = self.penalty_base(scenario)
-        return _penalize(total, metrics.diverged, metrics.diverged_at, scenario, base)
+        return _penalize(total, diverged, diverged_at, scenario, base)
 
     @property
     def abandoning(self) -> tuple[NDArray[np.int64], FloatArray]:
@@ -134,22 +148,6 @@ class Objective:
         if not self.uses_accumulators_only:
             return None
         return frozenset(ACCUMULATED[name] for name in self.weights)
-
-    def combine_accumulators(self, out: KernelOutput, scenario: Scenario,
-                             base: float) -> FloatArray:
-        """``combine`` straight from the kernel's integrals, without building Metrics.
-
-        The same sums in the same order, so the same values to the last bit; it
-        saves a sequential optimizer ~25 µs per evaluation.
-        """
-        total = np.zeros(out.acc.shape[0])
-        for name, w in self.weights.items():
-            total += w * out.acc[:, ACCUMULATED[name]]
-        diverged = out.div_step >= 0
-        if not diverged.any():
-            return total
-        return _penalize(total, diverged, np.where(diverged, out.div_step * scenario.dt, np.nan),
-                         scenario, base)
 
 
 def _penalize(total: FloatArray, diverged: NDArray[np.bool_], diverged_at: FloatArray,
@@ -269,14 +267,9 @@ class BatchCost(Unconstrained):
 
     def evaluate(self, free: ArrayLike,
                  thresholds: ArrayLike | None = None) -> tuple[FloatArray, NDArray[np.bool_]]:
-        """``__call__``, and which candidates were abandoned (their value a lower bound).
-
-        ``scored_plan`` without the generator: a sequential optimizer's run calls this
-        once per candidate, and the Python around a call is a share of its time."""
-        full = self.structure.expand(np.atleast_2d(free))
-        abandon = self.abandon(thresholds)
-        return self.score(self._sim.run(full, abandon=abandon, columns=self._columns),
-                          abandon is not None)
+        """``__call__``, and which candidates were abandoned (their value a lower bound):
+        ``scored_plan`` run on its own."""
+        return run_plan(self.scored_plan(free, thresholds))
 
     def plan(self, free: ArrayLike, thresholds: ArrayLike | None = None) -> Plan[FloatArray]:
         """``__call__`` as a plan (``deadtime.cost.joint``): its kernel call can be merged
@@ -285,7 +278,7 @@ class BatchCost(Unconstrained):
         return values
 
     def scored_plan(self, free: ArrayLike, thresholds: ArrayLike | None = None,
-                    pool: str = FULL) -> Plan[tuple[FloatArray, NDArray[np.bool_]]]:
+                    pool: Pool = Pool.FULL) -> Plan[tuple[FloatArray, NDArray[np.bool_]]]:
         """``evaluate`` as a plan (its kernel call in ``pool``, see ``KernelCall``)."""
         abandon = self.abandon(thresholds)
         out = yield KernelCall(self._sim, self.structure.expand(np.atleast_2d(free)),
@@ -304,11 +297,9 @@ class BatchCost(Unconstrained):
         """F of the candidates of a kernel run of this cost's loop, and which were
         abandoned (run with thresholds): their value is the running cost, a lower
         bound of F above the threshold. ``count``: add them to this cost's ``log``."""
-        if self._integrals_only:
-            value = self.objective.combine_accumulators(out, self.scenario, self._base)
-        else:
-            value = self.objective.combine(Metrics.from_kernel(out, self._sim), self.scenario,
-                                           self._base)
+        value = self.objective.combine(out if self._integrals_only
+                                       else Metrics.from_kernel(out, self._sim),
+                                       self.scenario, self._base)
         n = out.acc.shape[0]
         stopped = np.zeros(n, dtype=bool)
         if abandoning and out.stop_step is not None:

@@ -16,7 +16,7 @@ from deadtime.analysis.delay_stability import (
     stable_fractions,
 )
 from deadtime.cost.delay_range import Aggregate
-from deadtime.cost.joint import FULL, SCREENING, CoverageCall, KernelCall, Plan, run_plan
+from deadtime.cost.joint import CoverageCall, KernelCall, Plan, Pool, run_plan
 from deadtime.cost.objective import BatchCost, Objective
 from deadtime.cost.protocol import Unconstrained
 from deadtime.delay.profiles import ConstantDelay, DelayProfile
@@ -91,7 +91,7 @@ class RobustCost(Unconstrained):
         return values
 
     def _simulate(self, which: Sequence[int], x: FloatArray, budgets: FloatArray | None,
-                  pool: str = FULL) -> Plan[tuple[FloatArray, NDArray[np.bool_]]]:
+                  pool: Pool = Pool.FULL) -> Plan[tuple[FloatArray, NDArray[np.bool_]]]:
         """F of every candidate of x under the members ``which`` and whether it was
         abandoned there (budgets: the thresholds), (len(which), n) each; the kernel
         calls in ``pool`` (``KernelCall``)."""
@@ -154,7 +154,7 @@ class RobustCost(Unconstrained):
         alive = np.ones(n, dtype=bool)
         total = np.zeros(n)  # partial max, or partial sum
         # the likeliest loser alone (most candidates stop there), then the rest
-        for stage, pool in ((order[:1], SCREENING), (order[1:], FULL)):
+        for stage, pool in ((order[:1], Pool.SCREENING), (order[1:], Pool.FULL)):
             idx = np.flatnonzero(alive)
             if idx.size == 0 or not stage:
                 break
