@@ -25,6 +25,7 @@ from tqdm.auto import tqdm
 from deadtime.benchmark.optimal import OBJECTIVES, STRUCTURES, OptimalSettings
 from deadtime.design.candidates import ModelCase, Tuned, model_case, tune_structures
 from deadtime.design.choice import Candidate, explanation, judge, ranked, recommended
+from deadtime.design.controller import Deliverable, deliverable
 from deadtime.design.region import Region, confidence_region, nominal_region
 from deadtime.design.spread import Band, Spread, bands, spread
 from deadtime.errors import DeadtimeError
@@ -95,6 +96,7 @@ class DesignResult:
     words: list[str]
     price: list[Tuned]
     responses: dict[str, dict[str, Band]]
+    controller: Deliverable | None = None
     info: dict[str, float] = field(default_factory=dict)
 
     @property
@@ -149,8 +151,10 @@ def design_model(plant: Plant, settings: DesignSettings | None = None, *,
     if pick is not None and pick not in shown:
         shown = [pick, *shown[:SHOWN - 1]]
     responses = {c.label: bands(c.tuned, case, region) for c in shown}
+    controller = None if pick is None else deliverable(pick, case, span,
+                                                       settings.optimal.optimizer)
     result = DesignResult(source or str(plant), fit, case, settings, span, span_source, region,
-                          order, pick, words, tuned, responses)
+                          order, pick, words, tuned, responses, controller)
     result.info = {"seconds": time.perf_counter() - start}
     return result
 

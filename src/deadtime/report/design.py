@@ -13,8 +13,7 @@ from pathlib import Path
 from matplotlib.figure import Figure
 
 from deadtime import __version__
-from deadtime.codegen.export import LawCheck, check_law, law_of, render
-from deadtime.cost.loop import Loop
+from deadtime.codegen.export import LawCheck, render
 from deadtime.design.choice import MS_SLACK, SIMPLER_WITHIN, Candidate
 from deadtime.design.run import DesignResult, price_points
 from deadtime.design.spread import Band
@@ -104,22 +103,6 @@ def price_figure(result: DesignResult) -> Figure:
     return fig
 
 
-def _tuned_controller(result: DesignResult, c: Candidate) -> TunedController:
-    """The pick as a tuned-controller record, its delay range the design's (so the
-    export checks the exported law still covers it)."""
-    from deadtime.cost.delay_range import DelayRobustness
-    from deadtime.cost.objective import Objective
-
-    t = c.tuned
-    assert t.structure is not None
-    lo, hi = result.delay_range
-    objective = Objective({"iae": 1.0}, DelayRobustness(lo, hi, relative=False))
-    loop = Loop(result.case.plant, t.structure, t.gains, result.case.experiments.load,
-                objective)
-    fun = t.criteria.load_iae if t.criteria is not None else math.nan
-    return TunedController(loop, fun, result.settings.optimal.optimizer)
-
-
 def controller_content(tuned: TunedController) -> dict[str, object]:
     """The pick as ``deadtime export`` reads a result.json (``tuning.record``)."""
     from deadtime.campaign.keys import scenario_content
@@ -186,25 +169,21 @@ class Exported:
 
 
 def _export(result: DesignResult, out: Path) -> Exported:
-    """The pick as Python and C code, checked as ``deadtime export`` checks it."""
-    c = result.pick
-    if c is None:
+    """The pick's controller.json and its code, if export's check let it through."""
+    d = result.controller
+    if d is None:
         return Exported(why="no candidate meets the rule")
-    tuned = _tuned_controller(result, c)
-    write_json(out / "controller.json", controller_content(tuned))
-    dt = tuned.scenario.dt
-    check = check_law(tuned, dt)
-    if not check.ok:
-        return Exported(dt=dt, check=check, why="; ".join(check.reasons))
-    law = law_of(tuned, dt)
+    write_json(out / "controller.json", controller_content(d.tuned))
+    if d.law is None:
+        return Exported(dt=d.dt, check=d.check, why="; ".join(d.check.reasons))
     files: dict[str, str] = {}
     for fmt in ("python", "c"):
-        files |= render(law, fmt, CONTROLLER)
+        files |= render(d.law, fmt, CONTROLLER)
     from deadtime.files import write_text_atomic
 
     for name, text in files.items():
         write_text_atomic(out / name, text)
-    return Exported(("controller.json", *files), dt, check, law=law.to_dict())
+    return Exported(("controller.json", *files), d.dt, d.check, law=d.law.to_dict())
 
 
 def design_data(result: DesignResult, exported: Exported) -> dict[str, object]:

@@ -1,4 +1,5 @@
-"""Figures in the paper's shape (Figs. 7–18) and beyond, re-simulated from stored gains.
+"""Figures in the paper's shape (Figs. 7–18) and beyond, from a study's results (the
+responses of the best runs come with them: ``StudyResult.responses``).
 
 Drawn on explicit ``Figure`` objects, never through pyplot: importing or calling
 this module leaves the user's matplotlib backend alone.
@@ -17,8 +18,7 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import LogFormatter
 
 from deadtime.blas import one_blas_thread
-from deadtime.campaign.record import RunRecord
-from deadtime.cost.loop import Loop
+from deadtime.campaign.runs import Cell
 from deadtime.files import write_bytes_atomic
 from deadtime.study.result import StudyResult
 from deadtime.study.stats import band
@@ -116,15 +116,12 @@ def convergence(result: StudyResult, objective: str, plant: str) -> Figure:
     return fig
 
 
-def _responses(result: StudyResult, runs: list[tuple[str, RunRecord]]) -> Figure:
+def _responses(result: StudyResult, cells: list[tuple[str, Cell]]) -> Figure:
     fig = Figure(figsize=SIZE)
     ax_y, ax_u = fig.subplots(2, 1, sharex=True)
-    scenario = result.scenario
     drawn_r = False
-    for label, run in runs:
-        resp = Loop(result.campaign.plant(run.labels.plant),
-                    result.campaign.structure(run.labels.structure), run.gains,
-                    scenario).evaluate().response
+    for label, cell in cells:
+        resp = result.responses[cell]
         t = resp.t[::THIN]
         if not drawn_r:
             ax_y.plot(t, resp.r[::THIN], "k--", lw=1, label="reference")
@@ -143,9 +140,8 @@ def _responses(result: StudyResult, runs: list[tuple[str, RunRecord]]) -> Figure
 
 def structure_comparison(result: StudyResult, objective: str, plant: str,
                          optimizer: str) -> Figure | None:
-    runs = [(_label(s), result.best_run((objective, plant, s, optimizer)))
-            for s in ("pipd", "msp-pipd")]
-    present = [(label, r) for label, r in runs if r is not None]
+    cells = [(_label(s), (objective, plant, s, optimizer)) for s in ("pipd", "msp-pipd")]
+    present = [(label, c) for label, c in cells if c in result.responses]
     if len(present) < 2:
         return None
     fig = _responses(result, present)
@@ -155,9 +151,9 @@ def structure_comparison(result: StudyResult, objective: str, plant: str,
 
 
 def optimizer_comparison(result: StudyResult, objective: str, plant: str) -> Figure | None:
-    runs = [(f"MSP + PI-PD, {_label(o)}", result.best_run((objective, plant, "msp-pipd", o)))
-            for o in ("hbo", "fpa")]
-    present = [(label, r) for label, r in runs if r is not None]
+    cells = [(f"MSP + PI-PD, {_label(o)}", (objective, plant, "msp-pipd", o))
+             for o in ("hbo", "fpa")]
+    present = [(label, c) for label, c in cells if c in result.responses]
     if len(present) < 2:
         return None
     fig = _responses(result, present)

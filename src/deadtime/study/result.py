@@ -5,7 +5,7 @@ from __future__ import annotations
 import itertools
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -21,6 +21,10 @@ from deadtime.study.compensators import CompensatorRow
 from deadtime.study.robustness import SweepPoint
 from deadtime.study.stats import rank_sum, summarize
 from deadtime.study.tradeoff import TradeoffPoint
+
+if TYPE_CHECKING:
+    from deadtime.simulate.response import Response
+    from deadtime.study.verdicts import Verdict
 
 CELL_KEYS = ("objective", "plant", "structure", "optimizer")
 
@@ -110,6 +114,8 @@ class StudyResult:
     margins: list[MarginsRow] = field(default_factory=list)
     tradeoff: list[TradeoffPoint] = field(default_factory=list)
     compensators: list[CompensatorRow] = field(default_factory=list)
+    verdicts: list[Verdict] = field(default_factory=list)
+    responses: dict[Cell, Response] = field(default_factory=dict)  # best runs the figures draw
     info: dict[str, str | int | float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -225,4 +231,5 @@ class StudyResult:
                 "runs": [r.to_dict() for r in self.records]} | {
                     key: [asdict(row) for row in rows] for key, rows in derived.items()} | {
                     "margins": [{"cell": list(m.cell)} | m.robustness.to_dict()
-                                for m in self.margins]}
+                                for m in self.margins]} | {
+                    "verdicts": [asdict(v) for v in self.verdicts]}

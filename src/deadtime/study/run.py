@@ -19,11 +19,13 @@ import numpy as np
 from deadtime.analysis import loop_robustness
 from deadtime.blas import one_blas_thread
 from deadtime.campaign.executor import run_campaigns
+from deadtime.campaign.runs import Cell
 from deadtime.campaign.spec import Campaign
 from deadtime.campaign.store import Store
 from deadtime.cost.loop import Loop
 from deadtime.delay import SineDelay
 from deadtime.plant.model import Plant
+from deadtime.simulate.response import Response
 from deadtime.structures import PID, Structure, make_structure
 from deadtime.study.compensators import (
     compensator_campaigns,
@@ -40,6 +42,7 @@ from deadtime.study.result import (
 )
 from deadtime.study.robustness import sweep
 from deadtime.study.tradeoff import study_tradeoff_campaign, tradeoff_points
+from deadtime.study.verdicts import judge
 from deadtime.tuning import amigo_pi, amigo_pid, half_rule_fopdt, half_rule_sopdt, simc_pi, simc_pid
 
 
@@ -128,6 +131,27 @@ def margins_rows(result: StudyResult) -> list[MarginsRow]:
     return rows
 
 
+#: the cells whose best runs the report's response figures draw: PI-PD against the MSP
+#: for HBO and FPA, and the MSP's HBO against its FPA
+DRAWN = (("pipd", "hbo"), ("pipd", "fpa"), ("msp-pipd", "hbo"), ("msp-pipd", "fpa"))
+
+
+def best_responses(result: StudyResult) -> dict[Cell, Response]:
+    """The response of every drawn cell's best run (``DRAWN``), in the study's scenario."""
+    out: dict[Cell, Response] = {}
+    for objective in result.objectives:
+        for plant in result.plants:
+            for structure, optimizer in DRAWN:
+                cell = (objective, plant, structure, optimizer)
+                run = result.best_run(cell)
+                if run is None:
+                    continue
+                out[cell] = Loop(result.campaign.plant(plant),
+                                 result.campaign.structure(structure), run.gains,
+                                 result.scenario).evaluate().response
+    return out
+
+
 def run_study(campaign: Campaign, executor: int | Executor | None = None, *,
               store: Store | None = None, progress: bool | None = None) -> StudyResult:
     """Run every run of the study (reading back those ``store`` has), then its derived rows.
@@ -158,6 +182,7 @@ def run_study(campaign: Campaign, executor: int | Executor | None = None, *,
             result.paper_gains = resimulate_paper_gains(result)
             result.robustness = robustness_rows(result)
             result.margins = margins_rows(result)
+            result.responses = best_responses(result)
         if tradeoff is not None:
             extra = next(executions)
             result.tradeoff = tradeoff_points(tradeoff, extra.records)
@@ -168,6 +193,7 @@ def run_study(campaign: Campaign, executor: int | Executor | None = None, *,
             compensator_records.append(list(extra.records))
             computed, from_store = computed + extra.computed, from_store + extra.skipped
         result.compensators = compensator_rows(campaign, compensators, compensator_records)
+        result.verdicts = judge(result)
     finally:
         executions.close()
     import numba
