@@ -1,4 +1,4 @@
-"""The whole path of the README: a bump test → ``deadtime identify`` → robust
+"""The whole path of docs/cli.md: a bump test → ``deadtime identify`` → robust
 ``deadtime tune`` over the identified delay's range → ``deadtime export`` → the
 exported Python controller in closed loop with a plant that is not the model.
 

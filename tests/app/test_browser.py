@@ -1,6 +1,6 @@
 """The app in a real browser (Playwright + Debian's Chromium): the numbers it shows,
 inline errors, tuning with progress, downloads, two tabs at once, no console errors.
-Screenshots of the main states go to docs/app/ (linked from the README)."""
+Screenshots of the main states go to docs/app/ (linked from docs/app.md)."""
 
 from __future__ import annotations
 

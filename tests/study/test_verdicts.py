@@ -54,3 +54,17 @@ def test_only_pairs_with_the_premise_decide_the_verdict() -> None:
                    ("msp-pipd", "hbo"): OVERSHOOTING_MSP,
                    ("msp-pipd", "fpa"): CALM_MSP})
     assert _shape_verdict(kept).verdict == "does not hold"
+
+
+def test_the_studys_summary_lists_every_verdict_as_judged() -> None:
+    from deadtime.report.markdown import study_summary
+
+    result = _study({("pipd", "hbo"): OVERSHOOTING_PIPD, ("pipd", "fpa"): CALM_PIPD,
+                     ("msp-pipd", "hbo"): CALM_MSP, ("msp-pipd", "fpa"): CALM_MSP})
+    result.verdicts = judge(result)
+    text = study_summary(result, "deadtime reproduce")
+    rows = [line for line in text.splitlines() if line.startswith("| ") and "---" not in line]
+    assert rows[0] == "| claim of the paper | tracking |"
+    assert len(rows) - 1 == len(result.verdicts)
+    shape = next(v for v in result.verdicts if v.claim.startswith("Adding the MSP removes"))
+    assert f"| {shape.claim} | holds (1 of 1) |" in rows

@@ -9,6 +9,7 @@ from pathlib import Path
 from deadtime.files import write_csv, write_json, write_text_atomic
 from deadtime.report import figures as _figures
 from deadtime.report import tables as _tables
+from deadtime.report.markdown import study_summary
 from deadtime.report.study_page import study_page
 from deadtime.study.result import StudyResult
 from deadtime.study.verdicts import Verdict
@@ -56,6 +57,9 @@ def write_report(result: StudyResult, out: Path,
         table_paths[name] = path
     figure_paths = _figures.all_figures(result, out / "figures", executor)
     write_json(out / "results.json", result.to_dict())
+    seeds = result.campaign.seeds
+    write_text_atomic(out / "summary.md", study_summary(
+        result, "deadtime reproduce" + ("" if seeds == 5 else f" --seeds {seeds}")))
     write_text_atomic(out / "config.toml", result.campaign.to_toml())
     report = out / "report.html"
     write_text_atomic(report, study_page(result, rows, figure_paths, verdicts))

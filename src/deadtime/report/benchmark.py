@@ -27,6 +27,7 @@ from deadtime.benchmark.summary import (
 from deadtime.files import write_csv, write_json, write_text_atomic
 from deadtime.report.figures import log_x, log_y, save
 from deadtime.report.html import embed_png, folded, page, table
+from deadtime.report.markdown import benchmark_summary
 
 MARKERS = "osD^v<>ph*XP"
 # matplotlib's ten, then two more, so that a full benchmark's 11 methods differ in colour
@@ -124,8 +125,8 @@ def winner_figure(result: BenchmarkResult) -> Figure:
     for name in names:
         mine = [r for r in rows if r["winner"] == name]
         color, marker = style.get(name, ("k", "o"))
-        ax.scatter([float(r["tau"]) for r in mine],  # type: ignore[arg-type]
-                   [row(float(r["ms"]), str(r["family"])) for r in mine],  # type: ignore[arg-type]
+        ax.scatter([_number(r["tau"]) for r in mine],
+                   [row(_number(r["ms"]), str(r["family"])) for r in mine],
                    color=color, marker=marker, s=36, label=name)
     ax.set_yticks(range(len(levels)), [f"Ms ≤ {b:g}" for b in levels])
     if len(families) > 1:
@@ -147,6 +148,12 @@ def winner_figure(result: BenchmarkResult) -> Figure:
     return fig
 
 
+def _number(value: object) -> float:
+    """A table cell that holds a number, as one (a row's cells are typed ``object``)."""
+    assert isinstance(value, int | float | np.floating), value
+    return float(value)
+
+
 def robustness_figure(result: BenchmarkResult) -> Figure:
     """The share of the batch whose controller stays stable over θ0 ± 10 % and ± 20 %."""
     rows = [r for r in headline(result) if r["ms"] != "published"]
@@ -156,9 +163,9 @@ def robustness_figure(result: BenchmarkResult) -> Figure:
         ax = fig.add_subplot(1, len(levels), k + 1)
         mine = [r for r in rows if r["ms"] == level]
         y = np.arange(len(mine))
-        ax.barh(y - 0.2, [float(r["covers ±10 %"]) for r in mine], height=0.4,  # type: ignore[arg-type]
+        ax.barh(y - 0.2, [_number(r["covers ±10 %"]) for r in mine], height=0.4,
                 label="±10 %", color="tab:blue")
-        ax.barh(y + 0.2, [float(r["covers ±20 %"]) for r in mine], height=0.4,  # type: ignore[arg-type]
+        ax.barh(y + 0.2, [_number(r["covers ±20 %"]) for r in mine], height=0.4,
                 label="±20 %", color="tab:orange")
         ax.set_yticks(y, [str(r["method"]) for r in mine], fontsize=8)
         ax.invert_yaxis()
@@ -205,6 +212,14 @@ def certificate_rows(result: BenchmarkResult) -> list[dict[str, object]]:
     return rows
 
 
+#: the methods summary.md lists (key in headline.csv, label), the tuned structures and
+#: the two rules a reader compares them with
+SUMMARY_METHODS = (("MSP-PI-PD", "MSP + PI-PD (tuned)"), ("PID", "PID (tuned)"),
+                   ("PI-PD", "PI-PD (tuned)"), ("SP-PI-PD", "SP + PI-PD (tuned)"),
+                   ("FSP-PI-PD", "FSP + PI-PD (tuned)"), ("FSP rule", "FSP rule, detuned"),
+                   ("SIMC PI", "SIMC PI, detuned"))
+
+
 def write_benchmark_report(result: BenchmarkResult, out: Path) -> Path:
     """Every file of the report into ``out``; returns the HTML page's path."""
     figures = out / "figures"
@@ -231,6 +246,10 @@ def write_benchmark_report(result: BenchmarkResult, out: Path) -> Path:
         pngs[f"family-{f}"] = _save(family_figure(result, f), figures, f"family-{f}")
     write_json(out / "results.json", result.to_dict() | {"certification": {
         **certified.__dict__, "violations": [list(v) for v in certified.violations]}})
+    levels = [str(h["ms"]) for h in heads if h["ms"] != "published"]
+    write_text_atomic(out / "summary.md", benchmark_summary(
+        heads, list(dict.fromkeys(levels)), SUMMARY_METHODS, f"**{verdict}** ({why})",
+        certified.describe(), f"deadtime benchmark --batch {result.batch}"))
     page_path = out / "report.html"
     write_text_atomic(page_path, _page(result, heads, verdict, why, pngs, families,
                                        certified))
