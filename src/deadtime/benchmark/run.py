@@ -3,9 +3,10 @@ and detuned to each Ms target, every structure tuned at Ms ≤ each target (camp
 content-keyed, resumable, any executor) and refined to a certified local optimum
 (``certify``), every controller measured on the true plant (docs/benchmark.md).
 
-The result is deterministic: the rules are computed in this process in a fixed
-order, the tuned controllers come from the campaign's records (bit-identical on
-every executor and after a resume) refined by a deterministic local stage, so
+The result is deterministic: each plant's rules and its local stage are a task of
+their own whose result depends on the plant alone (computed the same wherever they
+run), the tuned controllers come from the campaign's records (bit-identical on every
+executor and after a resume), and the entries are collected in a fixed order, so
 ``results.json`` without its ``info`` is the same however the benchmark was run.
 """
 
@@ -14,7 +15,7 @@ from __future__ import annotations
 import math
 import platform
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import Executor, Future
 from dataclasses import asdict, dataclass, field
 from typing import Any
@@ -327,25 +328,38 @@ def prepare(batch: Sequence[BatchPlant], progress: bool = False,
         return [f.result() for f in futures]
 
 
-def _certify(plant: Plant, cells: Sequence[Cell], executor: int | Executor | None
-             ) -> Future[list[Certified | None]] | list[Certified | None]:
-    """The plant's local stage, on the executor's workers when it has some (queued
-    behind the campaigns' runs), else here."""
-    if isinstance(executor, Executor):
-        return executor.submit(certify_cells, plant, cells)
+def rules_of(case: PlantCase, settings: BenchmarkSettings) -> list[Entry]:
+    """The plant's rules, published and detuned, measured (its failures if it has none)."""
     with one_blas_thread():
-        return certify_cells(plant, cells)
+        return failure_entries(case, settings) if case.failure else rule_entries(case, settings)
+
+
+def optima_of(case: PlantCase, settings: BenchmarkSettings, campaigns: Sequence[Campaign],
+              records: Sequence[Sequence[RunRecord]], cells: Sequence[Cell]) -> list[Entry]:
+    """The plant's local stage (``certify``) and its optima measured."""
+    with one_blas_thread():
+        certified = certify_cells(case.plant.plant, cells)
+        return optimal_entries(case, settings, campaigns, records, certified)
+
+
+def _on(executor: int | Executor | None, fn: Callable[..., list[Entry]], *args: Any
+        ) -> Future[list[Entry]] | list[Entry]:
+    """``fn(*args)`` on the executor's workers when it has some (queued behind what they
+    already have: this process only plans, collects and writes), else here."""
+    if isinstance(executor, Executor):
+        return executor.submit(fn, *args)
+    return fn(*args)
 
 
 def run_benchmark(batch_name: str, batch: Sequence[BatchPlant],
                   settings: BenchmarkSettings | None = None,
                   executor: int | Executor | None = None, *, store: Store | None = None,
                   progress: bool = False) -> BenchmarkResult:
-    """The benchmark (module docstring). The tuning campaigns and then each plant's
-    local stage run on ``executor`` while this process computes and measures the
-    rules."""
+    """The benchmark (module docstring). The tuning campaigns, each plant's rules and
+    each plant's local stage with its measurements run on ``executor``; this process
+    plans, collects and writes."""
     settings = settings or BenchmarkSettings()
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     cases = prepare(batch, progress, executor if isinstance(executor, Executor) else None)
     campaigns = [[] if c.model is None or c.experiments is None else optimal_campaigns(
         c.plant, c.model, c.experiments, settings.ms_levels, settings.structures,
@@ -355,16 +369,10 @@ def run_benchmark(batch_name: str, batch: Sequence[BatchPlant],
     entries: list[Entry] = []
     computed = from_store = 0
     try:
-        # the first next() submits every campaign and returns with the first plant's
-        # first one: the rules are then computed here while the workers tune
+        # the first next() submits every campaign; the rules then queue behind them
         pending = [next(executions)] if flat else []
-        rules: list[list[Entry]] = []
-        with one_blas_thread():
-            for case in tqdm(cases, desc="rules", unit="plant", disable=not progress,
-                             dynamic_ncols=True):
-                rules.append(failure_entries(case, settings) if case.failure
-                             else rule_entries(case, settings))
-        plants = []  # per plant: its records, its cells, their certification
+        rules = [_on(executor, rules_of, case, settings) for case in cases]
+        optima: list[Future[list[Entry]] | list[Entry]] = []
         for case, per_plant in zip(cases, campaigns, strict=True):
             records = []
             for _ in per_plant:
@@ -372,28 +380,26 @@ def run_benchmark(batch_name: str, batch: Sequence[BatchPlant],
                 records.append(execution.records)
                 computed += execution.computed
                 from_store += execution.skipped
+            if case.failure:
+                optima.append([])
+                continue
             both = case.experiments
-            cells = certification_cells(per_plant, records, () if both is None
-                                        else (both.load, both.setpoint))
-            plants.append((records, _certify(case.plant.plant, cells, executor)))
+            assert both is not None
+            cells = certification_cells(per_plant, records, (both.load, both.setpoint))
+            optima.append(_on(executor, optima_of, case, settings, per_plant, records, cells))
         with tqdm(total=len(cases), desc="local stage", unit="plant", disable=not progress,
                   dynamic_ncols=True) as bar:
-            for case, per_plant, own, (records, job) in zip(cases, campaigns, rules, plants,
-                                                              strict=True):
-                certified = job.result() if isinstance(job, Future) else job
+            for own, best in zip(rules, optima, strict=True):
+                entries += own.result() if isinstance(own, Future) else own
+                entries += best.result() if isinstance(best, Future) else best
                 bar.update(1)
-                if case.failure:
-                    entries += own
-                    continue
-                with one_blas_thread():
-                    entries += own + optimal_entries(case, settings, per_plant, records,
-                                                     certified)
     finally:
         executions.close()
     result = BenchmarkResult(batch_name, settings, cases, entries)
     runs = sum(len(c.runs()) for c in flat)
     seconds = time.perf_counter() - start
-    result.info = {"seconds": seconds, "runs": runs, "computed": computed,
+    result.info = {"seconds": seconds, "main_cpu_seconds": time.process_time() - cpu,
+                   "runs": runs, "computed": computed,
                    "from_store": from_store, "runs_per_second": computed / seconds,
                    "executor": type(executor).__name__ if isinstance(executor, Executor)
                    else ("serial" if executor in (None, 1) else f"process:{executor}"),

@@ -335,6 +335,29 @@ def open_executor(text: str) -> Iterator[Executor | None]:
                             "dask:tcp://HOST:PORT")
 
 
+#: Dask's settings for runs that hold the GIL for seconds (``dask:local``; a cluster's
+#: processes take them as environment variables, docs/campaigns.md, "On a cluster"):
+#: no statistical profiler (it samples every worker's stack every 10 ms, taking the GIL
+#: from the run); no scheduler-side queuing (a worker would ask for its next task only
+#: when one ends, a round trip through the client process's event loop, which the
+#: client's own work holds up); and the event loops' periodic wake-ups (a tick every
+#: 20 ms, a memory check every 100 ms), each of which takes the GIL from the run, at 1 s.
+DASK_CONFIG: dict[str, object] = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.scheduler.worker-saturation": float("inf"),
+    "distributed.admin.tick.interval": "1s",
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.admin.system-monitor.interval": "2s",
+}
+
+
+def dask_environment() -> dict[str, str]:
+    """``DASK_CONFIG`` as the environment variables a cluster's scheduler and workers
+    read (``DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False`` …)."""
+    return {"DASK_" + key.upper().replace(".", "__").replace("-", "_"): str(value)
+            for key, value in DASK_CONFIG.items()}
+
+
 @contextmanager
 def _dask(arg: str) -> Iterator[Executor]:
     try:
@@ -345,10 +368,7 @@ def _dask(arg: str) -> Iterator[Executor]:
     if arg == "local":
         import dask
 
-        # Dask's statistical profiler samples each worker's stack every 10 ms, taking the
-        # GIL from the run: the default benchmark on 2 workers 283.6 s with it, 248.4 s
-        # without (benchmarks/README.md, section 10). Nobody reads its profile here.
-        with dask.config.set({"distributed.worker.profile.enabled": False}), \
+        with dask.config.set(DASK_CONFIG), \
                 LocalCluster(n_workers=resolve_workers(0), threads_per_worker=1,
                              processes=True, dashboard_address=None) as cluster, \
                 Client(cluster) as client:

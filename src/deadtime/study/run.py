@@ -164,7 +164,7 @@ def run_study(campaign: Campaign, executor: int | Executor | None = None, *,
             is stored at once.
         progress: show a progress bar (default: when stderr is a terminal).
     """
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     result = StudyResult(campaign, [])  # checks the spec is a study before anything runs
     tradeoff = study_tradeoff_campaign(campaign)
     compensators = compensator_campaigns(campaign)
@@ -200,7 +200,8 @@ def run_study(campaign: Campaign, executor: int | Executor | None = None, *,
     import scipy
 
     result.info = {
-        "seconds": time.perf_counter() - start, "runs": len(execution.records),
+        "seconds": time.perf_counter() - start, "main_cpu_seconds": time.process_time() - cpu,
+        "runs": len(execution.records),
         "computed": computed, "from_store": from_store,
         "failed": len(result.failed), "infeasible": len(result.infeasible),
         "executor": type(executor).__name__ if isinstance(executor, Executor) else (
