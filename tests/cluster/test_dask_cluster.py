@@ -95,6 +95,7 @@ def _stored(store: Path) -> int:
 
 
 @pytest.mark.slow
+@pytest.mark.ci_sample
 def test_a_killed_worker_loses_nothing_and_a_rerun_computes_nothing(
         tmp_path: Path, cluster: tuple[str, list[subprocess.Popen[bytes]]]) -> None:
     address, workers = cluster
