@@ -145,6 +145,7 @@ class PlantCase:
     model: PlantModel | None
     experiments: Experiments | None
     failure: str = ""
+    seconds: float = field(default=0.0, compare=False)  # the fit's wall time (info only)
 
     @property
     def tau(self) -> float:
@@ -288,11 +289,14 @@ def optimal_entries(case: PlantCase, settings: BenchmarkSettings,
 
 def _case(p: BatchPlant) -> PlantCase:
     """One plant's identified model and experiments, or why there are none."""
+    start = time.perf_counter()
     try:
         model = identify_model(p.plant)
-        return PlantCase(p, model, experiments(model, p.plant.delay))
+        return PlantCase(p, model, experiments(model, p.plant.delay),
+                         seconds=time.perf_counter() - start)
     except DeadtimeError as exc:
-        return PlantCase(p, None, None, failure=f"{p.label}: {exc}")
+        return PlantCase(p, None, None, failure=f"{p.label}: {exc}",
+                         seconds=time.perf_counter() - start)
 
 
 def failure_entries(case: PlantCase, settings: BenchmarkSettings) -> list[Entry]:
@@ -328,22 +332,29 @@ def prepare(batch: Sequence[BatchPlant], progress: bool = False,
         return [f.result() for f in futures]
 
 
-def rules_of(case: PlantCase, settings: BenchmarkSettings) -> list[Entry]:
+Timed = tuple[list[Entry], float]  # a task's entries and its wall time
+
+
+def rules_of(case: PlantCase, settings: BenchmarkSettings) -> Timed:
     """The plant's rules, published and detuned, measured (its failures if it has none)."""
+    start = time.perf_counter()
     with one_blas_thread():
-        return failure_entries(case, settings) if case.failure else rule_entries(case, settings)
+        out = failure_entries(case, settings) if case.failure else rule_entries(case, settings)
+    return out, time.perf_counter() - start
 
 
 def optima_of(case: PlantCase, settings: BenchmarkSettings, campaigns: Sequence[Campaign],
-              records: Sequence[Sequence[RunRecord]], cells: Sequence[Cell]) -> list[Entry]:
+              records: Sequence[Sequence[RunRecord]], cells: Sequence[Cell]) -> Timed:
     """The plant's local stage (``certify``) and its optima measured."""
+    start = time.perf_counter()
     with one_blas_thread():
         certified = certify_cells(case.plant.plant, cells)
-        return optimal_entries(case, settings, campaigns, records, certified)
+        out = optimal_entries(case, settings, campaigns, records, certified)
+    return out, time.perf_counter() - start
 
 
-def _on(executor: int | Executor | None, fn: Callable[..., list[Entry]], *args: Any
-        ) -> Future[list[Entry]] | list[Entry]:
+def _on(executor: int | Executor | None, fn: Callable[..., Timed], *args: Any
+        ) -> Future[Timed] | Timed:
     """``fn(*args)`` on the executor's workers when it has some (queued behind what they
     already have: this process only plans, collects and writes), else here."""
     if isinstance(executor, Executor):
@@ -367,12 +378,14 @@ def run_benchmark(batch_name: str, batch: Sequence[BatchPlant],
     flat = [c for per_plant in campaigns for c in per_plant]
     executions = run_campaigns(flat, executor, store=store, progress=progress)
     entries: list[Entry] = []
+    tasks: dict[str, list[float]] = {"models": [c.seconds for c in cases], "rules": [],
+                                     "optima": []}
     computed = from_store = 0
     try:
         # the first next() submits every campaign; the rules then queue behind them
         pending = [next(executions)] if flat else []
         rules = [_on(executor, rules_of, case, settings) for case in cases]
-        optima: list[Future[list[Entry]] | list[Entry]] = []
+        optima: list[Future[Timed] | Timed] = []
         for case, per_plant in zip(cases, campaigns, strict=True):
             records = []
             for _ in per_plant:
@@ -381,7 +394,7 @@ def run_benchmark(batch_name: str, batch: Sequence[BatchPlant],
                 computed += execution.computed
                 from_store += execution.skipped
             if case.failure:
-                optima.append([])
+                optima.append(([], 0.0))
                 continue
             both = case.experiments
             assert both is not None
@@ -390,8 +403,10 @@ def run_benchmark(batch_name: str, batch: Sequence[BatchPlant],
         with tqdm(total=len(cases), desc="local stage", unit="plant", disable=not progress,
                   dynamic_ncols=True) as bar:
             for own, best in zip(rules, optima, strict=True):
-                entries += own.result() if isinstance(own, Future) else own
-                entries += best.result() if isinstance(best, Future) else best
+                for job, kind in ((own, "rules"), (best, "optima")):
+                    done, seconds = job.result() if isinstance(job, Future) else job
+                    entries += done
+                    tasks[kind].append(seconds)
                 bar.update(1)
     finally:
         executions.close()
@@ -399,7 +414,7 @@ def run_benchmark(batch_name: str, batch: Sequence[BatchPlant],
     runs = sum(len(c.runs()) for c in flat)
     seconds = time.perf_counter() - start
     result.info = {"seconds": seconds, "main_cpu_seconds": time.process_time() - cpu,
-                   "runs": runs, "computed": computed,
+                   "task_seconds": tasks, "runs": runs, "computed": computed,
                    "from_store": from_store, "runs_per_second": computed / seconds,
                    "executor": type(executor).__name__ if isinstance(executor, Executor)
                    else ("serial" if executor in (None, 1) else f"process:{executor}"),
