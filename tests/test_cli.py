@@ -174,3 +174,16 @@ def test_a_deadtime_warning_is_one_line_and_shown_once(capsys: pytest.CaptureFix
     lines = [line for line in err.splitlines() if "not internally stable" in line]
     assert len(lines) == 1 and lines[0].startswith("deadtime: warning: fsp-pi: ")
     assert "<string>" not in err and "InternalStabilityWarning" not in err
+
+
+def test_every_command_prints_its_help(capsys: pytest.CaptureFixture[str]) -> None:
+    """--help formats every option's text (a stray % in one used to raise a TypeError)."""
+    from deadtime.cli import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command")  # argparse's subparsers
+    for name in sub.choices:
+        with pytest.raises(SystemExit) as done:
+            main([name, "--help"])
+        assert done.value.code == 0, name
+        assert f"usage: deadtime {name}" in capsys.readouterr().out

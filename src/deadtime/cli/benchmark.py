@@ -36,9 +36,7 @@ def register(sub: Any) -> None:
     ben.add_argument("--objectives", default="load", metavar="O1,O2",
                      help="what the structures are tuned for: load (the load IAE) and/or "
                           "combined (a set-point step, then a load step: their IAE)")
-    ben.add_argument("--seeds", type=int, default=2, help="seeds per tuned controller (2)")
-    ben.add_argument("--pop", type=int, default=25, help="population size (25)")
-    ben.add_argument("--iterations", type=int, default=30, help="iterations (30)")
+    add_search_options(ben, "tuned controller")
     ben.add_argument("--store", default=None, metavar="FILE.sqlite",
                      help="keep every tuning run here: a killed benchmark resumes")
     ben.add_argument("--executor", default="process", metavar="KIND",
@@ -47,6 +45,28 @@ def register(sub: Any) -> None:
     ben.add_argument("--out", required=True, metavar="DIR")
     ben.add_argument("--force", action="store_true", help="write into a non-empty --out")
     ben.set_defaults(handler=cmd_benchmark)
+
+
+def add_search_options(p: Any, per: str) -> None:
+    """The global search's budget (``deadtime benchmark``'s, and ``deadtime design``'s)."""
+    p.add_argument("--seeds", type=int, default=2, help=f"seeds per {per} (2)")
+    p.add_argument("--pop", type=int, default=25, help="population size (25)")
+    p.add_argument("--iterations", type=int, default=30, help="iterations (30)")
+
+
+def search_settings(args: argparse.Namespace, objectives: tuple[str, ...] = ("load",)
+                    ) -> Any:
+    """--seeds, --pop and --iterations, checked, as ``OptimalSettings``."""
+    from deadtime.benchmark.optimal import OptimalSettings
+    from deadtime.campaign.spec import LIMITS
+
+    for name, value in (("pop_size", args.pop), ("iterations", args.iterations)):
+        low, high = LIMITS[name]
+        if not low <= value <= high:
+            raise UsageError(f"--{'pop' if name == 'pop_size' else name} must be in "
+                             f"[{low}, {high}], got {value}")
+    return OptimalSettings(pop_size=args.pop, iterations=args.iterations,
+                           seeds=seeds(args.seeds), objectives=objectives)
 
 
 def _list(text: str) -> tuple[str, ...]:
@@ -66,22 +86,14 @@ def _levels(text: str) -> tuple[float, ...]:
 
 def cmd_benchmark(args: argparse.Namespace) -> int:
     from deadtime.benchmark.batches import load_batch
-    from deadtime.benchmark.optimal import OptimalSettings
     from deadtime.benchmark.run import BenchmarkSettings, run_benchmark
     from deadtime.campaign import open_executor
-    from deadtime.campaign.spec import LIMITS
     from deadtime.report.benchmark import write_benchmark_report
 
-    for name, value in (("pop_size", args.pop), ("iterations", args.iterations)):
-        low, high = LIMITS[name]
-        if not low <= value <= high:
-            raise UsageError(f"--{'pop' if name == 'pop_size' else name} must be in "
-                             f"[{low}, {high}], got {value}")
     settings = BenchmarkSettings(
         ms_levels=_levels(args.ms), methods=_list(args.methods),
         structures=_list(args.structures),
-        optimal=OptimalSettings(pop_size=args.pop, iterations=args.iterations,
-                                seeds=seeds(args.seeds), objectives=_list(args.objectives)))
+        optimal=search_settings(args, _list(args.objectives)))
     batch = load_batch(args.batch)
     out = Path(args.out)
     prepare_out_dir(out, args.force)

@@ -8,19 +8,18 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from deadtime.cli.benchmark import add_search_options, search_settings
 from deadtime.cli.options import (
     UsageError,
     finite_float,
     from_spec,
-    positive_float,
     prepare_out_dir,
-    seeds,
 )
 
 
 def register(sub: Any) -> None:
     from deadtime.benchmark.optimal import STRUCTURES
-    from deadtime.identify import MODEL_NAMES
+    from deadtime.cli.workflow import add_identification_options
 
     des = sub.add_parser(
         "design", help="from test data (or a model) to the controller to run, ranked",
@@ -36,7 +35,7 @@ def register(sub: Any) -> None:
                      help="a model instead of data (no parameter uncertainty then)")
     des.add_argument("--ms", type=finite_float, default=1.6, help="the Ms target (1.6)")
     des.add_argument("--delay-range", default=None, metavar="LOW:HIGH",
-                     help="delays the controller must be stable over: seconds (3:4) or % of "
+                     help="delays the controller must be stable over: seconds (3:4) or %% of "
                           "θ (-20%%:+20%%); default θ's 95 %% interval widened to at least "
                           "±10 %% (data) or ±10 %% (--plant)")
     des.add_argument("--structures", default=",".join(STRUCTURES), metavar="S1,S2,...",
@@ -49,20 +48,9 @@ def register(sub: Any) -> None:
     des.add_argument("--price-ms", default="1.2,1.4,1.6,2.0", metavar="B1,B2,...",
                      help="Ms targets of the price-of-robustness figure (1.2,1.4,1.6,2.0; "
                           "none: an empty value)")
-    ide = des.add_argument_group("identification (as deadtime identify)")
-    ide.add_argument("--model", choices=MODEL_NAMES, default="auto")
-    ide.add_argument("--time", default=None, metavar="COLUMN")
-    ide.add_argument("--input", default=None, metavar="COLUMN")
-    ide.add_argument("--output", default=None, metavar="COLUMN")
-    ide.add_argument("--holdout", type=finite_float, default=0.25, metavar="SHARE")
-    ide.add_argument("--u0", type=finite_float, default=None)
-    ide.add_argument("--y0", type=finite_float, default=None)
-    ide.add_argument("--initial", choices=("steady", "estimate"), default="steady")
-    ide.add_argument("--theta-max", type=positive_float, default=None, metavar="SECONDS")
-    opt = des.add_argument_group("the global search (as deadtime benchmark)")
-    opt.add_argument("--seeds", type=int, default=2, help="seeds per structure (2)")
-    opt.add_argument("--pop", type=int, default=25, help="population size (25)")
-    opt.add_argument("--iterations", type=int, default=30, help="iterations (30)")
+    add_identification_options(des.add_argument_group("identification (as deadtime identify)"))
+    add_search_options(des.add_argument_group("the global search (as deadtime benchmark)"),
+                       "structure")
     des.add_argument("--executor", default="process", metavar="KIND",
                      help="serial | process[:N] | dask:local | dask:tcp://HOST:PORT")
     des.add_argument("--out", required=True, metavar="DIR")
@@ -89,21 +77,13 @@ def _span(text: str | None, theta: float) -> tuple[float, float] | None:
 
 
 def cmd_design(args: argparse.Namespace) -> int:
-    from deadtime.benchmark.optimal import OptimalSettings
     from deadtime.campaign import open_executor
-    from deadtime.campaign.spec import LIMITS
     from deadtime.design import DesignSettings, design_fit, design_model
     from deadtime.report.design import write_design_report
 
     if (args.data is None) == (args.plant is None):
         raise UsageError("give DATA.csv or --plant EXPR (one of them)")
-    for name, value in (("pop_size", args.pop), ("iterations", args.iterations)):
-        low, high = LIMITS[name]
-        if not low <= value <= high:
-            raise UsageError(f"--{'pop' if name == 'pop_size' else name} must be in "
-                             f"[{low}, {high}], got {value}")
-    optimal = OptimalSettings(pop_size=args.pop, iterations=args.iterations,
-                              seeds=seeds(args.seeds))
+    optimal = search_settings(args)
     fit = None
     if args.plant is not None:
         from deadtime.spec import read_plant

@@ -13,7 +13,6 @@ from deadtime.cli.options import UsageError, finite_float, positive_float, prepa
 
 
 def register(sub: Any) -> None:
-    from deadtime.identify import MODEL_NAMES
 
     ide = sub.add_parser(
         "identify", help="fit a process model with an exact delay to test data",
@@ -23,33 +22,40 @@ def register(sub: Any) -> None:
                     "over the delay. The input is taken as held between samples and the "
                     "record as starting from a steady state.")
     ide.add_argument("data", metavar="DATA.csv", help="CSV with a header row")
-    ide.add_argument("--model", choices=MODEL_NAMES, default="auto",
-                     help="fopdt | sopdt | sopdt-zero | integrating | auto (fit all, pick by "
-                          "AIC on the held-out tail; default)")
-    ide.add_argument("--time", default=None, metavar="COLUMN",
-                     help="time column (default: t or time, else the first)")
-    ide.add_argument("--input", default=None, metavar="COLUMN",
-                     help="process input column (default: u or input, else the second)")
-    ide.add_argument("--output", default=None, metavar="COLUMN",
-                     help="process output column (default: y or output, else the third)")
-    ide.add_argument("--holdout", type=finite_float, default=0.25, metavar="SHARE",
-                     help="the record's last share kept out of the fit to validate on (0.25)")
-    ide.add_argument("--u0", type=finite_float, default=None,
-                     help="the input's steady value before the record (default: its first "
-                          "sample)")
-    ide.add_argument("--y0", type=finite_float, default=None,
-                     help="the output's steady value before the record (default: estimated)")
-    ide.add_argument("--initial", choices=("steady", "estimate"), default="steady",
-                     help="steady: the process sat at (u0, y0) before the record (default); "
-                          "estimate: the record may start in a transient, whose state is "
-                          "fitted too")
-    ide.add_argument("--theta-max", type=positive_float, default=None, metavar="SECONDS",
-                     help="largest delay searched (default: half the fitted part)")
+    add_identification_options(ide)
     ide.add_argument("--out", default=None, metavar="DIR",
                      help="write identification.json, .csv and a figure here")
     ide.add_argument("--force", action="store_true", help="write into a non-empty --out")
     ide.set_defaults(handler=cmd_identify)
     register_export(sub)
+
+
+def add_identification_options(p: Any) -> None:
+    """The options of a fit (``deadtime identify``'s, and ``deadtime design``'s)."""
+    from deadtime.identify import MODEL_NAMES
+
+    p.add_argument("--model", choices=MODEL_NAMES, default="auto",
+                   help="fopdt | sopdt | sopdt-zero | integrating | auto (fit all, pick by "
+                        "AIC on the held-out tail; default)")
+    p.add_argument("--time", default=None, metavar="COLUMN",
+                   help="time column (default: t or time, else the first)")
+    p.add_argument("--input", default=None, metavar="COLUMN",
+                   help="process input column (default: u or input, else the second)")
+    p.add_argument("--output", default=None, metavar="COLUMN",
+                   help="process output column (default: y or output, else the third)")
+    p.add_argument("--holdout", type=finite_float, default=0.25, metavar="SHARE",
+                   help="the record's last share kept out of the fit to validate on (0.25)")
+    p.add_argument("--u0", type=finite_float, default=None,
+                   help="the input's steady value before the record (default: its first "
+                        "sample)")
+    p.add_argument("--y0", type=finite_float, default=None,
+                   help="the output's steady value before the record (default: estimated)")
+    p.add_argument("--initial", choices=("steady", "estimate"), default="steady",
+                   help="steady: the process sat at (u0, y0) before the record (default); "
+                        "estimate: the record may start in a transient, whose state is "
+                        "fitted too")
+    p.add_argument("--theta-max", type=positive_float, default=None, metavar="SECONDS",
+                   help="largest delay searched (default: half the fitted part)")
 
 
 def cmd_identify(args: argparse.Namespace) -> int:

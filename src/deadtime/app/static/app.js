@@ -410,30 +410,27 @@ $("pin").addEventListener("click", () => {
   drawResponse(state.last);
 });
 $("unpin").addEventListener("click", () => { state.pins = []; if (state.last) drawResponse(state.last); });
-$("identify").addEventListener("click", async () => {
+// The chosen CSV record's text, or null (the reason shown under the field).
+async function chosenRecord(command) {
   const file = $("csv").files[0];
-  if (!file) { showError("csv", "choose a CSV file first"); return; }
+  if (!file) { showError("csv", "choose a CSV file first"); return null; }
   const limit = state.limits.max_upload_bytes;
   if (limit && file.size > limit) {
-    showError("csv", `the file is ${(file.size / 1e6).toFixed(1)} MB; this app identifies records ` +
-              `up to ${limit / 1e6} MB (deadtime app --max-upload-mb, or deadtime identify)`);
-    return;
+    showError("csv", `the file is ${(file.size / 1e6).toFixed(1)} MB; this app reads records ` +
+              `up to ${limit / 1e6} MB (deadtime app --max-upload-mb, or deadtime ${command})`);
+    return null;
   }
-  send({ type: "identify", csv: await file.text(), model: $("id-model").value,
-         initial: $("id-transient").checked ? "estimate" : "steady" });
-});
-$("design").addEventListener("click", async () => {
-  const file = $("csv").files[0];
-  if (!file) { showError("csv", "choose a CSV file first"); return; }
-  const limit = state.limits.max_upload_bytes;
-  if (limit && file.size > limit) {
-    showError("csv", `the file is ${(file.size / 1e6).toFixed(1)} MB; this app designs from ` +
-              `records up to ${limit / 1e6} MB (deadtime design)`);
-    return;
-  }
-  send({ type: "design", csv: await file.text(), model: $("id-model").value,
-         initial: $("id-transient").checked ? "estimate" : "steady", ms: $("design_ms").value });
-});
+  return file.text();
+}
+for (const command of ["identify", "design"]) {
+  $(command).addEventListener("click", async () => {
+    const csv = await chosenRecord(command);
+    if (csv === null) return;
+    send({ type: command, csv, model: $("id-model").value,
+           initial: $("id-transient").checked ? "estimate" : "steady",
+           ...(command === "design" ? { ms: $("design_ms").value } : {}) });
+  });
+}
 document.querySelectorAll(".downloads a").forEach((a) => {
   a.addEventListener("click", (event) => {
     if (!state.session) { event.preventDefault(); return; }
