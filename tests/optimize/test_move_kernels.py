@@ -1,13 +1,13 @@
-"""The optimizers' move kernels interpreted (a fresh machine, ``compile_cache.UntilCached``)
-give the compiled kernels' bits, and the wrapper interprets only while nothing is
-compiled or cached."""
+"""The optimizers' moves are plain Python on floats: they give, to the bit, the numba
+kernels they replaced (written out here and compiled by the test), at the box's
+faces, at signed zeros and in whole runs."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+from numba import njit
 
-from deadtime.compile_cache import UntilCached
 from deadtime.optimize import FPA, HBO, minimize
 from deadtime.optimize import fpa as fpa_module
 from deadtime.optimize import hbo as hbo_module
@@ -15,6 +15,37 @@ from deadtime.optimize import hbo as hbo_module
 # values a move meets at the box's faces and at zero, where max/min and the sign of a
 # zero could part ways between Python and numba
 EDGES = np.array([0.0, -0.0, 1.0, -1.0, 1e-300, -1e-300, 5e-324, 2.0, 0.5])
+
+
+@njit
+def _hbo_kernel(x, boss, mate, centre_on_mate, r, lam, gamma, p1, p2, lower, upper):  # type: ignore[no-untyped-def]
+    d = x.shape[0]
+    out = np.empty(d)
+    has_mate = mate.shape[0] > 0
+    for j in range(d):
+        v = x[j]
+        step = lam[j] * gamma
+        if r[j] >= p1:
+            if r[j] < p2 or not has_mate:
+                v = boss[j] + step * abs(boss[j] - x[j])
+            else:
+                centre = mate[j] if centre_on_mate else x[j]
+                v = centre + step * abs(mate[j] - x[j])
+        out[j] = min(max(v, lower[j]), upper[j])
+    return out
+
+
+@njit
+def _fpa_kernel(x, best, base, xj, xk, is_global, step, eps, lower, upper):  # type: ignore[no-untyped-def]
+    d = x.shape[0]
+    out = np.empty(d)
+    for a in range(d):
+        if is_global:
+            v = x[a] + step[a] * (x[a] - best[a])
+        else:
+            v = base[a] + eps * (xj[a] - xk[a])
+        out[a] = min(max(v, lower[a]), upper[a])
+    return out
 
 
 def _vector(rng: np.random.Generator, d: int) -> np.ndarray:
@@ -43,21 +74,23 @@ def _fpa_args(rng: np.random.Generator, d: int, lower: np.ndarray,
             float(rng.random()), lower, upper)
 
 
-@pytest.mark.parametrize(("module", "draw"), [(hbo_module, _hbo_args), (fpa_module, _fpa_args)],
-                         ids=["hbo", "fpa"])
-def test_a_move_interpreted_gives_the_compiled_bits(module: object, draw: object) -> None:
+CASES = [(hbo_module, _hbo_args, _hbo_kernel), (fpa_module, _fpa_args, _fpa_kernel)]
+
+
+@pytest.mark.parametrize(("module", "draw", "kernel"), CASES, ids=["hbo", "fpa"])
+def test_a_move_gives_the_compiled_kernel_s_bits(module: object, draw: object,
+                                                 kernel: object) -> None:
     rng = np.random.default_rng(7)
-    kernel = module._move_kernel  # type: ignore[attr-defined]
     for _ in range(3000):
         d = int(rng.integers(1, 8))
         lower, upper = -np.abs(_vector(rng, d)), np.abs(_vector(rng, d))
         args = draw(rng, d, lower, upper)  # type: ignore[operator]
-        assert _same(kernel.py_func(*args), kernel(*args)), args
+        assert _same(module._move(*args), kernel(*args)), args  # type: ignore[attr-defined, operator]
 
 
 @pytest.mark.parametrize("optimizer", [HBO(), FPA(), FPA(preset="paper")],
                          ids=["hbo", "fpa", "fpa-paper"])
-def test_a_whole_run_interpreted_is_the_compiled_run(
+def test_a_whole_run_is_the_compiled_kernel_s_run(
         optimizer: object, monkeypatch: pytest.MonkeyPatch) -> None:
     def sphere(x: np.ndarray) -> np.ndarray:
         return np.asarray(np.sum(np.square(x - 0.3), axis=1))
@@ -66,94 +99,10 @@ def test_a_whole_run_interpreted_is_the_compiled_run(
         return minimize(sphere, optimizer, bounds=[(0.0, 1.0)] * 4, seed=3,  # type: ignore[arg-type]
                         max_iter=15)
 
+    plain = run()
+    module, kernel = (hbo_module, _hbo_kernel) if isinstance(optimizer, HBO) else \
+        (fpa_module, _fpa_kernel)
+    monkeypatch.setattr(module, "_move", kernel)
     compiled = run()
-    module = hbo_module if isinstance(optimizer, HBO) else fpa_module
-    monkeypatch.setattr(module, "_move", module._move_kernel.py_func)
-    interpreted = run()
-    assert _same(compiled.x, interpreted.x) and compiled.fun == interpreted.fun  # type: ignore[attr-defined]
-    assert compiled.nfev == interpreted.nfev  # type: ignore[attr-defined]
-
-
-class _FakeDispatcher:
-    """A cached kernel's parts UntilCached reads: its Python, its compiled signatures, the
-    cache index's path; calling it counts as running compiled."""
-
-    def __init__(self, index: str) -> None:
-        self.signatures: list[object] = []
-        self.compiled_calls = 0
-        self._cache = type("Cache", (), {"_cache_file": type("File", (), {
-            "_index_path": index})()})()
-
-    def py_func(self, x: float) -> float:
-        return 2.0 * x
-
-    def __call__(self, x: float) -> float:
-        self.compiled_calls += 1
-        self.signatures.append("float64")
-        return 2.0 * x
-
-
-def test_until_cached_interprets_only_while_nothing_is_compiled_or_cached(
-        tmp_path: object, monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.delenv("DEADTIME_WARM_LOCK", raising=False)
-    index = tmp_path / "kernel.nbi"  # type: ignore[operator]
-    fake = _FakeDispatcher(str(index))
-    wrapped = UntilCached(fake)
-    assert wrapped(1.0) == 2.0 and fake.compiled_calls == 0  # cold: interpreted
-    index.write_bytes(b"")  # a warmer saved it
-    assert wrapped(1.0) == 2.0 and fake.compiled_calls == 1
-    assert wrapped(1.0) == 2.0 and fake.compiled_calls == 2  # and stays compiled
-
-
-def test_until_cached_compiles_after_its_budget_of_interpreted_calls(
-        tmp_path: object, monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.delenv("DEADTIME_WARM_LOCK", raising=False)
-    fake = _FakeDispatcher(str(tmp_path / "never.nbi"))  # type: ignore[operator]
-    wrapped = UntilCached(fake)
-    monkeypatch.setattr(wrapped, "INTERPRETED_CALLS", 5)
-    for _ in range(5):
-        wrapped(1.0)
-    assert fake.compiled_calls == 0
-    wrapped(1.0)
-    assert fake.compiled_calls == 1
-
-
-def test_a_warmer_always_compiles(tmp_path: object, monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setenv("DEADTIME_WARM_LOCK", "lock")
-    fake = _FakeDispatcher(str(tmp_path / "never.nbi"))  # type: ignore[operator]
-    UntilCached(fake)(1.0)
-    assert fake.compiled_calls == 1
-
-
-def test_the_warmer_compiles_the_signatures_every_optimizer_setting_calls() -> None:
-    from deadtime.warm import compile_optimizers
-
-    compile_optimizers()
-    kernels = (hbo_module._move_kernel, fpa_module._move_kernel)
-    before = [set(k.signatures) for k in kernels]
-    assert all(before)
-
-    def sphere(x: np.ndarray) -> np.ndarray:
-        return np.asarray(np.sum(np.square(x - 0.3), axis=1))
-
-    for optimizer in (HBO(), HBO(boss="best", colleagues="any", gamma_form="linear"), FPA(),
-                      FPA(preset="paper")):
-        minimize(sphere, optimizer, bounds=[(0.0, 1.0)] * 6, seed=1, max_iter=3)
-    assert [set(k.signatures) for k in kernels] == before  # nothing compiled anew
-
-
-def test_compile_optimizers_compiles_from_an_empty_cache_outside_a_warmer(tmp_path: object) -> None:
-    # a pool's worker on a fresh machine: no warmer's environment, nothing cached
-    import os
-    import subprocess
-    import sys
-
-    code = ("from deadtime.warm import compile_optimizers\n"
-            "from deadtime.optimize import fpa, hbo\n"
-            "compile_optimizers()\n"
-            "print(len(hbo._move_kernel.signatures), len(fpa._move_kernel.signatures))\n")
-    env = {k: v for k, v in os.environ.items() if k != "DEADTIME_WARM_LOCK"}
-    done = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,
-                          text=True, env=env | {"NUMBA_CACHE_DIR": str(tmp_path)})
-    assert done.stdout.split() == ["1", "1"]
-    assert list(tmp_path.glob("**/*_move_kernel*.nbi"))  # type: ignore[attr-defined]
+    assert _same(compiled.x, plain.x) and compiled.fun == plain.fun  # type: ignore[attr-defined]
+    assert compiled.nfev == plain.nfev  # type: ignore[attr-defined]

@@ -16,10 +16,8 @@ from dataclasses import dataclass, field
 from typing import ClassVar, Literal
 
 import numpy as np
-from numba import njit
 
 from deadtime import portable
-from deadtime.compile_cache import UntilCached, serialize_saves
 from deadtime.errors import DeadtimeError
 from deadtime.optimize.base import (
     FloatArray,
@@ -50,23 +48,22 @@ def levy_steps(rng: np.random.Generator, shape: tuple[int, ...], beta: float) ->
     return np.asarray(u / portable.power(np.abs(v), 1.0 / beta), dtype=float)
 
 
-@njit(cache=True)
-def _move_kernel(x, best, base, xj, xk, is_global, step, eps, lower, upper):  # type: ignore[no-untyped-def]
-    """Global x + L ⊙ (x − g*) or local base + ε(x_j − x_k), then the clip to the box."""
-    d = x.shape[0]
-    out = np.empty(d)
-    for a in range(d):
+def _move(x: FloatArray, best: FloatArray, base: FloatArray, xj: FloatArray,
+          xk: FloatArray, is_global: bool, step: FloatArray, eps: float, lower: FloatArray,
+          upper: FloatArray) -> FloatArray:
+    """Global x + L ⊙ (x − g*) or local base + ε(x_j − x_k), then the clip to the box.
+    Plain Python on floats (a handful of gains: a few microseconds, nothing to
+    compile), IEEE double operations in the written order."""
+    x, best, base, xj, xk = x.tolist(), best.tolist(), base.tolist(), xj.tolist(), xk.tolist()
+    step, lower, upper = step.tolist(), lower.tolist(), upper.tolist()
+    out = []
+    for a in range(len(x)):
         if is_global:
             v = x[a] + step[a] * (x[a] - best[a])
         else:
             v = base[a] + eps * (xj[a] - xk[a])
-        out[a] = min(max(v, lower[a]), upper[a])
-    return out
-
-
-# interpreted on a fresh machine until compiled (deadtime.compile_cache.UntilCached;
-# same bits: tests/optimize/test_move_kernels.py)
-_move = UntilCached(_move_kernel)
+        out.append(min(max(v, lower[a]), upper[a]))
+    return np.array(out)
 
 
 @dataclass
@@ -204,6 +201,3 @@ class FPA(Optimizer):
             self._accept(state, i, X[i], float(f[i]))
         state.nit += 1
 
-
-# concurrent compiles into one cache keep every specialization (deadtime.compile_cache)
-serialize_saves(globals())

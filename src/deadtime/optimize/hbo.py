@@ -15,9 +15,7 @@ from dataclasses import dataclass, field
 from typing import ClassVar, Literal
 
 import numpy as np
-from numba import njit
 
-from deadtime.compile_cache import UntilCached, serialize_saves
 from deadtime.errors import DeadtimeError
 from deadtime.optimize.base import FloatArray, Memory, Optimizer, State, check_choice
 
@@ -59,20 +57,23 @@ def colleague_range(node: int, degree: int, size: int) -> tuple[int, int]:
     return first, min(first + width - 1, size - 1)
 
 
-@njit(cache=True)
-def _move_kernel(  # type: ignore[no-untyped-def]
-    x, boss, mate, centre_on_mate, r, lam, gamma, p1, p2, lower, upper
-):
+def _move(x: FloatArray, boss: FloatArray, mate: FloatArray, centre_on_mate: bool,
+          r: FloatArray, lam: FloatArray, gamma: float, p1: float, p2: float,
+          lower: FloatArray, upper: FloatArray) -> FloatArray:
     """HBO.m's per-dimension update of one agent, then the clip to the box.
 
     r < p1: keep x_j; r < p2: learn from the boss; else learn from the colleague
     (centred on it when it is fitter). ``mate`` is None-like (size 0) when the
-    agent has no colleague, and the boss rule then covers r ≥ p1.
+    agent has no colleague, and the boss rule then covers r ≥ p1. Plain Python on
+    floats (a handful of gains: a few microseconds, nothing to compile), IEEE double
+    operations in the written order.
     """
-    d = x.shape[0]
-    out = np.empty(d)
+    x, boss, r, lam = x.tolist(), boss.tolist(), r.tolist(), lam.tolist()
+    lower, upper = lower.tolist(), upper.tolist()
     has_mate = mate.shape[0] > 0
-    for j in range(d):
+    mate = mate.tolist()
+    out = []
+    for j in range(len(x)):
         v = x[j]
         step = lam[j] * gamma
         if r[j] >= p1:
@@ -81,13 +82,8 @@ def _move_kernel(  # type: ignore[no-untyped-def]
             else:
                 centre = mate[j] if centre_on_mate else x[j]
                 v = centre + step * abs(mate[j] - x[j])
-        out[j] = min(max(v, lower[j]), upper[j])
-    return out
-
-
-# interpreted on a fresh machine until compiled (deadtime.compile_cache.UntilCached;
-# same bits: tests/optimize/test_move_kernels.py)
-_move = UntilCached(_move_kernel)
+        out.append(min(max(v, lower[j]), upper[j]))
+    return np.array(out)
 
 
 _NO_MATE = np.zeros(0)
@@ -285,6 +281,3 @@ class HBO(Optimizer):
             self._accept(state, node, x, float(value))
         state.nit += 1
 
-
-# concurrent compiles into one cache keep every specialization (deadtime.compile_cache)
-serialize_saves(globals())
