@@ -3,12 +3,11 @@
 Everything here is many small computations (a simulation's bookkeeping, a fit's
 least squares on a few thousand samples), and every core already runs one of them:
 a worker per core, or the tests' two processes. OpenBLAS threads beside them only
-spin against the other processes (a default study and its report on 2 workers:
-76.7 s, 69.1 s with one thread), and a benchmark's 133 model fits on two pool workers
-took 893 s with OpenBLAS's default of one thread per core, 94 s with one
-(benchmarks/README.md, "BLAS threads"). Its threads also split a product's sums
-differently, so a fit's last bits depended on the thread count, hence on the
-executor (Dask's workers already run one thread) and the machine.
+spin against the other processes, a benchmark's model fits most of all
+(benchmarks/README.md, "BLAS threads", has the measurements). Its threads also
+split a product's sums differently, so a fit's last bits depended on the thread
+count, hence on the executor (Dask's workers already run one thread) and the
+machine.
 """
 
 from __future__ import annotations

@@ -2,10 +2,10 @@
 companion matrix by the Francis double-shift QR iteration.
 
 The delay-stability check needs the roots of three polynomials of degree ~4–12
-per candidate (``delay_kernels``). LAPACK through numba costs 20–40 µs per call
-for such sizes (workspace queries, a complex copy: numba's real ``eigvals``
-refuses complex results); this is the same algorithm ``numpy.roots`` runs
-(balancing, then QR on the upper Hessenberg companion matrix) at a few µs.
+per candidate (``delay_kernels``). LAPACK through numba pays for workspace queries
+and a complex copy (numba's real ``eigvals`` refuses complex results) at such
+sizes; this is the same algorithm ``numpy.roots`` runs (balancing, then QR on the
+upper Hessenberg companion matrix), without them.
 
 References:
     B. N. Parlett, C. Reinsch, "Balancing a matrix for calculation of eigenvalues
@@ -21,8 +21,6 @@ import math
 
 import numpy as np
 from numba import njit
-
-from deadtime.compile_cache import serialize_saves
 
 _RADIX = 2.0
 _MAX_ITERATIONS = 30  # per eigenvalue, as in EISPACK
@@ -216,10 +214,6 @@ def real_polynomial_roots(p):  # type: ignore[no-untyped-def]
 
 @njit(cache=True)
 def lapack_eigenvalues(a):  # type: ignore[no-untyped-def]
-    """The eigenvalues of a by LAPACK (numba calls scipy's; an interpreted run, which
-    would call numpy's, leaves this to the compiled kernel: ``kernel_tier``)."""
+    """The eigenvalues of a by LAPACK (numba calls scipy's)."""
     return np.linalg.eigvals(a.astype(np.complex128))
 
-
-# concurrent compiles into one cache keep every specialization (deadtime.compile_cache)
-serialize_saves(globals())

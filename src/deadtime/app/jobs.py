@@ -264,7 +264,7 @@ def _stop_standbys() -> None:
 
 class Standby:
     """A spawned process that has already imported the project and waits for a request,
-    so that a tuning starts at once instead of after ~2 s of imports."""
+    so that a tuning starts at once instead of after the imports."""
 
     def __init__(self) -> None:
         context = mp.get_context("spawn")

@@ -22,8 +22,7 @@ def register(sub: Any) -> None:
                     "Ms <= each target, measure them all on the true plant, and write "
                     "profiles, maps, tables and report.html under --out.")
     ben.add_argument("--batch", default="default", metavar="NAME|FILE",
-                     help="default (8 representative plants, about 3 minutes on 2 cores once "
-                          "compiled) | "
+                     help="default (8 representative plants) | "
                           "amigo (Åström & Hägglund's 133) | paper (G1–G3) | fopdt | a TOML "
                           "file of [[plant]] tables")
     ben.add_argument("--ms", default="1.4,1.6,2.0", metavar="B1,B2,...",

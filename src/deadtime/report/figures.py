@@ -63,7 +63,7 @@ def plain_number(x: float) -> str:
 class PlainLogFormatter(LogFormatter):
     """matplotlib's choice of which log ticks to label, with one format for every label
     (its own writes "1e4" beside "1e+05"); plain text, not mathtext, whose labels make
-    saving ~5× slower."""
+    saving much slower."""
 
     def __call__(self, x: float, pos: int | None = None) -> str:
         return plain_number(x) if super().__call__(x, pos) else ""
