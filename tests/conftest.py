@@ -7,10 +7,6 @@ import os
 import pytest
 from threadpoolctl import threadpool_limits  # type: ignore[import-untyped]
 
-# No test process starts the background compile of the analysis kernels (deadtime.warm):
-# the tests that exercise it say so (tests/test_compile_cache.py).
-os.environ.setdefault("DEADTIME_NO_WARM", "1")
-
 # Two test processes on two cores (pyproject's `-n 2`): BLAS threads beside them only
 # spin against the other process (deadtime/blas.py; the suite took 243 s with
 # OpenBLAS's thread per core, 176 s with one). The CLI's subprocesses inherit the

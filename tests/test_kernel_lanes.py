@@ -68,18 +68,17 @@ def test_every_candidate_is_bitwise_the_same_alone_or_in_any_batch(name: str,
 
 
 
-# The output switches are the same code whatever the plant: the unstable first-order
-# case (there for vector against scalar code) would only add two specializations to
-# compile (~9 s).
+# The output switches are run-time branches, the same whatever the plant: the
+# unstable first-order case (there for vector against scalar code) adds nothing here.
 _SWITCH_CASES = [c for c in _cases() if c[0] != "msp unstable"]
 
 
 @pytest.mark.parametrize("name, sim", _SWITCH_CASES, ids=[c[0] for c in _SWITCH_CASES])
 def test_a_call_that_needs_fewer_outputs_gives_the_same_bits_for_those(
         name: str, sim: Simulator) -> None:
-    # A cost-only call is other compiled code (the moments and step-response figures
-    # switched off): what it computes must be what a call computing everything gives,
-    # to the last bit, with early abandoning and divergence; the rest is NaN.
+    # A cost-only call skips the moments and step-response figures (the kernel's
+    # run-time switches): what it computes must be what a call computing everything
+    # gives, to the last bit, with early abandoning and divergence; the rest is NaN.
     from deadtime.simulate.kernel import (
         IAE,
         IAU,
@@ -92,7 +91,7 @@ def test_a_call_that_needs_fewer_outputs_gives_the_same_bits_for_those(
 
     rng = np.random.default_rng(5)
     low, high = np.array(sim.structure.bounds).T
-    n = VECTOR_LANES + 1  # a block of eight, one lane (which computes everything)
+    n = VECTOR_LANES + 1  # a block of eight and one lane
     full = sim.structure.expand(low + (high - low) * rng.random((n, len(low))))
     full[2] = sim.structure.expand((high * 50.0)[None, :])[0]  # diverges
     everything = sim.run(full)
@@ -118,28 +117,26 @@ def test_a_call_that_needs_fewer_outputs_gives_the_same_bits_for_those(
     assert not np.isnan(everything.acc[:, [*MOMENT_COLUMNS, PEAK]]).any()
 
 
-def test_a_study_warms_one_job_per_kernel_specialization() -> None:
+def test_a_study_compiles_one_job_per_set_of_orders_and_lane_count() -> None:
     from deadtime.campaign import campaign_from_mapping
-    from deadtime.campaign.executor import _warm_jobs
+    from deadtime.precompile import compile_job, kernel_jobs
     from deadtime.simulate import batch
 
     spec = campaign_from_mapping({"campaign": {
-        "plants": ["G1", "G2"], "structures": ["pipd", "msp-pipd"], "seeds": 2,
-        "optimizers": [{"name": "hbo"}, {"name": "pso"}]}})
-    jobs = _warm_jobs(spec.runs())
-    # G1 is second order, G2 third; with and without the predictor; 8 lanes computing
-    # the default objective's IAE and ∫|u| only, and 1 lane computing all
-    assert len(jobs) == 2 * 2 * (1 + 1)
-    assert {batch.switches(j.columns) for j in jobs} == {(False, False), (True, True)}
-    plant, structure, n, columns = next(
-        j for j in jobs if j[0].order == 2 and j[1].uses_predictor and j[2] == VECTOR_LANES)
+        "plants": ["G1", "G2"], "structures": ["pipd", "pid", "sp-pipd", "msp-pipd"],
+        "seeds": 2, "optimizers": [{"name": "hbo"}, {"name": "pso"}]}})
+    jobs = kernel_jobs((run.plant, run.structure) for run in spec.runs())
+    # G1 is second order, G2 third; a predictor's model is the plant's (same orders), so
+    # every structure on a plant shares its specializations: 8 lanes and 1 lane
+    assert len(jobs) == 2 * 2
+    assert sorted((j.plant.order, j.lanes) for j in jobs) == [
+        (2, 1), (2, VECTOR_LANES), (3, 1), (3, VECTOR_LANES)]
+    job = next(j for j in jobs if j.plant.order == 2 and j.lanes == VECTOR_LANES)
     # In a full test run this specialization is compiled already: forget it first, so
-    # that only the warm-up can bring it back.
-    # orders (plant, model, prediction filter), lanes, predictor, split predictor, ideal
-    # derivative, moments, window
-    key = (2, 2, 0, VECTOR_LANES, True, False, structure.derivative == "ideal", False, False)
+    # that only the job can bring it back. Orders (plant, model, filter), lanes.
+    key = (2, 2, 0, VECTOR_LANES)
     batch._ENTRY_POINTS.pop(key, None)
-    batch.warm_up(batch.WarmJob(plant, structure, n, columns))
+    compile_job(job)
     assert key in batch._ENTRY_POINTS
 
 
@@ -193,14 +190,13 @@ def test_delay_lanes_refuse_simulators_that_differ_in_more_than_the_delay() -> N
         DelayLanes((a, b))
 
 
-def test_a_lockstep_group_uses_only_the_specializations_its_warm_up_compiles(
+def test_a_lockstep_group_uses_only_the_specializations_its_compile_phase_compiles(
         monkeypatch: pytest.MonkeyPatch) -> None:
-    """What ``warm_jobs`` lists for a loop is all that tuning it in lockstep and measuring
-    the results needs (the metrics of a group's 3 results ran in a block of eight with
-    every output, a specialization no job compiled: on a fresh machine every worker
-    compiled it during its runs)."""
+    """What ``kernel_jobs`` lists for a loop is all that tuning it in lockstep and
+    measuring the results needs: a pool's workers then compile nothing."""
     from deadtime import Objective
     from deadtime.optimize import HBO
+    from deadtime.precompile import compile_job, kernel_jobs
     from deadtime.simulate import batch
     from deadtime.tuning import tune_many
 
@@ -214,8 +210,8 @@ def test_a_lockstep_group_uses_only_the_specializations_its_warm_up_compiles(
     monkeypatch.setattr(batch, "_specialization", recording)
     structure = ModifiedSmithPredictor()
     objective = Objective()
-    for job in batch.warm_jobs([(G2, structure, objective.columns)]):
-        batch.warm_up(job)
+    for job in kernel_jobs([(G2, structure)]):
+        compile_job(job)
     warmed = set(used)
     used.clear()
     tune_many(G2, structure, HBO(pop_size=9), [1, 2, 3], objective=objective,

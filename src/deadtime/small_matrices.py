@@ -15,8 +15,6 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from deadtime.compile_cache import serialize_saves
-
 _TAYLOR_TERMS = 20  # with the scaled norm ≤ 1/2 the remainder is below 1e-26
 
 
@@ -238,6 +236,3 @@ def symmetric_pinv(m, rcond):  # type: ignore[no-untyped-def]
                 out[i, j] += v[i, k] * inv * v[j, k]
     return out
 
-
-# concurrent compiles into one cache keep every specialization (deadtime.compile_cache)
-serialize_saves(globals())

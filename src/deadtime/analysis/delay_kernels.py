@@ -30,7 +30,6 @@ import numpy as np
 from numba import njit
 
 from deadtime.analysis.polynomial_roots import real_polynomial_roots
-from deadtime.compile_cache import serialize_saves
 from deadtime.errors import DeadtimeError
 
 # The fixed log ladder, 1e-6 to 1e12 rad/s (ω_K above it is refused by the caller).
@@ -745,6 +744,3 @@ def predictor_crossings(a0: Any, a1: Any, b0: Any, model_delay: float, w_k: floa
                           np.ascontiguousarray(b0, dtype=np.float64),
                           float(model_delay), float(w_k), LADDER, float(margin))
 
-
-# concurrent compiles into one cache keep every specialization (deadtime.compile_cache)
-serialize_saves(globals())

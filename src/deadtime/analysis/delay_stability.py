@@ -18,8 +18,7 @@ model's delay; walking the crossing delays in θ from there gives the count at
 every delay, hence the stability interval around the nominal delay and how much
 of any delay range is stable. The tests check the counts against Stépán's
 argument-principle formula (N = deg A0/2 − Δ_{ω∈[0,∞)} arg F(jω)/π) on the exact
-quasi-polynomial. The compiled pieces are in ``delay_kernels``; ``kernel_tier`` runs them
-interpreted on a fresh machine until numba has compiled them.
+quasi-polynomial. The compiled pieces are in ``delay_kernels``.
 
 The loop must be *retarded* (deg A0 larger than deg A1 and deg B0): with an
 ideal derivative the plant and the model need relative degree ≥ 2 unless Kd = 0.
@@ -44,9 +43,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from deadtime.analysis import delay_kernels as kernels
 from deadtime.analysis.delay_kernels import LADDER, MAX_CROSSING_DELAYS
-from deadtime.analysis.kernel_tier import active as kernels
-from deadtime.analysis.kernel_tier import tiered
 from deadtime.errors import DeadtimeError
 from deadtime.plant.model import Plant
 from deadtime.structures.base import Structure
@@ -120,7 +118,6 @@ class StabilityInterval:
         """The distinct frequencies of the crossings (the loop's gain crossovers)."""
         return tuple(sorted({c.frequency for c in self.crossings}))
 
-    @tiered
     def walk(self, low: float, high: float) -> tuple[float, int]:
         """The stable share of [low, high] and the roots at ``low`` (the compiled walk,
         ``delay_kernels.coverage_of``, the one the tuning's coverage check runs)."""
@@ -131,7 +128,7 @@ class StabilityInterval:
                                 f"{self.horizon:g} s of this interval")
         if self.count_at_zero < 0:
             return 0.0, -1
-        share, _, roots = kernels().coverage_of(self.count_at_zero, *self.frequencies,
+        share, _, roots = kernels.coverage_of(self.count_at_zero, *self.frequencies,
                                                 self.horizon, low, high)
         return float(share), int(roots)
 
@@ -222,7 +219,7 @@ class CharacteristicTerms:
         # the model loop is E = e0 + e1·e^{−θm s}
         fr = structure.error_filter
         self.fixed_roots = cancelled_poles(m, fr) if structure.uses_predictor else 0
-        self.a0, self.a1, self.b0, self.e0, self.e1 = kernels().loop_polynomials(
+        self.a0, self.a1, self.b0, self.e0, self.e1 = kernels.loop_polynomials(
             np.ascontiguousarray(h), np.ascontiguousarray(kc1), np.ascontiguousarray(kc2),
             np.asarray(dh, dtype=float), mden, mnum, den, num,
             np.asarray(fr.num[::-1], dtype=float), np.asarray(fr.den[::-1], dtype=float))
@@ -254,8 +251,8 @@ class CharacteristicTerms:
         if i not in self._tails:
             if not self.retarded[i]:
                 raise DeadtimeError("the characteristic equation is not retarded")
-            bound = kernels().polynomial_sum(np.abs(self.a1[i]), np.abs(self.b0[i]))
-            w_k, roots = kernels().tail_start(self.a0[i], bound, _TAIL_RATIO)
+            bound = kernels.polynomial_sum(np.abs(self.a1[i]), np.abs(self.b0[i]))
+            w_k, roots = kernels.tail_start(self.a0[i], bound, _TAIL_RATIO)
             if w_k < 0.0:
                 raise DeadtimeError("the characteristic equation is not retarded")
             self._tails[i] = (float(w_k), roots)
@@ -280,10 +277,10 @@ def _crossing_frequencies(terms: CharacteristicTerms) -> list[Frequencies]:
     scan = (_degree(terms.b0) >= 0) & terms.retarded
     if not terms.predictor:  # |A|² − |B|² is a polynomial in ω²: its roots, exactly
         for i in np.flatnonzero(scan):
-            found[int(i)] = kernels().pair_crossings(terms.a0[i], terms.b0[i])
+            found[int(i)] = kernels.pair_crossings(terms.a0[i], terms.b0[i])
         return found
     for i in np.flatnonzero(scan):
-        found[int(i)] = kernels().predictor_crossings(terms.a0[i], terms.a1[i], terms.b0[i],
+        found[int(i)] = kernels.predictor_crossings(terms.a0[i], terms.a1[i], terms.b0[i],
                                             terms.model_delay, terms.tail(int(i))[0],
                                             _BAND_MARGIN)
     return found
@@ -292,12 +289,12 @@ def _crossing_frequencies(terms: CharacteristicTerms) -> list[Frequencies]:
 def _crossing_arrays(frequencies: Frequencies,
                      horizon: float) -> tuple[FloatArray, FloatArray, NDArray[np.int64]]:
     """Every crossing delay θ = (2πk − φ)/ω ≤ horizon, increasing: (delays, ω, directions)."""
-    if kernels().crossing_count(frequencies[0], frequencies[1], horizon) > MAX_CROSSING_DELAYS:
+    if kernels.crossing_count(frequencies[0], frequencies[1], horizon) > MAX_CROSSING_DELAYS:
         raise DeadtimeError(
             f"the loop crosses the imaginary axis more than {MAX_CROSSING_DELAYS} times for "
             f"delays up to {horizon:g} s (a gain crossover at {frequencies[0].max():.3g} "
             "rad/s): its gains are far too large for a delay-stability interval")
-    return kernels().crossing_delays(*frequencies, horizon)  # type: ignore[no-any-return]
+    return kernels.crossing_delays(*frequencies, horizon)  # type: ignore[no-any-return]
 
 
 def _delays_of(frequencies: Frequencies, horizon: float) -> list[Crossing]:
@@ -312,7 +309,7 @@ def _model_loop_stable(terms: CharacteristicTerms, i: int) -> bool | None:
     the integrator's root at s = 0, which E has by construction."""
     if not terms.predictor:
         return None
-    count, on_axis = kernels().swept_count(terms.e0[i], terms.e1[i], terms.model_delay,
+    count, on_axis = kernels.swept_count(terms.e0[i], terms.e1[i], terms.model_delay,
                                            bool(terms.integral[i]))
     return bool(count == terms.fixed_roots and not on_axis)
 
@@ -321,8 +318,8 @@ def _count_at_zero(terms: CharacteristicTerms, i: int) -> tuple[int, bool]:
     """Right-half-plane roots of F(s; θ = 0) = (A0 + B0) + A1·e^{−θm s}, and whether one
     is on the axis: the polynomial's count at θm = 0, walked through the crossings in
     θm up to the model's delay (docs/structures.md §7), less the fixed roots."""
-    principal = kernels().polynomial_sum(terms.a0[i], terms.b0[i])
-    count, on_axis = kernels().swept_count(principal, terms.a1[i], terms.model_delay, False)
+    principal = kernels.polynomial_sum(terms.a0[i], terms.b0[i])
+    count, on_axis = kernels.swept_count(principal, terms.a1[i], terms.model_delay, False)
     return int(count) - terms.fixed_roots, bool(on_axis)
 
 
@@ -342,7 +339,7 @@ def _interval(terms: CharacteristicTerms, i: int, nominal: float,
         horizon = max(3.0 * nominal, 2.0 * first if math.isfinite(first) else 1.0)
     crossings = _delays_of(frequencies, horizon)
     at_zero, on_axis = _count_at_zero(terms, i)
-    count = int(kernels().walk_to(at_zero, *frequencies, nominal)[0])
+    count = int(kernels.walk_to(at_zero, *frequencies, nominal)[0])
     at_nominal = any(abs(c.delay - nominal) <= 1e-12 * max(1.0, nominal) for c in crossings)
     stable = count == 0 and not on_axis and not at_nominal
     lo = hi = math.nan
@@ -354,7 +351,6 @@ def _interval(terms: CharacteristicTerms, i: int, nominal: float,
                              frequencies)
 
 
-@tiered
 def stability_intervals(plant: Plant, structure: Structure, gains: FloatArray, *,
                         model: Plant | None = None,
                         horizon: float | None = None) -> list[StabilityInterval]:
@@ -366,7 +362,6 @@ def stability_intervals(plant: Plant, structure: Structure, gains: FloatArray, *
             for i in range(terms.size)]
 
 
-@tiered
 def stability_interval(plant: Plant, structure: Structure, gains: Mapping[str, float], *,
                        model: Plant | None = None,
                        horizon: float | None = None) -> StabilityInterval:
@@ -385,7 +380,6 @@ def stability_interval(plant: Plant, structure: Structure, gains: Mapping[str, f
                                model=model, horizon=horizon)[0]
 
 
-@tiered
 def check_retarded(plant: Plant, structure: Structure, gains: FloatArray, *,
                    model: Plant | None = None) -> None:
     """Raise DeadtimeError when these candidates' characteristic equation is neutral."""
@@ -410,7 +404,6 @@ class Coverage:
     roots: NDArray[np.int64]
 
 
-@tiered
 def delay_coverage(plant: Plant, structure: Structure, gains: FloatArray,
                    low: float | ArrayLike, high: float | ArrayLike, *,
                    model: Plant | None = None) -> Coverage:
@@ -427,14 +420,13 @@ def delay_coverage(plant: Plant, structure: Structure, gains: FloatArray,
     roots = np.full(n, -1, dtype=np.int64)
     for i in range(n):  # count at 0, crossings and the walk in one compiled call
         lo, hi = float(lows[i]), float(highs[i])
-        share[i], gap[i], roots[i] = kernels().loop_coverage(
+        share[i], gap[i], roots[i] = kernels.loop_coverage(
             terms.a0[i], terms.a1[i], terms.b0[i], terms.model_delay, terms.predictor,
             LADDER, _BAND_MARGIN, _TAIL_RATIO, 3.0 * max(hi, plant.delay), lo, hi,
             terms.fixed_roots)
     return Coverage(share, gap, roots)
 
 
-@tiered
 def stable_fractions(plant: Plant, structure: Structure, gains: FloatArray, low: float,
                      high: float, *, model: Plant | None = None) -> FloatArray:
     """For each candidate (gains (n, d), all gains), the share of the true delays in

@@ -25,7 +25,6 @@ from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from deadtime import portable
-from deadtime.compile_cache import serialize_saves
 from deadtime.plant.model import Plant
 from deadtime.structures.base import Structure
 
@@ -182,6 +181,3 @@ def _sensitivity_values(kpy, ki, kd, kc1, kc2, inv_s, deriv, g, gm, dm, f,  # ty
                 w = 1.0 + h * g[k]
                 out[i, j] = 1.0 / math.sqrt(w.real * w.real + w.imag * w.imag)
 
-
-# concurrent compiles into one cache keep every specialization (deadtime.compile_cache)
-serialize_saves(globals())

@@ -44,6 +44,7 @@ from deadtime.campaign.spec import Campaign
 from deadtime.campaign.store import Store
 from deadtime.errors import DeadtimeError
 from deadtime.plant.model import Plant
+from deadtime.precompile import compile_phase
 from deadtime.simulate.scenario import Scenario
 
 DEFAULT_MS = (1.4, 1.6, 2.0)
@@ -335,6 +336,15 @@ def prepare(batch: Sequence[BatchPlant], progress: bool = False,
 Timed = tuple[list[Entry], float]  # a task's entries and its wall time
 
 
+def rule_loops(cases: Sequence[PlantCase], settings: BenchmarkSettings
+               ) -> list[tuple[Plant, Any]]:
+    """The loops the rules' tasks simulate (each rule's structure on its plant), for the
+    compile phase; a detuned design has its published one's structure and orders."""
+    return [(c.plant.plant, design.structure) for c in cases if c.model is not None
+            for design in (published(c.plant.plant, c.model, key) for key in settings.methods)
+            if design.structure is not None]
+
+
 def rules_of(case: PlantCase, settings: BenchmarkSettings) -> Timed:
     """The plant's rules, published and detuned, measured (its failures if it has none)."""
     start = time.perf_counter()
@@ -362,6 +372,22 @@ def _on(executor: int | Executor | None, fn: Callable[..., Timed], *args: Any
     return fn(*args)
 
 
+def benchmark_loops(batch: Sequence[BatchPlant], settings: BenchmarkSettings | None = None
+                    ) -> tuple[list[tuple[Plant, Any]], list[tuple[Plant, Any]]]:
+    """The loops ``run_benchmark`` tunes on this batch (its campaigns' runs) and those it
+    simulates a controller at a time (the rules'), for ``deadtime compile``; each
+    plant's model is identified here."""
+    settings = settings or BenchmarkSettings()
+    cases = prepare(batch)
+    runs = [(run.plant, run.structure) for c in cases
+            if c.model is not None and c.experiments is not None
+            for campaign in optimal_campaigns(c.plant, c.model, c.experiments,
+                                              settings.ms_levels, settings.structures,
+                                              settings.optimal)
+            for run in campaign.runs()]
+    return runs, rule_loops(cases, settings)
+
+
 def run_benchmark(batch_name: str, batch: Sequence[BatchPlant],
                   settings: BenchmarkSettings | None = None,
                   executor: int | Executor | None = None, *, store: Store | None = None,
@@ -371,12 +397,16 @@ def run_benchmark(batch_name: str, batch: Sequence[BatchPlant],
     plans, collects and writes."""
     settings = settings or BenchmarkSettings()
     start, cpu = time.perf_counter(), time.process_time()
+    # the compile phase, here, before the workers get work: identification's and the
+    # analysis kernels now; the loops' with the campaigns (``run_campaigns``)
+    compile_phase(analysis=True, identification=True, progress=progress)
     cases = prepare(batch, progress, executor if isinstance(executor, Executor) else None)
     campaigns = [[] if c.model is None or c.experiments is None else optimal_campaigns(
         c.plant, c.model, c.experiments, settings.ms_levels, settings.structures,
         settings.optimal) for c in cases]
     flat = [c for per_plant in campaigns for c in per_plant]
-    executions = run_campaigns(flat, executor, store=store, progress=progress)
+    executions = run_campaigns(flat, executor, store=store, progress=progress,
+                               own_loops=rule_loops(cases, settings))
     entries: list[Entry] = []
     tasks: dict[str, list[float]] = {"models": [c.seconds for c in cases], "rules": [],
                                      "optima": []}

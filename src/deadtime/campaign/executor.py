@@ -33,7 +33,7 @@ from deadtime.campaign.record import Convergence, RunRecord
 from deadtime.campaign.runs import Run
 from deadtime.campaign.spec import Campaign
 from deadtime.errors import DeadtimeError, WorkerDied
-from deadtime.simulate.batch import LOCKSTEP_RUNS, warm_jobs, warm_up
+from deadtime.simulate.batch import LOCKSTEP_RUNS
 from deadtime.tuning.tune import tune_many
 
 if TYPE_CHECKING:
@@ -146,29 +146,16 @@ class Execution:
     skipped: int
 
 
-def _warm_jobs(runs: Sequence[Run], single: Sequence[tuple[Any, Any]] = ()) -> list[Any]:
-    """One warm-up job per kernel specialization the runs need (``batch.warm_jobs``), and
-    the loops ``single`` simulated one controller at a time."""
-    return warm_jobs(((run.plant, run.structure, run.objective.columns) for run in runs),
-                     single)
+def compile_for(runs: Sequence[Run], loops: Sequence[tuple[Any, Any]] = (),
+                show: bool = False) -> None:
+    """The compile phase (``deadtime.precompile``) for these runs and the loops the
+    caller simulates a controller at a time, here, before any worker gets work: the
+    workers then load every kernel from numba's cache instead of compiling the same
+    ones side by side."""
+    from deadtime.precompile import compile_phase
 
-
-def _compile(pool: Executor, runs: Sequence[Run], show: bool,
-             single: Sequence[tuple[Any, Any]] = ()) -> None:
-    """Every kernel specialization the runs need, compiled (or loaded from the disk
-    cache) across the workers before the runs start, the delay-analysis kernels (the
-    exact stability checks) first: the longest job; the optimizers' move kernels last
-    (interpreted until then, ``compile_cache.UntilCached``). A bar says "compiling"
-    meanwhile."""
-    from deadtime.warm import compile_analysis, compile_optimizers
-
-    futures = [pool.submit(compile_analysis),
-               *_submitted(pool, warm_up, _warm_jobs(runs, single)),
-               pool.submit(compile_optimizers)]
-    with tqdm(total=len(futures), desc="compiling", unit="kernel", disable=not show,
-              dynamic_ncols=True) as bar:
-        for _ in completed(futures):
-            bar.update(1)
+    compile_phase([(run.plant, run.structure) for run in runs], loops, analysis=True,
+                  progress=show)
 
 
 def _submitted(pool: Executor, fn: Callable[[T], R], items: Sequence[T]) -> list[Future[R]]:
@@ -195,9 +182,8 @@ def execute(runs: Sequence[Run], executor: int | Executor | None = None, *,
     """Run every run (those ``store`` has are read back instead) and return their records.
 
     With a store each record is stored as soon as it arrives, in its own
-    transaction, so a killed execution loses only the runs in flight. A pool
-    first compiles each kernel specialization on one worker (about 10 s each,
-    then cached on disk), so workers do not all compile the same ones.
+    transaction, so a killed execution loses only the runs in flight. The kernels
+    the runs need are compiled here first (``compile_for``), once per machine.
     """
     (execution,) = execute_stages([runs], executor, store=store, progress=progress,
                                   description=description)
@@ -206,7 +192,7 @@ def execute(runs: Sequence[Run], executor: int | Executor | None = None, *,
 
 def execute_stages(stages: Sequence[Sequence[Run]], executor: int | Executor | None = None,
                    *, store: Store | None = None, progress: bool | None = None,
-                   description: str = "runs", warm: Sequence[tuple[Any, Any]] = (),
+                   description: str = "runs", own_loops: Sequence[tuple[Any, Any]] = (),
                    ) -> Generator[Execution, None, None]:
     """``execute`` for several sets of runs submitted at once, yielding each set's
     Execution (in order) as soon as its last run is in, while the later sets keep
@@ -217,8 +203,9 @@ def execute_stages(stages: Sequence[Sequence[Run]], executor: int | Executor | N
     (the same content and seed) is computed once, for the first of them: each
     Execution counts as ``computed`` the runs computed for it and as ``skipped`` those
     read back from the store, so that the counts of all stages add up to the
-    distinct runs. ``warm``: loops (plant, structure) the caller will simulate itself, a
-    controller at a time, compiled with the runs' specializations on the pool.
+    distinct runs. Before any run, the compile phase (``compile_for``) compiles here
+    what the runs and ``own_loops`` need: loops (plant, structure) the caller, or tasks
+    it submits to the same executor, will simulate a controller at a time.
     """
     stored: dict[str, RunRecord] = {}
     if store is not None:
@@ -234,6 +221,13 @@ def execute_stages(stages: Sequence[Sequence[Run]], executor: int | Executor | N
         pending.append(todo)
     total = len(from_store) + len(seen)
     show = sys.stderr.isatty() if progress is None else progress
+    if executor is not None and not isinstance(executor, Executor) and (
+            not isinstance(executor, int) or isinstance(executor, bool) or executor < 0):
+        raise DeadtimeError(f"executor must be None, an Executor or a number of worker "
+                            f"processes >= 0, got {executor!r}")
+    everything = [r for runs in pending for r in runs]
+    if everything:  # before any worker starts or gets work: they only load kernels
+        compile_for(everything, own_loops, show)
     bar: Any = tqdm(total=total, initial=len(from_store), unit="run",
                     desc=description, disable=not show, dynamic_ncols=True)
     fresh: dict[str, RunRecord] = {}
@@ -241,20 +235,14 @@ def execute_stages(stages: Sequence[Sequence[Run]], executor: int | Executor | N
     owned = False
     if isinstance(executor, Executor):
         pool = executor
-    elif executor is not None:
-        if not isinstance(executor, int) or isinstance(executor, bool) or executor < 0:
-            raise DeadtimeError(f"executor must be None, an Executor or a number of worker "
-                                f"processes >= 0, got {executor!r}")
-        if resolve_workers(executor) > 1 and sum(map(len, pending)) > 1:
-            pool, owned = local_pool(executor), True
+    elif executor is not None and resolve_workers(executor) > 1 and len(everything) > 1:
+        pool, owned = local_pool(executor), True
     outcomes: Generator[list[RunRecord], None, None] | None = None
     try:
         groups = [lockstep_groups(runs) for runs in pending]
         if pool is None:
             outcomes = (run_group(g) for stage in groups for g in stage)
         else:
-            everything = [r for runs in pending for r in runs]
-            _compile(pool, everything, show, warm)
             outcomes = completed(_submitted(pool, run_group,
                                              [g for stage in groups for g in stage]))
         missing = [{r.run_id for r in runs} for runs in pending]
@@ -296,8 +284,8 @@ def run_campaign(campaign: Campaign, executor: int | Executor | None = None, *,
 
 def run_campaigns(campaigns: Sequence[Campaign], executor: int | Executor | None = None, *,
                   store: Store | None = None, progress: bool | None = None,
-                  warm: Sequence[tuple[Any, Any]] = ()) -> Generator[Execution, None, None]:
-    """``run_campaign`` for several campaigns at once (``execute_stages``; ``warm`` as
+                  own_loops: Sequence[tuple[Any, Any]] = ()) -> Generator[Execution, None, None]:
+    """``run_campaign`` for several campaigns at once (``execute_stages``; ``own_loops`` as
     there): each one's Execution as soon as it is complete, the later ones running
     meanwhile."""
     stages = [c.runs() for c in campaigns]
@@ -305,7 +293,8 @@ def run_campaigns(campaigns: Sequence[Campaign], executor: int | Executor | None
         for campaign, runs in zip(campaigns, stages, strict=True):
             store.plan(campaign, runs)
     return execute_stages(stages, executor, store=store, progress=progress,
-                          description=" + ".join(c.name for c in campaigns), warm=warm)
+                          description=" + ".join(c.name for c in campaigns),
+                          own_loops=own_loops)
 
 
 @contextmanager

@@ -14,7 +14,7 @@ from collections.abc import Sequence
 from typing import Any, TextIO
 
 from deadtime import __version__
-from deadtime.cli import app, benchmark, design, loop, studies, workflow
+from deadtime.cli import app, benchmark, compile, design, loop, studies, workflow
 from deadtime.cli.options import Parser, UsageError
 from deadtime.errors import DeadtimeError, WorkerDied
 
@@ -33,6 +33,7 @@ def build_parser() -> argparse.ArgumentParser:
     design.register(sub)
     workflow.register(sub)
     app.register(sub)
+    compile.register(sub)
     return parser
 
 

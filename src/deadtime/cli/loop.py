@@ -172,21 +172,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _warm_beside(plant: Any, structure: Any, columns: frozenset[int] | None) -> None:
-    """On a fresh machine, compile beside this process what the tuning needs after its
-    first kernel (the one-lane specialization: single candidates, the tuned loop's
-    metrics) and the analysis kernels, while this one compiles the block of lanes."""
-    from deadtime.simulate.batch import warm_jobs
-    from deadtime.warm import warm_in_background
-
-    later = [job for job in warm_jobs([(plant, structure, columns)]) if job.candidates == 1]
-    if warm_in_background(later) is not None:
-        print("deadtime: first run with this cache: compiling the kernels (10–20 s on 2 "
-              "cores, once; later runs load them)", file=sys.stderr)
-
-
 def cmd_tune(args: argparse.Namespace) -> int:
     from deadtime.optimize import make_optimizer
+    from deadtime.precompile import compile_phase
     from deadtime.report.tune import write_tune_outputs
     from deadtime.tuning import tune
 
@@ -206,7 +194,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
     structure = structure_from(args, fixed=fixed, bounds=bounds)
     scenario = scenario_from(args, plant)
     objective = objective_from(args)
-    _warm_beside(plant, structure, objective.columns)
+    compile_phase([(plant, structure)], analysis=True)
     options: dict[str, object] = {"pop_size": args.pop}
     if args.preset:
         options["preset"] = args.preset

@@ -1,20 +1,25 @@
-"""The compiled kernel behind a named interface: what it takes, as records, and how a
-batch of candidates is cut into blocks and dispatched to its specializations.
+"""The compiled kernel behind a named interface: the records it takes, how a batch of
+candidates is cut into blocks, and which specialization runs each block.
 
-The kernel (``deadtime.simulate.kernel``) takes some fifty positional arguments;
-everything else builds them here, by name: ``PlantTables`` (the true plant's
-discretization, its delay as tables), ``LoopTables`` (with the predictor's model),
+The kernel (``deadtime.simulate.kernel``) takes records and reads their fields by
+name: ``PlantTables`` (the true plant's discretization, its delay as tables),
+``ModelTables`` (the predictor's model), ``FilterTables`` (the prediction filter),
 ``RunOptions`` (the scenario and the derivative filter), ``Abandoning`` (early
-abandoning) and ``Sources`` (which delay-table row each candidate reads). A
-specialization is compiled per combination of the kernel's compile-time
-constants (orders, lanes, predictor and whether it is split, derivative form,
-outputs); ``warm_up`` and
-``warm_jobs`` compile those a set of loops needs before the runs start.
+abandoning), ``Sources`` (which delay-table row each candidate reads), ``Switches``
+(run-time choices) and ``KernelOutput`` (what it fills). A specialization is compiled
+per combination of its compile-time constants — the plant's, the model's and the
+filter's orders and the lanes per block (``specialization_key``) — and cached on
+disk by numba (``deadtime.precompile`` compiles those a command needs before its
+work starts).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable
+import hashlib
+import os
+import tempfile
+from collections.abc import Callable, Generator
+from contextlib import contextmanager
 from functools import lru_cache
 from typing import Any, NamedTuple
 
@@ -23,7 +28,11 @@ import numpy as np
 from numba import typeof, types
 from numpy.typing import NDArray
 
-from deadtime.compile_cache import compiling
+try:
+    import fcntl
+except ImportError:  # Windows
+    fcntl = None  # type: ignore[assignment]
+
 from deadtime.simulate.discretize import DelayedZOH, discretize, discretize_system, zoh
 from deadtime.simulate.kernel import (
     MOMENT_COLUMNS,
@@ -47,6 +56,17 @@ BoolArray = NDArray[np.bool_]
 Coefficients = tuple[float, ...] | FloatArray
 
 
+Row = tuple[float, ...]
+
+
+def row(values: Any) -> Row:
+    """A row of coefficients as the kernel takes it: a tuple (values it keeps in
+    registers), one 0.0 for an empty row (numba cannot index an empty tuple; the
+    kernel's loops over an order of 0 read none)."""
+    flat = np.asarray(values, dtype=np.float64).ravel().tolist()
+    return tuple(flat) if flat else (0.0,)
+
+
 class PlantTables(NamedTuple):
     """The true plant, discretized for the kernel; its delay as tables with one row per
     delay (one row for a constant delay, K + 1 for a time-varying one, several for
@@ -55,11 +75,39 @@ class PlantTables(NamedTuple):
     phi: Coefficients
     gamma0: FloatArray
     gamma1: FloatArray
-    c: FloatArray
-    ca: FloatArray
+    c: Row
+    ca: Row
     cb: float
     m: IntArray
     fractional: BoolArray
+
+
+class ModelTables(NamedTuple):
+    """The predictor's model as the kernel runs it: the exact discretization (Φ as
+    coefficients; Γ the delay-free input, Γ0 and Γ1 the delayed copy's), the delayed
+    copy's output row (the model's own but in a split predictor) and a split
+    predictor's FIR taps (tap i weighs u1e_{k−1−i}; empty otherwise). Without a
+    predictor the plant's own, which the kernel does not read."""
+
+    phi: Coefficients
+    gamma: Row
+    gamma0: Row
+    gamma1: Row
+    c: Row
+    ca: Row
+    cb: float
+    m: int
+    fractional: bool
+    delayed_c: Row
+    taps: FloatArray
+
+
+def model_tables(m: DelayedZOH, split: SplitTables | None = None) -> ModelTables:
+    """``ModelTables`` of a discretized model (and of its split predictor's parts)."""
+    delayed_c, taps = (m.c, NO_TAPS) if split is None else split
+    return ModelTables(matrix_coefficients(m.phi), row(m.gamma), row(m.gamma0),
+                       row(m.gamma1), row(m.c), row(m.ca), float(m.cb), int(m.m),
+                       bool(m.fractional), row(delayed_c), np.ascontiguousarray(taps))
 
 
 class FilterTables(NamedTuple):
@@ -137,16 +185,14 @@ def predictor_tables(model: Any, fr: PredictionFilter, dt: float) -> PredictorTa
 
 class LoopTables(NamedTuple):
     """A loop as the kernel runs it: the plant, whether a model runs in the controller,
-    the model (its exact discretization, Φ as coefficients; the plant's own without a
-    predictor, which the kernel then does not read), the prediction filter and, for
-    an unstable model, the split predictor's tables."""
+    the model (``ModelTables``), the prediction filter and whether the predictor is
+    split (an unstable model: ``stable_predictor``)."""
 
     plant: PlantTables
     predictor: bool
-    model: DelayedZOH
-    model_phi: Coefficients
+    model: ModelTables
     fr: FilterTables = NO_FILTER
-    split: SplitTables | None = None
+    split: bool = False
 
 
 class RunOptions(NamedTuple):
@@ -204,6 +250,18 @@ class KernelOutput(NamedTuple):
     stop_step: IntArray | None = None
 
 
+class Switches(NamedTuple):
+    """The kernel's run-time switches: a predictor or not, split or not, the
+    derivative's form (True: ideal, False: filtered), and whether to compute the
+    other integrals (``moments``) and the step-response figures (``window``)."""
+
+    predictor: bool
+    split: bool
+    ideal: bool
+    moments: bool
+    window: bool
+
+
 # Runs a campaign tunes in lockstep: a sequential optimizer's candidates of this many
 # runs fill two of the kernel's vector blocks.
 LOCKSTEP_RUNS = 2 * VECTOR_LANES
@@ -231,20 +289,8 @@ def switches(columns: frozenset[int] | None) -> tuple[bool, bool]:
     return bool(wanted & set(MOMENT_COLUMNS)), bool(wanted & set(WINDOW_COLUMNS))
 
 
-# Every output for at most this many candidates (a tuning's or a lockstep group's
-# results, a figure's traces): one lane at a time, the specialization a loop has
-# anyway, instead of a block of eight with every output, which only this would need —
-# a specialization more per loop shape to compile on a fresh machine (each worker of a
-# study compiled six of them during its runs: benchmarks/README.md, "Cold start").
-# Same bits either way (tests/test_kernel_lanes.py).
-FULL_OUTPUT_ONE_LANE = LOCKSTEP_RUNS
-
-
-def blocks(n: int, detail: tuple[bool, bool] = (False, False)) -> list[tuple[int, int, int]]:
-    """(lanes, first, count) of the blocks a batch of n candidates runs in, computing
-    ``detail`` (``switches``)."""
-    if all(detail) and n <= FULL_OUTPUT_ONE_LANE:
-        return [(1, 0, n)] if n else []
+def blocks(n: int) -> list[tuple[int, int, int]]:
+    """(lanes, first, count) of the blocks a batch of n candidates runs in."""
     body = n - n % VECTOR_LANES
     rest = n - body
     if rest > SCALAR_TAIL:
@@ -255,17 +301,35 @@ def blocks(n: int, detail: tuple[bool, bool] = (False, False)) -> list[tuple[int
     return parts
 
 
-# What one-lane code computes whatever a call needs: everything (``SCALAR_TAIL``).
-ONE_LANE_DETAIL = (True, True)
-
-
 # Compiled specializations by their compile-time constants. Calling a dispatcher
 # with literal arguments re-types them on every call (~5 ms); the compiled entry
 # point costs what any call does.
-_ENTRY_POINTS: dict[tuple[Any, ...], Callable[..., None]] = {}
+_ENTRY_POINTS: dict[tuple[int, ...], Callable[..., None]] = {}
 
 
-def _specialization(constants: tuple[Any, ...], args: tuple[Any, ...]) -> Callable[..., None]:
+@contextmanager
+def _one_compiler() -> Generator[None, None, None]:
+    """Held while this process compiles (or loads) a specialization: another process
+    of this machine compiling into the same cache waits, then loads what this one
+    saved. (numba saves a specialization by rewriting the kernel's cache index without
+    a lock: two saves at once could keep one entry, or point it at the other's code.
+    A command's compile phase avoids that by compiling before its workers start; this
+    covers workers that compile without one, e.g. a cluster's on a fresh machine.)"""
+    if fcntl is None:  # Windows: no flock; the compile phase alone
+        yield
+        return
+    where = os.environ.get("NUMBA_CACHE_DIR", "") + "\0" + _simulate.py_func.__code__.co_filename
+    name = hashlib.sha1(where.encode()).hexdigest()[:16]
+    handle = os.open(os.path.join(tempfile.gettempdir(), f"deadtime-compile-{name}.lock"),
+                     os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(handle)  # releases the lock
+
+
+def _specialization(constants: tuple[int, ...], args: tuple[Any, ...]) -> Callable[..., None]:
     entry = _ENTRY_POINTS.get(constants)
     if entry is None:
         signature = (tuple(types.literal(c) for c in constants)  # type: ignore[no-untyped-call]
@@ -274,12 +338,18 @@ def _specialization(constants: tuple[Any, ...], args: tuple[Any, ...]) -> Callab
         if high:
             llvm.set_option("", f"-unroll-threshold={UNROLL_THRESHOLD}")
         try:
-            with compiling(_simulate, signature):  # a warmer's: loaded once it is saved
+            with _one_compiler():
                 entry = _ENTRY_POINTS[constants] = _simulate.compile(signature)  # or loaded
         finally:
             if high:
                 llvm.set_option("", f"-unroll-threshold={O3_UNROLL_THRESHOLD}")
     return entry
+
+
+def specialization_key(loop: LoopTables, lanes: int) -> tuple[int, int, int, int]:
+    """The kernel's compile-time constants for ``loop`` in blocks of ``lanes``: the
+    plant's, the model's and the filter's orders and the lane count."""
+    return len(loop.plant.c), len(loop.model.c), loop.fr.order, lanes
 
 
 def run_batch(law: FloatArray, loop: LoopTables, ideal: bool, options: RunOptions,
@@ -290,78 +360,13 @@ def run_batch(law: FloatArray, loop: LoopTables, ideal: bool, options: RunOption
     ``ideal``: the derivative's form (True: ideal, False: filtered); ``detail``:
     what ``switches`` gives for the accumulator columns the caller needs.
     """
-    plant, predictor, m, model_phi, fr, split = loop
-    delayed_c, taps = (m.c, NO_TAPS) if split is None else split
-    model = (model_phi, m.gamma, m.gamma0, m.gamma1, m.c, m.ca, m.cb, m.m, m.fractional,
-             delayed_c, taps)
-    nx = plant.c.shape[0]
-    nm = m.c.shape[0]
     assert outputs.y is not None and outputs.u is not None and outputs.stop_step is not None
-    filled = (outputs.acc, outputs.div_step, outputs.stop_step, outputs.y, outputs.u)
-    for lanes, first, count in blocks(law.shape[0], detail):
-        args = (first, count, law, *plant, *sources, *model, *fr, *options, *abandon,
-                *filled)
-        computed = ONE_LANE_DETAIL if lanes == 1 else detail
-        constants = (nx, nm, fr.order, lanes, bool(predictor), split is not None,
-                     bool(ideal), *(bool(d) for d in computed))
+    flags = Switches(bool(loop.predictor), bool(loop.split), bool(ideal), *detail)
+    for lanes, first, count in blocks(law.shape[0]):
+        args = (first, count, law, loop.plant, sources, loop.model, loop.fr, options,
+                abandon, flags, outputs)
+        constants = specialization_key(loop, lanes)
         _specialization(constants, args)(*constants, *args)
-        if computed != detail:  # what a call did not ask for is NaN, whatever the block
-            rows = slice(first, first + count)
-            for wanted, group in zip(detail, (MOMENT_COLUMNS, WINDOW_COLUMNS), strict=True):
-                if not wanted:
-                    outputs.acc[rows, list(group)] = np.nan
-
-
-# ---------------------------------------------------------------------- warm-up
-class WarmJob(NamedTuple):
-    """One specialization to compile: a loop (plant, structure), its batch size, the
-    accumulator columns its calls read (None: all)."""
-
-    plant: Any
-    structure: Any
-    candidates: int
-    columns: frozenset[int] | None
-
-
-def warm_jobs(loops: Iterable[tuple[Any, Any, frozenset[int] | None]],
-              single: Iterable[tuple[Any, Any]] = ()) -> list[WarmJob]:
-    """One job per kernel specialization that tuning these loops (plant, structure, the
-    columns their objective reads) needs: blocks of 8 for their costs and 1 lane (a
-    batch's tail, a tuned controller's metrics), which computes every output; and for
-    the loops ``single`` (plant, structure), only ever simulated a few controllers at a
-    time (a study's rule-tuned references), the 1-lane one alone."""
-    jobs: dict[tuple[object, ...], WarmJob] = {}
-
-    def add(plant: Any, structure: Any, n: int, needed: frozenset[int] | None) -> None:
-        model = structure.model_for(plant) or plant
-        split = (stable_predictor(model, structure.error_filter)
-                 if structure.uses_predictor else None)
-        order = split.order if split is not None else model.order
-        key = (plant.order, order if structure.uses_predictor else plant.order,
-               structure.error_filter.order, structure.uses_predictor, split is not None,
-               structure.derivative, n, switches(needed))
-        jobs.setdefault(key, WarmJob(plant, structure, n, needed))
-
-    for plant, structure, columns in loops:
-        add(plant, structure, VECTOR_LANES, columns)
-        add(plant, structure, 1, None)
-    for plant, structure in single:
-        add(plant, structure, 1, None)
-    return list(jobs.values())
-
-
-def warm_up(job: WarmJob) -> None:
-    """Compile (or load from the disk cache) the specialization of one job. A campaign
-    maps this over its jobs before its runs, so that its workers compile different
-    specializations side by side instead of each compiling all of them."""
-    from deadtime.simulate.scenario import Scenario
-    from deadtime.simulate.simulator import Simulator
-
-    sim = Simulator(job.plant, job.structure,
-                    Scenario(t_final=0.05, dt=0.01, disturbance_time=0.02))
-    low, high = np.array(job.structure.bounds).T
-    sim.run(job.structure.expand(np.tile((low + high) / 2.0, (job.candidates, 1))),
-            columns=job.columns)
 
 
 def specialization_count() -> int:
@@ -369,7 +374,7 @@ def specialization_count() -> int:
     return len(_ENTRY_POINTS)
 
 
-__all__ = ["Abandoning", "FilterTables", "KernelOutput", "LoopTables", "PlantTables",
-           "PredictorTables", "RunOptions", "Sources", "SplitTables", "WarmJob", "blocks",
-           "matrix_coefficients", "predictor_tables", "run_batch", "switches", "warm_jobs",
-           "warm_up"]
+__all__ = ["Abandoning", "FilterTables", "KernelOutput", "LoopTables", "ModelTables",
+           "PlantTables", "PredictorTables", "RunOptions", "Sources", "SplitTables",
+           "Switches", "blocks", "matrix_coefficients", "model_tables", "predictor_tables",
+           "row", "run_batch", "specialization_key", "switches"]

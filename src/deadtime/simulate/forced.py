@@ -6,7 +6,7 @@ and a fractional delay θ = m·dt + τ, from rest (v = 0 before the first sample
 Identification runs it for every trial model, so the whole of it (the
 controllable canonical form, the matrix exponentials of the augmented
 [[A, B], [0, 0]] by scaling and squaring of a Taylor series, the recursion) is
-compiled: ~15 µs for 1500 samples instead of ~100 through scipy.
+compiled.
 """
 
 from __future__ import annotations
@@ -15,7 +15,6 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
-from deadtime.compile_cache import serialize_saves
 from deadtime.errors import DeadtimeError
 from deadtime.plant.model import Plant
 from deadtime.simulate.discretize import split_delay
@@ -127,6 +126,3 @@ def free_responses(den: FloatArray, dt: float, samples: int) -> FloatArray:
         raise DeadtimeError("a free response needs a denominator of degree >= 1")
     return _free(np.ascontiguousarray(den / den[0]), float(dt), int(samples))  # type: ignore[no-any-return]
 
-
-# concurrent compiles into one cache keep every specialization (deadtime.compile_cache)
-serialize_saves(globals())

@@ -36,18 +36,20 @@ run, and its partial cost is a lower bound of the full one.
 
 Layout (why it is fast): candidates are simulated in blocks of ``lanes`` side by
 side, and one step of one candidate is a single pass of straight-line code over
-a table ``S[row, lane]`` that holds every per-candidate quantity. The plant and
-model orders, the lane count, whether there is a predictor, the derivative's form
-and which outputs beyond IAE and ∫|u| a call needs (``batch.switches``) are compile-time
+a table ``S[row, lane]`` that holds every per-candidate quantity. The plant's, the
+model's and the prediction filter's orders and the lane count are compile-time
 constants (one specialization per combination, cached on disk), so the small
 matrix products unroll and the lane loop is the innermost loop, which the
-compiler vectorizes. Each lane reads its plant delay (Γ0, Γ1, whole samples m)
-from its own rows of ``S``, so the lanes of one block may differ in the true
-delay (a robust cost's scenarios of one candidate, ``DelayLanes``); the rows are
-filled once per block, and per step only for lanes whose delay varies in time.
-Coefficients are tuples (values, not memory; Φ only up to
-order 9, see ``batch.matrix_coefficients``) and every memory access in the lane loop
-is to ``S`` at a constant row, so nothing may alias and no run-time alias
+compiler vectorizes; everything else that varies between loops and calls — a
+predictor or not, split or not, the derivative's form, which outputs beyond IAE
+and ∫|u| a call needs (``batch.switches``) — is a run-time value the step branches
+on or selects with, the same branch for every lane of a call. Each lane reads its
+plant delay (Γ0, Γ1, whole samples m) from its own rows of ``S``, so the lanes of
+one block may differ in the true delay (a robust cost's scenarios of one candidate,
+``DelayLanes``); the rows are filled once per block, and per step only for lanes
+whose delay varies in time. Coefficients are tuples (values, not memory; Φ only up
+to order 9, see ``batch.matrix_coefficients``) and every memory access in the lane
+loop is to ``S`` at a constant row, so nothing may alias and no run-time alias
 checks are needed; every load is unconditional and the derivative form is a
 select, so the loop if-converts. Delay histories are copied in and out of ``S``
 once per step.
@@ -62,25 +64,16 @@ an unstable plant's modes cancel in y − ymd exactly.
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
-from numba import njit
-from numba.misc.special import literally
-from numba.np.unsafe.ndarray import to_fixed_tuple as _to_fixed_tuple
-
-from deadtime.compile_cache import serialize_saves
-
-# An intrinsic (array → tuple of a compile-time length); typed loosely for mypy.
-to_fixed_tuple: Any = _to_fixed_tuple
+from numba import literally, njit  # type: ignore[attr-defined]
 
 # Columns of the accumulator matrix the kernel fills (``batch.run_batch``).
 ACC_COLUMNS = ("iae", "ise", "itae", "itse", "iau", "isu", "peak", "t10", "t90", "t_out")
 IAE, ISE, ITAE, ITSE, IAU, ISU, PEAK, T10, T90, T_OUT = range(len(ACC_COLUMNS))
 # What a call may skip: the integrals other than IAE and ∫|u| (the seed paper's F
 # needs only those two) and the step-response figures over the window. Each group
-# is a compile-time switch (``batch.switches``); the columns of a skipped group are
-# NaN. A cost-only step is cheaper (benchmarks/README.md, design note 8), and what it
+# is a run-time switch (``batch.switches``); the columns of a skipped group are NaN.
+# A cost-only step is cheaper (benchmarks/README.md, design note 8), and what it
 # computes it computes with the same operations in the same order, so to the last
 # bit what a full call gives.
 MOMENT_COLUMNS = (ISE, ITAE, ITSE, ISU)
@@ -92,10 +85,8 @@ WINDOW_COLUMNS = (PEAK, T10, T90, T_OUT)
 VECTOR_LANES = 8
 # The rest of a batch (n mod 8) runs one lane at a time when it has at most this
 # many candidates, else in a padded block of eight (one lane is latency-bound: two
-# single lanes cost about one padded block, design note 6). One-lane code always
-# computes every output (``batch.run_batch``): with two lane counts and one output
-# set for one lane, a loop needs two specializations, not four (compiling is what a
-# first run spends its time on, benchmarks/README.md "Cold start").
+# single lanes cost about one padded block, design note 6). A loop's two
+# specializations are these two lane counts.
 SCALAR_TAIL = 2
 
 # The state update unrolls into the lane loop only within LLVM's unroll budget:
@@ -130,61 +121,53 @@ def _wrap(i, length):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True, error_model="numpy")
-def _simulate(  # type: ignore[no-untyped-def]
-    # compile-time constants: orders (plant, model, the prediction filter Fr's, 0 for
-    # Fr = 1), lanes per block, predictor or not, the predictor realized as one stable
-    # system (``stable_predictor``: an unstable model) or not, ideal (True) or filtered
-    # derivative, and whether to compute the other integrals and the step-response
-    # figures (``batch.switches``)
-    nx, nm, nf, lanes, predictor, split, ideal, moments, window,
-    # the candidates law[first:first + count]
-    first, count, law,
-    # plant: Φ (row-major, see ``batch.matrix_coefficients``), Γ0, Γ1, C, CA, CB, m,
-    # fractional (``batch.PlantTables``);
-    # Γ0, Γ1, m, fractional are tables of delays (rows), and candidate i reads row
-    # src_row[i] (+ k at step k when src_varying[i]: a time-varying delay, K + 1 rows);
-    # src_row of size 0: every candidate reads row 0, per step when the table has
-    # more than one row
-    pphi, p_g0, p_g1, p_c, p_ca, p_cb, p_m, p_frac, src_row, src_varying,
-    # model: Φ (row-major), Γ (delay-free), Γ0, Γ1 (delayed), C, CA, CB, m, fractional,
-    # the delayed copy's C (the model's own but in a split predictor), the split
-    # predictor's FIR taps (tap i weighs u1e_{k−1−i}; empty otherwise)
-    mphi, m_g, m_g0, m_g1, m_c, m_ca, m_cb, m_m, m_frac, m_dc, taps,
-    # the prediction filter, exact for a held input: Φ (row-major), Γ, C, D
-    f_phi, f_g, f_c, f_d,
-    # controller and scenario
-    filter_n, dt, n_steps, r_amp, k_ref, d_amp, k_dist, u_min, u_max, bound, noise,
-    k_window_end,
-    # early abandoning: candidate i stops once Σ wvals[i, q]·∫(column wcols[i, q])
-    # exceeds its threshold thr[i] (checked every ``check`` steps; thr of size 0:
-    # never); one row of terms serves every candidate; terms of weight 0 are padding
-    # (candidates of different costs may share a call), skipped
-    thr, wcols, wvals, check,
-    # outputs (stop_step: the step a lane was abandoned at, −1 if it was not)
-    acc, div_step, stop_step, trace_y, trace_u,
-):
+def _simulate(nx, nm, nf, lanes, first, count, law, plant, sources, model, fr, options,  # type: ignore[no-untyped-def]
+              abandon, switches, out):
+    """Simulate the candidates law[first:first + count] and fill ``out``.
+
+    The records are ``batch``'s, by name (their fields are listed there): ``plant``
+    (``PlantTables``: Φ row-major, Γ0, Γ1 as tables of delays, one row per delay,
+    C, CA, CB, m, fractional), ``sources`` (``Sources``: which delay row each
+    candidate reads), ``model`` (``ModelTables``: the predictor's model, its delayed
+    copy's C and a split predictor's FIR taps), ``fr`` (``FilterTables``: the
+    prediction filter, exact for a held input), ``options`` (``RunOptions``: the
+    scenario and the derivative filter), ``abandon`` (``Abandoning``), ``switches``
+    (``Switches``: predictor, split predictor, ideal derivative, moments, window;
+    run-time values) and ``out`` (``KernelOutput``: acc, div_step, y, u, stop_step).
+
+    Compile-time constants, one specialization per combination: the plant's, the
+    model's and the filter's orders (``nm`` is the plant's without a predictor, ``nf``
+    0 for Fr = 1) and the lanes per block; C and the model's rows come as tuples of
+    max(order, 1) values.
+    """
     literally(nx)
     literally(nm)
     literally(nf)
     literally(lanes)
-    literally(predictor)
-    literally(split)
-    literally(ideal)
-    literally(moments)
-    literally(window)
+    # every field by name (a record's field order is not the kernel's business)
+    pphi, p_g0, p_g1, pc, pca = plant.phi, plant.gamma0, plant.gamma1, plant.c, plant.ca
+    p_cb, p_m, p_frac = plant.cb, plant.m, plant.fractional
+    src_row, src_varying = sources.rows, sources.varying
+    mphi, mg, mg0, mg1 = model.phi, model.gamma, model.gamma0, model.gamma1
+    mc, mca, m_cb, m_m, m_frac = model.c, model.ca, model.cb, model.m, model.fractional
+    mdc, taps = model.delayed_c, model.taps
+    f_phi, f_g, f_c, f_d = fr.phi, fr.gamma, fr.c, fr.d
+    filter_n, dt, n_steps = options.filter_n, options.dt, options.steps
+    r_amp, k_ref, d_amp, k_dist = (options.reference, options.k_reference,
+                                   options.disturbance, options.k_disturbance)
+    u_min, u_max, bound, noise = options.u_min, options.u_max, options.bound, options.noise
+    k_window_end = options.k_window_end
+    thr, wcols, wvals, check = (abandon.thresholds, abandon.columns, abandon.weights,
+                                abandon.check)
+    predictor, split, ideal = switches.predictor, switches.split, switches.ideal
+    moments, window = switches.moments, switches.window
+    acc, div_step, stop_step = out.acc, out.div_step, out.stop_step
+    trace_y, trace_u = out.y, out.u
     XP = STATES  # plant states
     XM = XP + nx  # model states
     XMD = XM + nm  # delayed-model states
     NEW = XMD + nm  # next values of all three, written back after the step
-    pc = to_fixed_tuple(p_c, nx)
-    pca = to_fixed_tuple(p_ca, nx)
-    mc = to_fixed_tuple(m_c, nm)
-    mdc = to_fixed_tuple(m_dc, nm)
     n_taps = taps.shape[0]
-    mca = to_fixed_tuple(m_ca, nm)
-    mg = to_fixed_tuple(m_g, nm)
-    mg0 = to_fixed_tuple(m_g0, nm)
-    mg1 = to_fixed_tuple(m_g1, nm)
     trace = trace_y.shape[1] > 0
     has_noise = noise.shape[0] > 0
     has_thr = thr.shape[0] > 0
@@ -229,10 +212,10 @@ def _simulate(  # type: ignore[no-untyped-def]
     for start in range(first, first + count, lanes):
         nb = min(lanes, first + count - start)  # lanes past nb are padding: inactive
         # the cold parts of a step are helpers typed without the compile-time constants
-        # (``x != 0``, ``x + 0`` drop a literal type), compiled once for every
-        # specialization: what each one compiles is the step itself
+        # (``x + 0`` drops a literal type), compiled once for every specialization: what
+        # each one compiles is the step itself
         block_tv = _start_block(S, vbuf, wbuf, law, start, nb, src_row, src_varying,
-                                shared_tv, lane_row, lane_tv, stop_step, ideal != 0, beta,
+                                shared_tv, lane_row, lane_tv, stop_step, ideal, beta,
                                 p_cb, f_phi, f_g, f_c, f_d, FPHI + 0, FG + 0, FC + 0, FD + 0)
         pw = 0
         mw = 0
@@ -341,8 +324,8 @@ def _simulate(  # type: ignore[no-untyped-def]
                 e = r - yf
                 e2 = pred * (ymeas - ymd)
                 base = kpr * r - kpy * yf + ki * integ - kc1 * ym
-                # both derivative forms, then a select on the compile-time constant:
-                # the form not taken is dead code (the filtered one has a division)
+                # both derivative forms, then a select on the form (a run-time value,
+                # the same for every lane: the loop stays if-converted)
                 q = (dq + c_now * (d - kc2 * e2) + c1 * S[V1, j] + c0 * S[V0, j]
                      + pred * (qm - cm1 * S[W1, j] - cm0 * S[W0, j]))
                 inv_now = S[INV_NOW, j]
@@ -436,17 +419,17 @@ def _simulate(  # type: ignore[no-untyped-def]
             pw = _wrap(pw + 1, p_len)
             mw = _wrap(mw + 1, m_len)
 
-        _finish_block(S, start, nb, dt, moments != 0, window != 0, acc, div_step)
+        _finish_block(S, start, nb, dt, moments, window, acc, div_step)
 
 
 # ---------------------------------------------------------------- the cold parts
 # What runs once per block, or per step only in traced or abandoning calls, lives in
 # these helpers (not the delay rows: per step in a block with a time-varying delay).
 # The kernel passes them no compile-time constant (so numba types them once for every
-# specialization and a new specialization compiles only the step: ~30 % less to
-# compile, benchmarks/README.md "Cold start"); each computes exactly what the same
-# lines inside the kernel computed. Row offsets come as arguments (the kernel's layout
-# is written once), the lane count is S's width, the filter order f_g's length.
+# specialization and a new specialization compiles only the step); each computes
+# exactly what the same lines inside the kernel computed. Row offsets come as
+# arguments (the kernel's layout is written once), the lane count is S's width, the
+# filter order f_g's length.
 
 
 @njit(cache=True)
@@ -556,6 +539,3 @@ def _finish_block(S, start, nb, dt, moments, window, acc, div_step):  # type: ig
                 acc[row, c] = np.nan
         div_step[row] = int(S[DIV, j])
 
-
-# concurrent compiles into one cache keep every specialization (deadtime.compile_cache)
-serialize_saves(globals())

@@ -22,7 +22,9 @@ from deadtime.simulate.batch import (
     RunOptions,
     Sources,
     matrix_coefficients,
+    model_tables,
     predictor_tables,
+    row,
     run_batch,
     switches,
 )
@@ -182,10 +184,11 @@ class Simulator:
         object.__setattr__(self, "_window", self._compute_window())
         m = model_zoh
         plant_tables = PlantTables(matrix_coefficients(plant_zoh.phi), gamma0, gamma1,
-                                   plant_zoh.c, plant_zoh.ca, plant_zoh.cb, whole, fractional)
+                                   row(plant_zoh.c), row(plant_zoh.ca), plant_zoh.cb, whole,
+                                   fractional)
         object.__setattr__(self, "_tables", LoopTables(
-            plant_tables, self.structure.uses_predictor, m, matrix_coefficients(m.phi),
-            fr_tables, split))
+            plant_tables, self.structure.uses_predictor, model_tables(m, split), fr_tables,
+            split is not None))
         object.__setattr__(self, "_options", RunOptions(
             self.structure.filter_n, sc.dt, sc.steps, sc.reference,
             sc.index_of(sc.reference_time), sc.disturbance, sc.index_of(sc.disturbance_time),

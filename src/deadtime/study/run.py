@@ -55,10 +55,9 @@ def evaluate(result: StudyResult, plant: Plant, structure: Structure,
 
 
 def reference_loops(campaign: Campaign) -> list[tuple[Plant, Structure]]:
-    """The loops this process simulates itself after the runs (the classical baselines'
-    PID, the compensator rules' loops on each plant's FOPDT model), so that the pool
-    compiles their kernels beside the runs' instead of this process after them (six
-    specializations, ~60 s of a cold ``reproduce``)."""
+    """The loops this process simulates itself after the runs, a controller at a time
+    (the classical baselines' PID, the compensator rules' loops on each plant's FOPDT
+    model), for the compile phase before the runs."""
     loops: list[tuple[Plant, Structure]] = [(e.value, PID()) for e in campaign.plants]
     if campaign.report.compensator_ms:
         loops += [(e.value, design.structure) for e in campaign.plants
@@ -152,6 +151,16 @@ def best_responses(result: StudyResult) -> dict[Cell, Response]:
     return out
 
 
+def study_loops(campaign: Campaign) -> tuple[list[tuple[Plant, Structure]],
+                                             list[tuple[Plant, Structure]]]:
+    """The loops ``run_study`` tunes (its campaigns' runs) and those it simulates a
+    controller at a time (the reference loops), for ``deadtime compile``."""
+    tradeoff = study_tradeoff_campaign(campaign)
+    campaigns = [campaign] + ([tradeoff] if tradeoff else []) + compensator_campaigns(campaign)
+    return ([(run.plant, run.structure) for c in campaigns for run in c.runs()],
+            reference_loops(campaign))
+
+
 def run_study(campaign: Campaign, executor: int | Executor | None = None, *,
               store: Store | None = None, progress: bool | None = None) -> StudyResult:
     """Run every run of the study (reading back those ``store`` has), then its derived rows.
@@ -172,7 +181,7 @@ def run_study(campaign: Campaign, executor: int | Executor | None = None, *,
     # process derives the rows of the study's own results
     executions = run_campaigns([campaign] + ([tradeoff] if tradeoff else []) + compensators,
                                executor, store=store, progress=progress,
-                               warm=reference_loops(campaign))
+                               own_loops=reference_loops(campaign))
     try:
         execution = next(executions)
         result.records = list(execution.records)
