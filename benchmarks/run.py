@@ -18,8 +18,9 @@
 8. robust tuning (MSP + PI-PD on G2, delay range ±20 %: 5 delays and one sine
    profile, exact stability pre-check) against nominal tuning, HBO and PSO, 5
    seeds in lockstep: the time ratio and where the robust run's time goes;
-9. (``--cold``, alone) the first run on a machine: ``import deadtime``, ``tune`` and
-   ``reproduce`` in fresh processes with an empty compile cache;
+9. (``--cold``, alone) the first run on a machine: ``import deadtime``, ``tune``,
+   ``reproduce`` and ``benchmark`` in fresh processes with an empty compile cache, and
+   again with the cache they filled;
 10. (``--scale``, alone) the benchmark's default batch on process:2 and dask:local,
    runs per second, and the share of an Ms-constrained run its checks take;
 5. ``deadtime reproduce`` wall times on this machine's cores: the default (5 seeds)
@@ -35,7 +36,6 @@ robust ≤ 2× nominal; default reproduce ≤ 45 s; --seeds 30 (paper and tracki
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import os
 import statistics
@@ -371,42 +371,43 @@ def section_reproduce() -> dict[str, float]:
         }
 
 
-def _fresh(cmd: list[str], cache: Path, **env: str) -> float:
+def _fresh(cmd: list[str], cache: Path) -> float:
     """Wall time of ``cmd`` in a fresh process whose numba cache is ``cache``; then,
-    untimed, until the warmer it may have left compiling for that cache is done (it
-    would otherwise share the cores with the next command)."""
+    untimed, until any compiler it left behind is done (trees before the compile
+    phase started ``python -m deadtime.warm`` beside ``tune``; it would share the cores
+    with the next command)."""
     start = time.perf_counter()
     subprocess.run(cmd, check=True, capture_output=True,
-                   env=os.environ | {"NUMBA_CACHE_DIR": str(cache)} | env)
+                   env=os.environ | {"NUMBA_CACHE_DIR": str(cache)})
     seconds = time.perf_counter() - start
-    # the warmer's lock, named as deadtime.warm names it, is there while it runs
-    tag = hashlib.sha1(str(cache).encode()).hexdigest()[:12]
-    lock = Path(tempfile.gettempdir()) / f"deadtime-warm-{tag}.lock"
     deadline = time.monotonic() + 300.0
-    while lock.exists() and time.monotonic() < deadline:
+    while time.monotonic() < deadline and subprocess.run(
+            ["pgrep", "-f", "deadtime.warm"], capture_output=True).returncode == 0:
         time.sleep(0.2)
     return seconds
 
 
-def section_cold() -> dict[str, float]:
+def section_cold(benchmark: bool = True) -> dict[str, float]:
     """9. The first run on a machine: each command in a fresh process with an empty
-    cache directory (and, for ``tune``, also without the warmer that compiles beside it,
-    ``DEADTIME_NO_WARM=1``)."""
-    tune = [sys.executable, "-m", "deadtime.cli", "tune", "--plant", "G2", "--structure",
-            "msp-pipd", "--optimizer", "hbo", "--force", "--out"]
+    cache directory, then again with the cache it filled (warm): ``import deadtime``,
+    ``tune``, the default ``reproduce`` and (``benchmark``) the default benchmark. The
+    tree measured is the one ``python -m deadtime`` imports (``PYTHONPATH``)."""
+    cli = [sys.executable, "-m", "deadtime.cli"]
     out: dict[str, float] = {}
     with tempfile.TemporaryDirectory() as name:
         folder = Path(name)
         out["import_s"] = _fresh([sys.executable, "-c", "import deadtime"], folder / "c0")
-        for key, extra in (("tune_cold_s", {}), ("tune_cold_no_warmer_s",
-                                                 {"DEADTIME_NO_WARM": "1"})):
-            cache = folder / key
-            out[key] = _fresh([*tune, str(folder / f"t-{key}")], cache, **extra)
-            out[key.replace("cold", "warm")] = _fresh([*tune, str(folder / f"t-{key}")], cache,
-                                                      **extra)
-        out["reproduce_cold_s"] = _fresh(
-            [sys.executable, "-m", "deadtime.cli", "reproduce", "--out", str(folder / "r")],
-            folder / "r-cache")
+        commands = {
+            "tune": [*cli, "tune", "--plant", "G2", "--structure", "msp-pipd", "--optimizer",
+                     "hbo", "--force", "--out", str(folder / "t")],
+            "reproduce": [*cli, "reproduce", "--force", "--out", str(folder / "r")],
+        }
+        if benchmark:
+            commands["benchmark"] = [*cli, "benchmark", "--force", "--out", str(folder / "b")]
+        for key, command in commands.items():
+            cache = folder / f"{key}-cache"
+            out[f"{key}_cold_s"] = _fresh(command, cache)
+            out[f"{key}_warm_s"] = _fresh(command, cache)
     return out
 
 
@@ -497,16 +498,18 @@ def _print_scale(result: dict[str, object]) -> None:
           f"{1000 * checks['criteria_s_per_controller']:.0f} ms")
 
 
-def _print_cold(result: dict[str, object]) -> None:
-    cold = section_cold()
+def _print_cold(result: dict[str, object], benchmark: bool) -> None:
+    cold = section_cold(benchmark)
     result["cold"] = cold
-    print("9. a fresh process, an empty compile cache")
+    print("9. a fresh process, an empty compile cache (cold), then the cache it filled (warm)")
     print(f"  import deadtime: {cold['import_s']:.2f} s (target <= 1.5)")
-    print(f"  tune G2 msp-pipd hbo: {cold['tune_cold_s']:.1f} s cold (target <= 15), "
-          f"{cold['tune_warm_s']:.1f} s warm; without the warmer (DEADTIME_NO_WARM) "
-          f"{cold['tune_cold_no_warmer_s']:.1f} s cold, "
-          f"{cold['tune_warm_no_warmer_s']:.1f} s warm")
-    print(f"  reproduce (default): {cold['reproduce_cold_s']:.0f} s cold (target <= 90)")
+    print(f"  tune G2 msp-pipd hbo: {cold['tune_cold_s']:.1f} s cold (target <= 20), "
+          f"{cold['tune_warm_s']:.1f} s warm")
+    for key in ("reproduce", "benchmark"):
+        if f"{key}_cold_s" in cold:
+            ratio = cold[f"{key}_cold_s"] / cold[f"{key}_warm_s"]
+            print(f"  {key} (default): {cold[f'{key}_cold_s']:.0f} s cold, "
+                  f"{cold[f'{key}_warm_s']:.0f} s warm: {ratio:.2f}x (target <= 1.5)")
 
 
 def main() -> None:
@@ -516,13 +519,18 @@ def main() -> None:
     parser.add_argument("--cold", action="store_true",
                         help="section 9 alone: the first run on a machine (minutes: every "
                              "kernel compiled from nothing)")
+    parser.add_argument("--no-benchmark", action="store_true",
+                        help="with --cold: leave out the default benchmark (~10 minutes)")
     parser.add_argument("--scale", action="store_true",
                         help="section 10 alone: the benchmark on process:2 and dask:local "
                              "(minutes)")
     args = parser.parse_args()
     result: dict[str, object] = {}
     if args.cold or args.scale:
-        (_print_cold if args.cold else _print_scale)(result)
+        if args.cold:
+            _print_cold(result, not args.no_benchmark)
+        else:
+            _print_scale(result)
         if args.json:
             print(json.dumps(result))
         return
