@@ -50,6 +50,8 @@ class Recorder:
         monkeypatch.setattr(batch, "_specialization", specialization)
 
 
+@pytest.mark.slow
+@pytest.mark.ci_sample
 def test_a_benchmark_uses_only_the_specializations_its_compile_phase_compiled(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     path = tmp_path / "two.toml"

@@ -7,12 +7,14 @@ saves the machine code in its disk cache (beside the package, or in
 compile step"). A command lists the loops it will simulate and calls
 ``compile_phase`` before any pool's worker gets work: this process compiles what
 the cache lacks, so no two processes compile the same kernel and numba's cache
-index (which two processes saving at once could overwrite) has one writer; the
-workers only load. With everything cached the phase only loads, and shows nothing.
+index (which two processes saving at once could overwrite) has one writer per
+kernel; the workers only load. With everything cached the phase only loads, and
+shows nothing. On two cores or more, the loop-independent kernels (the analysis,
+identification) compile in a second process meanwhile, which the phase waits for.
 
 What a phase compiles: the simulator's specializations for the loops
-(``simulate.batch.kernel_jobs``: per plant, model and filter order, in blocks of
-eight and one lane), and, when asked, the exact delay analysis, the margins and Ms
+(``kernel_jobs``: per plant, model and filter order, in blocks of eight and one
+lane), and, when asked, the exact delay analysis, the margins and Ms
 (the same kernels for every loop) and identification's forced responses.
 ``deadtime compile`` runs the phase ahead for the built-in studies and batches (a
 CI image, a cluster's workers).
@@ -20,7 +22,10 @@ CI image, a cluster's workers).
 
 from __future__ import annotations
 
+import os
+import subprocess
 import sys
+import warnings
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from functools import partial
@@ -50,8 +55,6 @@ class KernelJob:
 def _probe(plant: Any, structure: Any) -> Simulator | None:
     """A short simulator of the loop, whose tables are the kernel's for it (None: a loop
     the simulator refuses; its run will say why)."""
-    import warnings
-
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # a loop's warnings are its run's to give
         try:
@@ -93,10 +96,13 @@ def compile_job(job: KernelJob) -> None:
 
 @dataclass(frozen=True)
 class Task:
-    """One thing the phase compiles (or loads): what it is, and the call that does it."""
+    """One thing the phase compiles (or loads): what it is, and the call that does it;
+    ``beside``: the call's name in this module when it may run in a second process
+    while this one compiles the simulator (kernels the simulator does not share)."""
 
     label: str
     run: Callable[[], None]
+    beside: str | None = None
 
 
 def compile_analysis() -> None:
@@ -135,10 +141,30 @@ def plan(loops: Iterable[Loop] = (), single: Iterable[Loop] = (), *, analysis: b
                   f"{job.lanes} lane{'s' if job.lanes > 1 else ''}",
                   partial(compile_job, job)) for job in kernel_jobs(loops, single)]
     if analysis:
-        tasks.append(Task("exact delay analysis, margins, Ms", compile_analysis))
+        tasks.append(Task("exact delay analysis, margins, Ms", compile_analysis,
+                          "compile_analysis"))
     if identification:
-        tasks.append(Task("identification", compile_identification))
+        tasks.append(Task("identification", compile_identification,
+                          "compile_identification"))
     return tasks
+
+
+def _start_beside(tasks: list[Task]) -> subprocess.Popen[bytes] | None:
+    """A process compiling ``tasks`` into the cache while this one compiles the
+    simulator's specializations: the analysis and identification kernels share no
+    kernel with those (the small matrix helpers they call were compiled or loaded by
+    ``plan``'s probes, before this starts), so the two never save to one cache index
+    at once. None on one core, or when it cannot start (this process does the work)."""
+    if (os.cpu_count() or 1) < 2:
+        return None
+    names = ", ".join(t.beside for t in tasks if t.beside)
+    calls = "; ".join(f"{t.beside}()" for t in tasks if t.beside)
+    try:
+        return subprocess.Popen(
+            [sys.executable, "-c", f"from deadtime.precompile import {names}; {calls}"],
+            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    except OSError:
+        return None
 
 
 # A phase that loads everything from the cache takes well under this; one that
@@ -155,14 +181,28 @@ def compile_phase(loops: Iterable[Loop] = (), single: Iterable[Loop] = (), *,
     once the phase has taken ``QUIET_SECONDS``, i.e. when something compiles.
     """
     tasks = plan(loops, single, analysis=analysis, identification=identification)
+    here = [t for t in tasks if t.beside is None]
+    later = [t for t in tasks if t.beside is not None]
+    beside = _start_beside(later) if here and later else None
     show = sys.stderr.isatty() if progress is None else progress
-    with tqdm(total=len(tasks), desc="compiling kernels (once per machine)", unit="kernel",
-              disable=not show or not tasks, delay=QUIET_SECONDS, dynamic_ncols=True,
-              leave=False) as bar:
-        for task in tasks:
-            bar.set_postfix_str(task.label, refresh=False)
-            task.run()
-            bar.update(1)
+    try:
+        with tqdm(total=len(tasks), desc="compiling kernels (once per machine)",
+                  unit="kernel", disable=not show or not tasks, delay=QUIET_SECONDS,
+                  dynamic_ncols=True, leave=False) as bar:
+            for task in here:
+                bar.set_postfix_str(task.label, refresh=False)
+                task.run()
+                bar.update(1)
+            if beside is not None:
+                beside.wait()
+            for task in later:  # loaded from what the second process saved (or compiled)
+                bar.set_postfix_str(task.label, refresh=False)
+                task.run()
+                bar.update(1)
+    finally:
+        if beside is not None and beside.poll() is None:  # interrupted: stop it too
+            beside.kill()
+            beside.wait()
     return len(tasks)
 
 

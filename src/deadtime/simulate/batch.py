@@ -87,7 +87,7 @@ class ModelTables(NamedTuple):
     coefficients; Γ the delay-free input, Γ0 and Γ1 the delayed copy's), the delayed
     copy's output row (the model's own but in a split predictor) and a split
     predictor's FIR taps (tap i weighs u1e_{k−1−i}; empty otherwise). Without a
-    predictor the plant's own, which the kernel does not read."""
+    predictor, order 0 (``model_tables(None)``)."""
 
     phi: Coefficients
     gamma: Row
@@ -102,8 +102,12 @@ class ModelTables(NamedTuple):
     taps: FloatArray
 
 
-def model_tables(m: DelayedZOH, split: SplitTables | None = None) -> ModelTables:
-    """``ModelTables`` of a discretized model (and of its split predictor's parts)."""
+def model_tables(m: DelayedZOH | None, split: SplitTables | None = None) -> ModelTables:
+    """``ModelTables`` of a discretized model (and of its split predictor's parts); None:
+    no predictor, a model of order 0 the kernel runs no states of."""
+    if m is None:
+        return ModelTables((0.0,), (0.0,), (0.0,), (0.0,), (0.0,), (0.0,), 0.0, 0, False,
+                           (0.0,), NO_TAPS)
     delayed_c, taps = (m.c, NO_TAPS) if split is None else split
     return ModelTables(matrix_coefficients(m.phi), row(m.gamma), row(m.gamma0),
                        row(m.gamma1), row(m.c), row(m.ca), float(m.cb), int(m.m),
@@ -348,8 +352,9 @@ def _specialization(constants: tuple[int, ...], args: tuple[Any, ...]) -> Callab
 
 def specialization_key(loop: LoopTables, lanes: int) -> tuple[int, int, int, int]:
     """The kernel's compile-time constants for ``loop`` in blocks of ``lanes``: the
-    plant's, the model's and the filter's orders and the lane count."""
-    return len(loop.plant.c), len(loop.model.c), loop.fr.order, lanes
+    plant's, the model's (0 without a predictor) and the filter's orders and the lane
+    count."""
+    return len(loop.plant.c), len(loop.model.c) if loop.predictor else 0, loop.fr.order, lanes
 
 
 def run_batch(law: FloatArray, loop: LoopTables, ideal: bool, options: RunOptions,

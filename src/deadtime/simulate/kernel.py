@@ -136,7 +136,7 @@ def _simulate(nx, nm, nf, lanes, first, count, law, plant, sources, model, fr, o
     run-time values) and ``out`` (``KernelOutput``: acc, div_step, y, u, stop_step).
 
     Compile-time constants, one specialization per combination: the plant's, the
-    model's and the filter's orders (``nm`` is the plant's without a predictor, ``nf``
+    model's and the filter's orders (``nm`` 0 without a predictor, ``nf``
     0 for Fr = 1) and the lanes per block; C and the model's rows come as tuples of
     max(order, 1) values.
     """
@@ -284,11 +284,6 @@ def _simulate(nx, nm, nf, lanes, first, count, law, plant, sources, model, fr, o
                 integ = S[INTEG, j]
                 was = S[ACTIVE, j] > 0.0
                 div = S[DIV, j]
-                prev = S[YN_PREV, j]
-                peak = S[PEAK_ROW, j]
-                t10 = S[T10_ROW, j]
-                t90 = S[T90_ROW, j]
-                t_out = S[T_OUT_ROW, j]
                 p_now = S[DR + D_NOW, j] > 0.0
                 c_now = S[DR + D_CNOW, j]
                 c1 = S[DR + D_C1, j]
@@ -301,14 +296,13 @@ def _simulate(nx, nm, nf, lanes, first, count, law, plant, sources, model, fr, o
                 for a in range(nx):
                     y += pc[a] * S[XP + a, j]
                     dq += pca[a] * S[XP + a, j]
-                ym = 0.0
+                ym = 0.0  # (no predictor: a model of order 0, no states)
                 ymd = 0.0
                 qm = 0.0
-                if predictor:
-                    for a in range(nm):
-                        ym += mc[a] * S[XM + a, j]
-                        ymd += mdc[a] * S[XMD + a, j]
-                        qm += mca[a] * (S[XM + a, j] - S[XMD + a, j])
+                for a in range(nm):
+                    ym += mc[a] * S[XM + a, j]
+                    ymd += mdc[a] * S[XMD + a, j]
+                    qm += mca[a] * (S[XM + a, j] - S[XMD + a, j])
                 # the law and its limits
                 ymeas = y + nse
                 # the prediction error, through Fr unless Fr = 1; split: Fr acts on y
@@ -317,10 +311,9 @@ def _simulate(nx, nm, nf, lanes, first, count, law, plant, sources, model, fr, o
                 ef = S[FD, j] * ep
                 for a in range(nf):
                     ef += S[FC + a, j] * S[XR + a, j]
-                if split:
-                    yf = ym + fir + ef - ymd
-                else:
-                    yf = (ym + ef) if nf > 0 else (ymeas + ym - ymd)
+                yf_split = ym + fir + ef - ymd
+                yf_plain = (ym + ef) if nf > 0 else (ymeas + ym - ymd)
+                yf = yf_split if split else yf_plain
                 e = r - yf
                 e2 = pred * (ymeas - ymd)
                 base = kpr * r - kpy * yf + ki * integ - kc1 * ym
@@ -348,11 +341,6 @@ def _simulate(nx, nm, nf, lanes, first, count, law, plant, sources, model, fr, o
                 ae = abs(et)
                 S[S_IAE, j] += w * ae if ok else 0.0
                 S[S_IAU, j] += wu * abs(uj) if ok else 0.0
-                if moments:
-                    S[S_ISE, j] += w * et * et if ok else 0.0
-                    S[S_ITAE, j] += w * t * ae if ok else 0.0
-                    S[S_ITSE, j] += w * t * et * et if ok else 0.0
-                    S[S_ISU, j] += wu * uj * uj if ok else 0.0
                 clamp = (excess != 0.0) & (ki * e * excess > 0.0)
                 S[INTEG, j] = integ + (0.0 if clamp else dt * e)
                 v_new = uj + d
@@ -363,17 +351,6 @@ def _simulate(nx, nm, nf, lanes, first, count, law, plant, sources, model, fr, o
                 n_active += 1 if ok else 0
                 S[Y, j] = y
                 S[U, j] = uj
-                # step-response figures over the reference-to-disturbance window
-                if window:
-                    win = ok & in_window
-                    yn = sign * y / r_abs
-                    S[PEAK_ROW, j] = yn if (win & (yn > peak)) else peak
-                    S[T10_ROW, j] = ((t if at_ref else t - dt * (yn - 0.1) / (yn - prev))
-                                     if (win & np.isnan(t10) & (yn >= 0.1)) else t10)
-                    S[T90_ROW, j] = ((t if at_ref else t - dt * (yn - 0.9) / (yn - prev))
-                                     if (win & np.isnan(t90) & (yn >= 0.9)) else t90)
-                    S[T_OUT_ROW, j] = t if (win & (abs(yn - 1.0) > 0.02)) else t_out
-                    S[YN_PREV, j] = yn if win else prev
                 # advance plant, model and delayed model exactly over [t_k, t_k+1)
                 v0_held = S[V0, j]
                 v0 = v_new if p_cur else v0_held
@@ -388,18 +365,17 @@ def _simulate(nx, nm, nf, lanes, first, count, law, plant, sources, model, fr, o
                     S[NEW + a, j] = sa
                 for a in range(nx):
                     S[XP + a, j] = S[NEW + a, j]
-                if predictor:
-                    for a in range(nm):
-                        sm = mg[a] * u1e
-                        sd = mg0[a] * w0 + mg1[a] * w1
-                        for b in range(nm):
-                            sm += mphi[a * nm + b] * S[XM + b, j]
-                            sd += mphi[a * nm + b] * S[XMD + b, j]
-                        S[NEW + nx + a, j] = sm
-                        S[NEW + nx + nm + a, j] = sd
-                    for a in range(nm):
-                        S[XM + a, j] = S[NEW + nx + a, j]
-                        S[XMD + a, j] = S[NEW + nx + nm + a, j]
+                for a in range(nm):
+                    sm = mg[a] * u1e
+                    sd = mg0[a] * w0 + mg1[a] * w1
+                    for b in range(nm):
+                        sm += mphi[a * nm + b] * S[XM + b, j]
+                        sd += mphi[a * nm + b] * S[XMD + b, j]
+                    S[NEW + nx + a, j] = sm
+                    S[NEW + nx + nm + a, j] = sd
+                for a in range(nm):
+                    S[XM + a, j] = S[NEW + nx + a, j]
+                    S[XMD + a, j] = S[NEW + nx + nm + a, j]
                 for a in range(nf):  # the prediction filter, for the held error
                     sr = S[FG + a, j] * ep
                     for b in range(nf):
@@ -407,6 +383,35 @@ def _simulate(nx, nm, nf, lanes, first, count, law, plant, sources, model, fr, o
                     S[NEWR + a, j] = sr
                 for a in range(nf):
                     S[XR + a, j] = S[NEWR + a, j]
+            # what only some calls need, in lane loops of their own after the step's
+            # (a run-time switch outside the hot loop), from the step's y, u and
+            # whether the lane counts (ACTIVE): the same operations as inline
+            if moments:
+                for j in range(lanes):
+                    ok = S[ACTIVE, j] > 0.0
+                    et = r - S[Y, j]
+                    ae = abs(et)
+                    uj = S[U, j]
+                    S[S_ISE, j] += w * et * et if ok else 0.0
+                    S[S_ITAE, j] += w * t * ae if ok else 0.0
+                    S[S_ITSE, j] += w * t * et * et if ok else 0.0
+                    S[S_ISU, j] += wu * uj * uj if ok else 0.0
+            if window and in_window:  # step-response figures, reference to disturbance
+                for j in range(lanes):
+                    win = S[ACTIVE, j] > 0.0
+                    prev = S[YN_PREV, j]
+                    peak = S[PEAK_ROW, j]
+                    t10 = S[T10_ROW, j]
+                    t90 = S[T90_ROW, j]
+                    t_out = S[T_OUT_ROW, j]
+                    yn = sign * S[Y, j] / r_abs
+                    S[PEAK_ROW, j] = yn if (win & (yn > peak)) else peak
+                    S[T10_ROW, j] = ((t if at_ref else t - dt * (yn - 0.1) / (yn - prev))
+                                     if (win & np.isnan(t10) & (yn >= 0.1)) else t10)
+                    S[T90_ROW, j] = ((t if at_ref else t - dt * (yn - 0.9) / (yn - prev))
+                                     if (win & np.isnan(t90) & (yn >= 0.9)) else t90)
+                    S[T_OUT_ROW, j] = t if (win & (abs(yn - 1.0) > 0.02)) else t_out
+                    S[YN_PREV, j] = yn if win else prev
             for j in range(lanes):
                 vbuf[pw, j] = S[V_NEW, j]
                 wbuf[mw, j] = S[W_NEW, j]

@@ -187,7 +187,8 @@ class Simulator:
                                    row(plant_zoh.c), row(plant_zoh.ca), plant_zoh.cb, whole,
                                    fractional)
         object.__setattr__(self, "_tables", LoopTables(
-            plant_tables, self.structure.uses_predictor, model_tables(m, split), fr_tables,
+            plant_tables, self.structure.uses_predictor,
+            model_tables(m if self.structure.uses_predictor else None, split), fr_tables,
             split is not None))
         object.__setattr__(self, "_options", RunOptions(
             self.structure.filter_n, sc.dt, sc.steps, sc.reference,
