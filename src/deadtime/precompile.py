@@ -25,6 +25,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import time
 import warnings
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
@@ -180,10 +181,15 @@ def compile_phase(loops: Iterable[Loop] = (), single: Iterable[Loop] = (), *,
     ``progress``: show the bar (None: when stderr is a terminal). It appears only
     once the phase has taken ``QUIET_SECONDS``, i.e. when something compiles.
     """
+    start = time.perf_counter()
     tasks = plan(loops, single, analysis=analysis, identification=identification)
+    # planning builds a short simulator per loop, which loads (or, on a cold cache,
+    # compiles) the small matrix kernels: slow planning means a cold cache, and then the
+    # rest compiles beside (on a warm one, loading here is quicker than a process)
+    cold = time.perf_counter() - start > QUIET_SECONDS
     here = [t for t in tasks if t.beside is None]
     later = [t for t in tasks if t.beside is not None]
-    beside = _start_beside(later) if here and later else None
+    beside = _start_beside(later) if cold and here and later else None
     show = sys.stderr.isatty() if progress is None else progress
     try:
         with tqdm(total=len(tasks), desc="compiling kernels (once per machine)",
