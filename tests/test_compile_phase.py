@@ -75,8 +75,11 @@ def test_the_phase_compiles_each_set_of_orders_once_and_single_loops_in_one_lane
         [(G2, make_structure("pipd")), (G2, make_structure("msp-pipd")),
          (G2, make_structure("pid", derivative="filtered"))],
         single=[(G1, make_structure("pid")), (G2, make_structure("sp-pi"))])
-    # G2 (third order): every structure without a predictor or with the plant as its
-    # model shares (3, 3, 0) in 8 lanes and in 1; G1 only in 1 lane
-    assert sorted((j.plant.order, j.lanes) for j in jobs) == [(2, 1), (3, 1), (3, VECTOR_LANES)]
+    # G2 (third order): the structures without a predictor share (3, 0, 0), the PID's
+    # filtered derivative included, the predictor with G2 as its model (3, 3, 0) — the
+    # single loop sp-pi too —, each in 8 lanes and 1; G1 only in 1 lane
+    assert sorted((j.plant.order, j.structure.uses_predictor, j.lanes) for j in jobs) == [
+        (2, False, 1), (3, False, 1), (3, False, VECTOR_LANES), (3, True, 1),
+        (3, True, VECTOR_LANES)]
     assert [t.label.split(":")[0] for t in precompile.plan(analysis=True)] == [
         "exact delay analysis, margins, Ms"]

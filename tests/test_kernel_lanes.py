@@ -126,15 +126,18 @@ def test_a_study_compiles_one_job_per_set_of_orders_and_lane_count() -> None:
         "plants": ["G1", "G2"], "structures": ["pipd", "pid", "sp-pipd", "msp-pipd"],
         "seeds": 2, "optimizers": [{"name": "hbo"}, {"name": "pso"}]}})
     jobs = kernel_jobs((run.plant, run.structure) for run in spec.runs())
-    # G1 is second order, G2 third; a predictor's model is the plant's (same orders), so
-    # every structure on a plant shares its specializations: 8 lanes and 1 lane
-    assert len(jobs) == 2 * 2
-    assert sorted((j.plant.order, j.lanes) for j in jobs) == [
-        (2, 1), (2, VECTOR_LANES), (3, 1), (3, VECTOR_LANES)]
-    job = next(j for j in jobs if j.plant.order == 2 and j.lanes == VECTOR_LANES)
+    # G1 is second order, G2 third; the structures without a predictor share one set of
+    # orders (no model), those with the plant as their model another: per plant two,
+    # each in 8 lanes and in 1, whatever the derivative's form or the outputs
+    assert len(jobs) == 2 * 2 * 2
+    assert sorted((j.plant.order, j.structure.uses_predictor, j.lanes) for j in jobs) == [
+        (order, predictor, lanes) for order in (2, 3) for predictor in (False, True)
+        for lanes in (1, VECTOR_LANES)]
+    job = next(j for j in jobs if j.plant.order == 2 and j.lanes == VECTOR_LANES
+               and not j.structure.uses_predictor)
     # In a full test run this specialization is compiled already: forget it first, so
     # that only the job can bring it back. Orders (plant, model, filter), lanes.
-    key = (2, 2, 0, VECTOR_LANES)
+    key = (2, 0, 0, VECTOR_LANES)
     batch._ENTRY_POINTS.pop(key, None)
     compile_job(job)
     assert key in batch._ENTRY_POINTS
