@@ -9,8 +9,9 @@ compile step"). A command lists the loops it will simulate and calls
 the cache lacks, so no two processes compile the same kernel and numba's cache
 index (which two processes saving at once could overwrite) has one writer per
 kernel; the workers only load. With everything cached the phase only loads, and
-shows nothing. On two cores or more, the loop-independent kernels (the analysis,
-identification) compile in a second process meanwhile, which the phase waits for.
+shows nothing. On two cores or more and a cold cache, a second process compiles
+part of it meanwhile (``split``: the loop-independent kernels, and the one-lane
+specializations when that evens the two out), which the phase waits for.
 
 What a phase compiles: the simulator's specializations for the loops
 (``kernel_jobs``: per plant, model and filter order, in blocks of eight and one
@@ -23,6 +24,7 @@ CI image, a cluster's workers).
 from __future__ import annotations
 
 import os
+import pickle
 import subprocess
 import sys
 import time
@@ -97,13 +99,20 @@ def compile_job(job: KernelJob) -> None:
 
 @dataclass(frozen=True)
 class Task:
-    """One thing the phase compiles (or loads): what it is, and the call that does it;
-    ``beside``: the call's name in this module when it may run in a second process
-    while this one compiles the simulator (kernels the simulator does not share)."""
+    """One thing the phase compiles (or loads): what it is, the call that does it, and
+    what a second process needs to do the same (the simulator job, or the name of the
+    call in this module); ``cost``: its compile time relative to the others."""
 
     label: str
     run: Callable[[], None]
-    beside: str | None = None
+    job: KernelJob | None = None
+    call: str | None = None
+    cost: float = 1.0
+
+
+# Relative compile times on a cold cache (benchmarks/README.md, "One compile step"): a
+# specialization in blocks of eight, in one lane, the analysis, identification.
+COST_LANES, COST_ONE_LANE, COST_ANALYSIS, COST_IDENTIFICATION = 10.0, 6.0, 25.0, 3.0
 
 
 def compile_analysis() -> None:
@@ -140,32 +149,61 @@ def plan(loops: Iterable[Loop] = (), single: Iterable[Loop] = (), *, analysis: b
     identification's, if asked."""
     tasks = [Task(f"simulator: plant order {job.plant.order}, {job.structure.key}, "
                   f"{job.lanes} lane{'s' if job.lanes > 1 else ''}",
-                  partial(compile_job, job)) for job in kernel_jobs(loops, single)]
+                  partial(compile_job, job), job=job,
+                  cost=COST_LANES if job.lanes > 1 else COST_ONE_LANE)
+             for job in kernel_jobs(loops, single)]
     if analysis:
         tasks.append(Task("exact delay analysis, margins, Ms", compile_analysis,
-                          "compile_analysis"))
+                          call="compile_analysis", cost=COST_ANALYSIS))
     if identification:
         tasks.append(Task("identification", compile_identification,
-                          "compile_identification"))
+                          call="compile_identification", cost=COST_IDENTIFICATION))
     return tasks
 
 
+def split(tasks: list[Task]) -> tuple[list[Task], list[Task]]:
+    """(here, beside): what this process compiles and what a second one may meanwhile.
+    Each simulator dispatcher (blocks of eight, one lane) stays in one process, so its
+    cache index has one writer; the loop-independent kernels (analysis, identification)
+    share none with the simulator's. The one-lane specializations go beside with them
+    when that makes the longer of the two shorter."""
+    lanes = [t for t in tasks if t.job is not None and t.job.lanes > 1]
+    one = [t for t in tasks if t.job is not None and t.job.lanes == 1]
+    other = [t for t in tasks if t.job is None]
+
+    def cost(group: list[Task]) -> float:
+        return sum(t.cost for t in group)
+
+    if max(cost(lanes), cost(other) + cost(one)) < max(cost(lanes) + cost(one), cost(other)):
+        return lanes, other + one
+    return lanes + one, other
+
+
 def _start_beside(tasks: list[Task]) -> subprocess.Popen[bytes] | None:
-    """A process compiling ``tasks`` into the cache while this one compiles the
-    simulator's specializations: the analysis and identification kernels share no
-    kernel with those (the small matrix helpers they call were compiled or loaded by
-    ``plan``'s probes, before this starts), so the two never save to one cache index
-    at once. None on one core, or when it cannot start (this process does the work)."""
-    if (os.cpu_count() or 1) < 2:
+    """A process compiling ``tasks`` (``split``'s second list) into the cache while this
+    one compiles the rest. The small matrix kernels the simulator's set-up calls were
+    compiled or loaded by ``plan``'s probes, before this starts. None on one core, or
+    when it cannot start (this process does the work)."""
+    if (os.cpu_count() or 1) < 2 or not tasks:
         return None
-    names = ", ".join(t.beside for t in tasks if t.beside)
-    calls = "; ".join(f"{t.beside}()" for t in tasks if t.beside)
+    work = [("job", t.job) if t.job is not None else ("call", t.call) for t in tasks]
     try:
-        return subprocess.Popen(
-            [sys.executable, "-c", f"from deadtime.precompile import {names}; {calls}"],
-            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        child = subprocess.Popen(
+            [sys.executable, "-c", "import pickle, sys; from deadtime import precompile as p; "
+             "[p.compile_job(w) if k == 'job' else getattr(p, w)() "
+             "for k, w in pickle.load(sys.stdin.buffer)]"],
+            stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     except OSError:
         return None
+    assert child.stdin is not None
+    try:
+        child.stdin.write(pickle.dumps(work))
+        child.stdin.close()
+    except (OSError, pickle.PicklingError):  # it does nothing; this process does it all
+        child.kill()
+        child.wait()
+        return None
+    return child
 
 
 # A phase that loads everything from the cache takes well under this; one that
@@ -187,9 +225,10 @@ def compile_phase(loops: Iterable[Loop] = (), single: Iterable[Loop] = (), *,
     # compiles) the small matrix kernels: slow planning means a cold cache, and then the
     # rest compiles beside (on a warm one, loading here is quicker than a process)
     cold = time.perf_counter() - start > QUIET_SECONDS
-    here = [t for t in tasks if t.beside is None]
-    later = [t for t in tasks if t.beside is not None]
-    beside = _start_beside(later) if cold and here and later else None
+    here, later = split(tasks) if cold else (tasks, [])
+    beside = _start_beside(later) if here else None
+    if beside is None:
+        here, later = tasks, []
     show = sys.stderr.isatty() if progress is None else progress
     try:
         with tqdm(total=len(tasks), desc="compiling kernels (once per machine)",
@@ -201,7 +240,7 @@ def compile_phase(loops: Iterable[Loop] = (), single: Iterable[Loop] = (), *,
                 bar.update(1)
             if beside is not None:
                 beside.wait()
-            for task in later:  # loaded from what the second process saved (or compiled)
+            for task in later:  # loaded from what the second process saved
                 bar.set_postfix_str(task.label, refresh=False)
                 task.run()
                 bar.update(1)
@@ -213,4 +252,4 @@ def compile_phase(loops: Iterable[Loop] = (), single: Iterable[Loop] = (), *,
 
 
 __all__ = ["KernelJob", "Task", "compile_analysis", "compile_identification", "compile_job",
-           "compile_phase", "kernel_jobs", "plan"]
+           "compile_phase", "kernel_jobs", "plan", "split"]

@@ -44,6 +44,7 @@ from deadtime.simulate.kernel import (
     VECTOR_LANES,
     WINDOW_COLUMNS,
     _simulate,
+    _simulate_one,
 )
 from deadtime.simulate.stable_predictor import stable_predictor
 from deadtime.small_matrices import dot, expm, matvec
@@ -312,7 +313,7 @@ _ENTRY_POINTS: dict[tuple[int, ...], Callable[..., None]] = {}
 
 
 @contextmanager
-def _one_compiler() -> Generator[None, None, None]:
+def _one_compiler(kernel: Any) -> Generator[None, None, None]:
     """Held while this process compiles (or loads) a specialization: another process
     of this machine compiling into the same cache waits, then loads what this one
     saved. (numba saves a specialization by rewriting the kernel's cache index without
@@ -322,7 +323,8 @@ def _one_compiler() -> Generator[None, None, None]:
     if fcntl is None:  # Windows: no flock; the compile phase alone
         yield
         return
-    where = os.environ.get("NUMBA_CACHE_DIR", "") + "\0" + _simulate.py_func.__code__.co_filename
+    where = (os.environ.get("NUMBA_CACHE_DIR", "") + "\0" + kernel.py_func.__code__.co_filename
+             + "\0" + kernel.py_func.__qualname__)
     name = hashlib.sha1(where.encode()).hexdigest()[:16]
     handle = os.open(os.path.join(tempfile.gettempdir(), f"deadtime-compile-{name}.lock"),
                      os.O_RDWR | os.O_CREAT, 0o644)
@@ -342,8 +344,9 @@ def _specialization(constants: tuple[int, ...], args: tuple[Any, ...]) -> Callab
         if high:
             llvm.set_option("", f"-unroll-threshold={UNROLL_THRESHOLD}")
         try:
-            with _one_compiler():
-                entry = _ENTRY_POINTS[constants] = _simulate.compile(signature)  # or loaded
+            kernel = _simulate if constants[3] > 1 else _simulate_one
+            with _one_compiler(kernel):
+                entry = _ENTRY_POINTS[constants] = kernel.compile(signature)  # or loaded
         finally:
             if high:
                 llvm.set_option("", f"-unroll-threshold={O3_UNROLL_THRESHOLD}")

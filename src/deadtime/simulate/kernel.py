@@ -64,6 +64,9 @@ an unstable plant's modes cancel in y − ymd exactly.
 
 from __future__ import annotations
 
+import types
+from typing import Any
+
 import numpy as np
 from numba import literally, njit  # type: ignore[attr-defined]
 
@@ -120,8 +123,7 @@ def _wrap(i, length):  # type: ignore[no-untyped-def]
     return i - length if i >= length else i
 
 
-@njit(cache=True, error_model="numpy")
-def _simulate(nx, nm, nf, lanes, first, count, law, plant, sources, model, fr, options,  # type: ignore[no-untyped-def]
+def _simulate_source(nx, nm, nf, lanes, first, count, law, plant, sources, model, fr, options,  # type: ignore[no-untyped-def]
               abandon, switches, out):
     """Simulate the candidates law[first:first + count] and fill ``out``.
 
@@ -425,6 +427,22 @@ def _simulate(nx, nm, nf, lanes, first, count, law, plant, sources, model, fr, o
             mw = _wrap(mw + 1, m_len)
 
         _finish_block(S, start, nb, dt, moments, window, acc, div_step)
+
+
+def _named(fn: Any, name: str) -> Any:
+    """``fn`` as another function of the same code under ``name``: numba keys its disk
+    cache by the function's name, so each dispatcher below has a cache index of its
+    own (two processes may then compile one each at the same time)."""
+    copy = types.FunctionType(fn.__code__, fn.__globals__, name, fn.__defaults__,
+                              fn.__closure__)
+    copy.__qualname__ = name
+    return copy
+
+
+# The kernel in blocks of ``VECTOR_LANES`` and in one lane: one dispatcher each.
+_simulate = njit(cache=True, error_model="numpy")(_named(_simulate_source, "_simulate"))
+_simulate_one = njit(cache=True, error_model="numpy")(_named(_simulate_source,
+                                                              "_simulate_one"))
 
 
 # ---------------------------------------------------------------- the cold parts
