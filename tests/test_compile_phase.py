@@ -83,3 +83,23 @@ def test_the_phase_compiles_each_set_of_orders_once_and_single_loops_in_one_lane
         (3, True, VECTOR_LANES)]
     assert [t.label.split(":")[0] for t in precompile.plan(analysis=True)] == [
         "exact delay analysis, margins, Ms"]
+
+
+def test_deadtime_compile_plans_the_study_tune_and_the_default_batch(
+        monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    """The command builds its loops (every structure it names exists) and hands them to
+    the phase; the phase itself is not run here (it is the tests above)."""
+    from deadtime.cli import main
+
+    seen: dict[str, Any] = {}
+
+    def phase(loops: Any, single: Any = (), **options: Any) -> int:
+        seen.update(loops=list(loops), single=list(single), **options)
+        return len(precompile.kernel_jobs(seen["loops"], seen["single"])) + 2
+
+    monkeypatch.setattr(precompile, "compile_phase", phase)
+    assert main(["compile"]) == 0
+    keys = {structure.key for _, structure in seen["loops"]}
+    assert {"pid", "pipd", "sp-pipd", "msp-pipd"} <= keys
+    assert seen["analysis"] and seen["identification"] and seen["single"]
+    assert "simulator specializations" in capsys.readouterr().out

@@ -40,7 +40,7 @@ def cmd_compile(args: argparse.Namespace) -> int:
           f"the benchmark's {', '.join(names)} batch{'es' if len(names) > 1 else ''}",
           file=sys.stderr)
     loops = [(plant, make_structure(s)) for plant in PAPER_PLANTS.values()
-             for s in ("pi", "pid", "pipd", "sp-pi", "sp-pipd", "msp-pipd")]
+             for s in ("pid", "pipd", "sp-pi", "sp-pipd", "msp-pipd", "fsp-pi")]
     tuned, single = study_loops(paper_study())
     loops += tuned
     for name in names:
