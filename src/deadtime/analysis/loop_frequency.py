@@ -55,30 +55,44 @@ class LoopFrequency:
                  delay_factors: tuple[ArrayLike, ArrayLike] | None = None) -> None:
         self.plant, self.structure = plant, structure
         self.omega: FloatArray = np.asarray(omega, dtype=float)
-        s = (1j * self.omega).astype(np.complex128)
-        self._s = s
-        self._deriv = derivative(structure, s)
-        self._inv_s = portable.divide(1.0, s)  # 1/(jω) = −j/ω
+        shape = self.omega.shape
+        w = self.omega.ravel()
+        model = (structure.model_for(plant) or plant) if structure.uses_predictor else None
+        # the delays' factors through the C library (portable); the rational parts
+        # compiled, operation for operation as portable's polyval, divide, multiply
         if delay_factors is None:
-            self._g = plant.frequency_response(self.omega)
+            plant_factor = portable.delay_factor(w * plant.delay)
+            model_factor = (portable.delay_factor(w * model.delay) if model is not None
+                            else plant_factor)
         else:
-            rational = portable.divide(portable.polyval(plant.num, s),
-                                       portable.polyval(plant.den, s))
-            self._g = portable.multiply(rational, delay_factors[0])
+            plant_factor, model_factor = (
+                np.ascontiguousarray(np.broadcast_to(np.asarray(z, np.complex128), shape)).ravel()
+                for z in delay_factors)
+        fr = structure.error_filter if model is not None else None
+        filtered = fr is not None and not fr.is_identity
+        empty = np.zeros(1)
+
+        def coefficients(p: object) -> FloatArray:
+            return np.ascontiguousarray(np.asarray(p, dtype=float))
+
+        parts = np.empty((5, w.size), dtype=np.complex128)
+        _frequency_parts(
+            w, plant_factor, coefficients(plant.num), coefficients(plant.den),
+            coefficients(model.num) if model is not None else empty,
+            coefficients(model.den) if model is not None else empty,
+            coefficients(fr.num) if filtered and fr is not None else empty,
+            coefficients(fr.den) if filtered and fr is not None else empty,
+            structure.derivative == "ideal", float(structure.filter_n), model is not None,
+            filtered, parts)
+        self._inv_s, self._deriv, self._g = (parts[k].reshape(shape) for k in range(3))
         self._gm: ComplexArray | None = None
         self._dm: ComplexArray | None = None
         self._f: ComplexArray | None = None  # None: Fr = 1
-        if structure.uses_predictor:
-            model = structure.model_for(plant) or plant
-            self._gm = portable.divide(portable.polyval(model.num, s),
-                                       portable.polyval(model.den, s))
-            self._dm = (portable.delay_factor(self.omega * model.delay)
-                        if delay_factors is None
-                        else np.broadcast_to(np.asarray(delay_factors[1], np.complex128),
-                                             self._g.shape))
-            fr = structure.error_filter
-            if not fr.is_identity:
-                self._f = fr.frequency_response(self.omega)
+        if model is not None:
+            self._gm = parts[3].reshape(shape)
+            self._dm = np.asarray(model_factor).reshape(shape)
+            if filtered:
+                self._f = parts[4].reshape(shape)
 
     def loop(self, gains: ArrayLike, *, pairwise: bool = False) -> ComplexArray:
         """L(jω) for candidates ``gains`` (n, d): (n, *omega.shape), or with ``pairwise``
@@ -91,13 +105,21 @@ class LoopFrequency:
         sens: FloatArray = self._evaluate(gains, pairwise, magnitude=True)
         return sens
 
-    def _evaluate(self, gains: ArrayLike, pairwise: bool, magnitude: bool) -> Any:
+    def sensitivity_peak(self, gains: ArrayLike) -> tuple[FloatArray, NDArray[np.int64]]:
+        """Per candidate, the largest |S| over the (flattened) frequencies and the first
+        index where it is, nan counted as inf: ``sensitivity`` followed by that
+        reduction, the same bits, without the (n, m) array in between."""
+        args = self._arguments(gains)
+        n = args[0].shape[0]
+        peak, index = np.empty(n), np.empty(n, dtype=np.int64)
+        _sensitivity_peaks(*args, self.structure.uses_predictor,
+                           np.empty(self.omega.size), peak, index)
+        return peak, index
+
+    def _arguments(self, gains: ArrayLike) -> tuple[Any, ...]:
+        """The kernels' arrays: the law's five gains per candidate, then the parts
+        (1/s, D, G, Gm, e^{-sθm}, Fr) per flattened frequency."""
         law = self.structure.law_blocks(np.atleast_2d(np.asarray(gains, dtype=float)))
-        n = law.kpy.shape[0]
-        if pairwise and self.omega.shape != (n,):
-            raise ValueError(f"pairwise: omega of shape ({n},) expected, got {self.omega.shape}")
-        m = 1 if pairwise else self.omega.size
-        values = np.empty((n, m), dtype=float if magnitude else np.complex128)
         gm = self._gm if self._gm is not None else self._g
         dm = self._dm if self._dm is not None else self._g
         f = self._f if self._f is not None else np.ones_like(self._g)
@@ -109,12 +131,20 @@ class LoopFrequency:
             flat = np.broadcast_to(v, self.omega.shape).ravel()
             return np.ascontiguousarray(flat, dtype=np.complex128)
 
+        return (per_candidate(law.kpy), per_candidate(law.ki), per_candidate(law.kd),
+                per_candidate(law.kc1), per_candidate(law.kc2), per_frequency(self._inv_s),
+                per_frequency(self._deriv), per_frequency(self._g), per_frequency(gm),
+                per_frequency(dm), per_frequency(f))
+
+    def _evaluate(self, gains: ArrayLike, pairwise: bool, magnitude: bool) -> Any:
+        args = self._arguments(gains)
+        n = args[0].shape[0]
+        if pairwise and self.omega.shape != (n,):
+            raise ValueError(f"pairwise: omega of shape ({n},) expected, got {self.omega.shape}")
+        m = 1 if pairwise else self.omega.size
+        values = np.empty((n, m), dtype=float if magnitude else np.complex128)
         kernel = _sensitivity_values if magnitude else _loop_values
-        kernel(per_candidate(law.kpy), per_candidate(law.ki), per_candidate(law.kd),
-               per_candidate(law.kc1), per_candidate(law.kc2), per_frequency(self._inv_s),
-               per_frequency(self._deriv), per_frequency(self._g), per_frequency(gm),
-               per_frequency(dm), per_frequency(f), self.structure.uses_predictor, pairwise,
-               values)
+        kernel(*args, self.structure.uses_predictor, pairwise, values)
         if pairwise:
             return values[:, 0]
         return values.reshape((n, *self.omega.shape))
@@ -134,6 +164,48 @@ def _divide(a, b):  # type: ignore[no-untyped-def]
     r = c / d
     den = c * r + d
     return complex((a.real * r + a.imag) / den, (a.imag * r - a.real) / den)
+
+
+@njit(cache=True)
+def _times(a, b):  # type: ignore[no-untyped-def]
+    """a·b as ``portable.multiply``: (ac − bd) + (ad + bc)j, each product rounded."""
+    return complex(a.real * b.real - a.imag * b.imag, a.real * b.imag + a.imag * b.real)
+
+
+@njit(cache=True)
+def _plus(a, c):  # type: ignore[no-untyped-def]
+    """a + c for a real c, as numpy adds it (c + 0j: the imaginary part gets + 0.0)."""
+    return complex(a.real + c, a.imag + 0.0)
+
+
+@njit(cache=True)
+def _polyval(p, s):  # type: ignore[no-untyped-def]
+    """``portable.polyval``: Horner's rule from y = 0, y = y·s + c."""
+    y = complex(0.0, 0.0)
+    for c in p:
+        y = _plus(_times(y, s), c)
+    return y
+
+
+@njit(cache=True, error_model="numpy")
+def _frequency_parts(omega, plant_factor, num, den, mnum, mden,  # type: ignore[no-untyped-def]
+                     fnum, fden, ideal, filter_n, predictor, filtered, out):
+    """The gain-independent parts at each ω: ``out`` rows 1/s, D(s), G(s)·e^{-sθ}
+    (the delay's factor given), and with a predictor Gm(s) and (``filtered``) Fr(s) —
+    the operations of ``derivative``, ``Plant.frequency_response`` and ``portable``
+    in their order, so the same bits as those numpy expressions."""
+    for k in range(omega.shape[0]):
+        s = complex(0.0 * omega[k] - 1.0 * 0.0, 0.0 * 0.0 + 1.0 * omega[k])  # 1j·ω
+        out[0, k] = _divide(complex(1.0, 0.0), s)
+        if ideal:
+            out[1, k] = s
+        else:
+            out[1, k] = _divide(s, _plus(_divide(s, complex(filter_n, 0.0)), 1.0))
+        out[2, k] = _times(_divide(_polyval(num, s), _polyval(den, s)), plant_factor[k])
+        if predictor:
+            out[3, k] = _divide(_polyval(mnum, s), _polyval(mden, s))
+            if filtered:
+                out[4, k] = _divide(_polyval(fnum, s), _polyval(fden, s))
 
 
 @njit(cache=True, error_model="numpy")
@@ -162,22 +234,53 @@ def _loop_values(kpy, ki, kd, kc1, kc2, inv_s, deriv, g, gm, dm, f,  # type: ign
 
 
 @njit(cache=True, error_model="numpy")
+def _sensitivity_at(i, k, kpy, ki, kd, kc1, kc2, inv_s, deriv, g, gm,  # type: ignore[no-untyped-def]
+                    dm, f, predictor):
+    """|1/(1 + L)| of candidate i at frequency k, without a division: with
+    L = (N/Δ + kc2)·G, 1 + L = (Δ + (N + kc2·Δ)·G)/Δ. (A |1 + L| below ~1e-154 or above
+    ~1e154 has a square out of range: |S| is then inf or 0.)"""
+    h = kpy[i] + ki[i] * inv_s[k] + kd[i] * deriv[k]
+    if predictor:
+        delta = 1.0 + h * gm[k] * (1.0 - f[k] * dm[k]) + kc1[i] * gm[k]
+        w = delta + (h * f[k] * (1.0 + kc2[i] * gm[k] * dm[k]) + kc2[i] * delta) * g[k]
+        return math.sqrt((delta.real * delta.real + delta.imag * delta.imag)
+                         / (w.real * w.real + w.imag * w.imag))
+    w = 1.0 + h * g[k]
+    return 1.0 / math.sqrt(w.real * w.real + w.imag * w.imag)
+
+
+@njit(cache=True, error_model="numpy")
 def _sensitivity_values(kpy, ki, kd, kc1, kc2, inv_s, deriv, g, gm, dm, f,  # type: ignore[no-untyped-def]
                         predictor, pairwise, out):
-    """|1/(1 + L)| (real ``out``), as ``_loop_values`` places L, without a division:
-    with L = (N/Δ + kc2)·G, 1 + L = (Δ + (N + kc2·Δ)·G)/Δ. (A |1 + L| below ~1e-154 or
-    above ~1e154 has a square out of range: |S| is then inf or 0.)"""
+    """|S| (real ``out``), placed as ``_loop_values`` places L."""
     n, m = out.shape
     for i in range(n):
         for j in range(m):
-            k = i if pairwise else j
-            h = kpy[i] + ki[i] * inv_s[k] + kd[i] * deriv[k]
-            if predictor:
-                delta = 1.0 + h * gm[k] * (1.0 - f[k] * dm[k]) + kc1[i] * gm[k]
-                w = delta + (h * f[k] * (1.0 + kc2[i] * gm[k] * dm[k]) + kc2[i] * delta) * g[k]
-                out[i, j] = math.sqrt((delta.real * delta.real + delta.imag * delta.imag)
-                                      / (w.real * w.real + w.imag * w.imag))
-            else:
-                w = 1.0 + h * g[k]
-                out[i, j] = 1.0 / math.sqrt(w.real * w.real + w.imag * w.imag)
+            out[i, j] = _sensitivity_at(i, i if pairwise else j, kpy, ki, kd, kc1, kc2, inv_s,
+                                        deriv, g, gm, dm, f, predictor)
 
+
+@njit(cache=True, error_model="numpy")
+def _sensitivity_peaks(kpy, ki, kd, kc1, kc2, inv_s, deriv, g, gm, dm, f,  # type: ignore[no-untyped-def]
+                       predictor, row, peak, index):
+    """Per candidate i, |S| at every frequency into ``row``, then its maximum (nan as
+    inf) into ``peak[i]`` and the first frequency where it is into ``index[i]``. The
+    frequency loop is one per kind of loop, free of branches, so the compiler can
+    vectorize it; each |S| is ``_sensitivity_at``'s expression, operation for
+    operation (the same bits: no fast-math)."""
+    n, m = kpy.shape[0], row.shape[0]
+    for i in range(n):
+        if predictor:
+            for k in range(m):
+                row[k] = _sensitivity_at(i, k, kpy, ki, kd, kc1, kc2, inv_s, deriv, g, gm,
+                                         dm, f, True)
+        else:
+            for k in range(m):
+                row[k] = _sensitivity_at(i, k, kpy, ki, kd, kc1, kc2, inv_s, deriv, g, gm,
+                                         dm, f, False)
+        best, at = math.inf if math.isnan(row[0]) else row[0], 0
+        for k in range(1, m):
+            value = math.inf if math.isnan(row[k]) else row[k]
+            if value > best:
+                best, at = value, k
+        peak[i], index[i] = best, at

@@ -92,11 +92,7 @@ class Sensitivity:
     def peak(self, gains: ArrayLike) -> SensitivityPeak:
         """Ms of every candidate (gains (n, d), every gain of the structure)."""
         x = np.atleast_2d(np.asarray(gains, dtype=float))
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            sens = self._parts.sensitivity(x)
-        sens = np.where(np.isnan(sens), np.inf, sens)
-        k = np.argmax(sens, axis=1)
-        peak = sens[np.arange(x.shape[0]), k]
+        peak, k = self._parts.sensitivity_peak(x)  # nan counts as inf
         log_grid = self._log_grid
         lw = log_grid[k]
         inner = (k > 0) & (k < log_grid.size - 1) & np.isfinite(peak)
