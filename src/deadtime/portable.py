@@ -10,7 +10,8 @@ fuses two ufunc calls), and transcendental functions are the C library's, called
 element through ``math``. No compiling: these run where a fresh process needs them.
 
 Only what decides a result goes through here: frequency responses, Ms and margins,
-the frequency grids, delay profiles, the FPA's Lévy steps.
+the frequency grids, delay profiles, the FPA's Lévy steps, the local stage's
+coordinates.
 """
 
 from __future__ import annotations
@@ -107,6 +108,14 @@ def log10(x: ArrayLike) -> FloatArray:
 
 def sin(x: ArrayLike) -> FloatArray:
     return _each(math.sin, x)
+
+
+def sinh(x: ArrayLike) -> FloatArray:
+    return _each(math.sinh, x)
+
+
+def arcsinh(x: ArrayLike) -> FloatArray:
+    return _each(math.asinh, x)
 
 
 def arctan2(y: ArrayLike, x: ArrayLike) -> FloatArray:

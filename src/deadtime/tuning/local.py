@@ -34,6 +34,7 @@ from typing import Protocol, cast
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from deadtime import portable
 from deadtime.cost.protocol import TuningCost
 
 FloatArray = NDArray[np.float64]
@@ -104,22 +105,23 @@ def _unit_rows(rng: np.random.Generator, n: int, d: int) -> FloatArray:
 
 
 class _Coordinates:
-    """x = s·sinh(y) per gain, within the kept bounds."""
+    """x = s·sinh(y) per gain, within the kept bounds (sinh and asinh the C library's:
+    numpy's are SVML's on AVX-512 CPUs, ``deadtime.portable``)."""
 
     def __init__(self, scale: FloatArray, lower: FloatArray, upper: FloatArray) -> None:
         self.scale = scale
-        self.lo = np.arcsinh(lower / scale)
-        self.hi = np.arcsinh(upper / scale)
+        self.lo = portable.arcsinh(lower / scale)
+        self.hi = portable.arcsinh(upper / scale)
 
     def to_y(self, x: FloatArray) -> FloatArray:
-        return np.clip(np.arcsinh(x / self.scale), self.lo, self.hi)
+        return np.clip(portable.arcsinh(x / self.scale), self.lo, self.hi)
 
     def clip(self, y: FloatArray) -> FloatArray:
         out: FloatArray = np.clip(y, self.lo, self.hi)
         return out
 
     def to_x(self, y: FloatArray) -> FloatArray:
-        out: FloatArray = self.scale * np.sinh(np.clip(y, self.lo, self.hi))
+        out: FloatArray = self.scale * portable.sinh(np.clip(y, self.lo, self.hi))
         return out
 
 
