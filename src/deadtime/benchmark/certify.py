@@ -3,15 +3,18 @@ the structures that contain others started from those others' optima
 (docs/benchmark.md, "Certified optima").
 
 Per plant and objective (one Ms target, one experiment) the structures are refined
-in an order in which a structure comes after the ones it contains (``CONTAINS``):
-PI before PID and PI-PD, SP-PI before SP-PI-PD before MSP-PI-PD, FSP-PI before
-FSP-PI-PD. Each is refined (``deadtime.tuning.local.refine``, the box's upper bounds
-dropped: only a gain's structural lower bound 0 is kept) from every seed's result
-and from the contained structure's refined optimum as gains of its own (the extra
-gains at 0) — a start no worse than the contained optimum, so the refined one is
-never worse: nesting holds by construction, and ``violations`` checks it anyway.
-A loop that has not settled at the experiment's end counts as infeasible there
-(``Settling``), as the criteria count it a failure.
+in an order in which a structure comes after the ones it contains (``CONTAINS``) and
+the stand-alone structure with its law (``STAND_ALONE``): PI before PID and PI-PD,
+SP-PI before SP-PI-PD before MSP-PI-PD, FSP-PI before FSP-PI-PD; per structure the
+Ms bounds from the tightest up. Each is refined (``deadtime.tuning.local.refine``, the
+box's upper bounds dropped: only a gain's structural lower bound 0 is kept) from
+every seed's result and from the contained structure's refined optimum as gains of
+its own (the extra gains at 0) — a start no worse than the contained optimum, so the
+refined one is never worse: nesting holds by construction, and ``violations``
+checks it anyway. A second refinement, apart, from starts in other basins (the
+tighter bound's optimum, the stand-alone law's, screened random controllers) can
+only improve on the first. A loop that has not settled at the experiment's end
+counts as infeasible there (``Settling``), as the criteria count it a failure.
 
 A plant is one task (its cells are few and the nesting makes them sequential), run
 on the benchmark's executor while the campaigns of later plants are still tuning.
@@ -22,11 +25,12 @@ from __future__ import annotations
 import math
 import zlib
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from deadtime import portable
 from deadtime.benchmark.criteria import SETTLED
 from deadtime.cost.joint import Plan
 from deadtime.cost.objective import Objective
@@ -35,15 +39,21 @@ from deadtime.plant.model import Plant
 from deadtime.simulate.scenario import Scenario
 from deadtime.simulate.simulator import Simulator
 from deadtime.structures.base import Structure
-from deadtime.tuning.local import Certificate, embedded, refine
+from deadtime.tuning.local import SCALE, Certificate, embedded, refine
 from deadtime.tuning.tune import tuning_cost
 
 #: structure → the structure it contains (its gains, the extra ones at 0)
 CONTAINS: dict[str, str] = {"PID": "PI", "PI-PD": "PI", "SP-PI-PD": "SP-PI",
                             "MSP-PI-PD": "SP-PI-PD", "FSP-PI-PD": "FSP-PI"}
+#: structure → the stand-alone structure with its law (a start: the predictor's gains
+#: as the stand-alone loop's, an MSP's Kc1 = Kc2 = 0)
+STAND_ALONE: dict[str, str] = {"SP-PI": "PI", "FSP-PI": "PI", "SP-PI-PD": "PI-PD",
+                               "MSP-PI-PD": "PI-PD", "FSP-PI-PD": "PI-PD"}
 FloatArray = NDArray[np.float64]
 NESTING_TOLERANCE = 1e-9  # relative: a containing structure may not cost more than this
 UNSETTLED = 1e-3  # the penalty of an unsettled loop above the base (relative), at most
+SCREENED_DRAWS, SCREENED_STARTS = 64, 4  # random controllers per free gain; kept
+SCREEN_LIMIT = 5.0  # a random controller costing more than this × the seeds' optimum: dropped
 
 
 @dataclass(frozen=True)
@@ -168,9 +178,9 @@ def _order(labels: Sequence[str]) -> list[str]:
     out: list[str] = []
 
     def visit(label: str) -> None:
-        inner = CONTAINS.get(label)
-        if inner is not None and inner in labels:
-            visit(inner)
+        for before in (CONTAINS.get(label), STAND_ALONE.get(label)):
+            if before is not None and before in labels:
+                visit(before)
         if label not in out:
             out.append(label)
 
@@ -184,13 +194,38 @@ def _seed(plant: Plant, label: str, objective: Objective) -> int:
     return zlib.crc32(f"{plant}|{label}|{objective.ms_max}|{objective.weights}".encode())
 
 
+def _screened(cost: Settling, structure: Structure, seed: int, limit: float
+              ) -> list[FloatArray]:
+    """Up to ``SCREENED_STARTS`` random controllers that meet the cell's constraints
+    and cost less than ``limit``, the best of ``SCREENED_DRAWS`` per free gain drawn
+    uniformly in the local stage's coordinates over the global search's box (one
+    batch, abandoned above ``limit``), best first: starts in other basins than the
+    seeds' (a seed's population gathers in one)."""
+    box = np.asarray(structure.bounds, dtype=float)
+    scale = SCALE * (box[:, 1] - box[:, 0])
+    low, high = portable.arcsinh(box[:, 0] / scale), portable.arcsinh(box[:, 1] / scale)
+    draws = np.random.default_rng(seed).uniform(
+        low, high, size=(SCREENED_DRAWS * box.shape[0], box.shape[0]))
+    x = scale * portable.sinh(draws)
+    values = np.asarray(cost.below(x, np.full(x.shape[0], limit)), dtype=float)
+    order = [int(i) for i in np.argsort(values, kind="stable") if values[i] < limit]
+    return [x[i] for i in order[:SCREENED_STARTS]]
+
+
 def certify_cells(plant: Plant, cells: Sequence[Cell]) -> list[Certified | None]:
     """Each cell's certified optimum (None: no start, or none that the local stage
-    brought within the Ms bound and settling, so no controller), in the order
-    given, the cells sharing an objective refined in nesting order (module docstring)."""
+    brought within the Ms bound and settling, so no controller), in the order given.
+
+    The cells are refined in nesting order and, per structure and experiment, from the
+    tightest Ms bound up. Each is refined from its seeds' results and the contained
+    structure's optimum; then, separately (so that they can only improve on it), from
+    the same structure's optimum at the next tighter bound (which meets this one: a
+    looser bound never costs more) and the screened random controllers
+    (``_screened``); the better of the two is the cell's optimum."""
     done: dict[tuple[str, str, str], Certified] = {}
+    tighter: dict[tuple[str, str], Certified] = {}
     order = _order([c.label for c in cells])
-    for cell in sorted(cells, key=lambda c: order.index(c.label)):
+    for cell in sorted(cells, key=lambda c: (order.index(c.label), c.objective.ms_max)):
         structure = cell.structure
         names = structure.free_names
         starts = [np.array([g[n] for n in names]) for g in cell.seeds]
@@ -206,16 +241,37 @@ def certify_cells(plant: Plant, cells: Sequence[Cell]) -> list[Certified | None]
         assert isinstance(constrained, SensitivityConstrainedCost)
         others = tuple(s for s in cell.settle if s != cell.scenario)
         cost = Settling(constrained, plant, structure, (cell.scenario, *others))
-        result = refine(cost, np.array(starts), seed=_seed(plant, cell.label, cell.objective),
-                        keep_upper=False)
+        seed = _seed(plant, cell.label, cell.objective)
+        result = refine(cost, np.array(starts), seed=seed, keep_upper=False)
+        extra = _screened(cost, structure, seed, min(SCREEN_LIMIT * result.fun,
+                                                     constrained.base))
+        named = [f"screened {k + 1}" for k in range(len(extra))]
+        alone = (STAND_ALONE.get(cell.label), cell.scenario_label, cell.objective_label)
+        if alone in done:
+            extra.insert(0, embedded(dict(done[alone].gains), names))
+            named.insert(0, f"{alone[0]}'s optimum")
+        if (cell.label, cell.scenario_label) in tighter:
+            extra.insert(0, embedded(dict(tighter[(cell.label, cell.scenario_label)].gains),
+                                     names))
+            named.insert(0, "the tighter bound's optimum")
+        if extra:
+            other = refine(cost, np.array(extra), seed=seed + 1, keep_upper=False)
+            if other.fun < result.fun:
+                result = replace(other, certificate=replace(
+                    other.certificate, starts=other.certificate.starts + len(starts)))
+                starts, what = extra + starts, named + what
+            else:
+                starts, what = starts + extra, what + named
         if not result.fun < constrained.base:  # no start reached a feasible, settled loop
             continue
         full = structure.expand(result.x[None, :])[0]
         gains = dict(zip(structure.gain_names, map(float, full), strict=True))
         beyond = tuple(n for n, (_, hi) in zip(names, structure.bounds, strict=True)
                        if gains[n] > hi)
-        done[(cell.label, cell.scenario_label, cell.objective_label)] = Certified(
-            cell.label, gains, result.fun, result.certificate, tuple(what), beyond)
+        certified = Certified(cell.label, gains, result.fun, result.certificate, tuple(what),
+                              beyond)
+        done[(cell.label, cell.scenario_label, cell.objective_label)] = certified
+        tighter[(cell.label, cell.scenario_label)] = certified
     return [done.get((c.label, c.scenario_label, c.objective_label)) for c in cells]
 
 
