@@ -114,8 +114,10 @@ def _root(label: str) -> str:
 def _certified(plant: Plant, cells: Sequence[Cell], executor: int | Executor | None
                ) -> list[Certified | None]:
     """``certify_cells`` on the cells, one task per Ms target and nesting chain (PI's,
-    SP-PI's, FSP-PI's) on the executor's workers when it has some: the chains share
-    nothing, so the results are those of one call over all the cells."""
+    SP-PI's, FSP-PI's) on the executor's workers when it has some. A chain keeps its
+    nesting starts; the starts the benchmark takes across chains and bounds (the
+    stand-alone law's optimum, the tighter bound's) are left out here, for the
+    chains' parallel run — the screened random starts are not."""
     groups: dict[tuple[str, str], list[int]] = {}
     for i, c in enumerate(cells):
         groups.setdefault((c.objective_label, _root(c.label)), []).append(i)
