@@ -72,3 +72,56 @@ def test_the_peak_scan_is_the_maximum_of_the_sensitivity_array(name, plant, stru
     assert np.array_equal(index, np.argmax(sens, axis=1)), name
     assert peak.tobytes() == sens[np.arange(40), index].tobytes(), name
     assert index[3] == 0
+
+
+def _numpy_zoom(plant, structure, x, a, b, points, levels):  # type: ignore[no-untyped-def]
+    """The zoom as numpy and Python's math computed it before it was compiled: each
+    level's samples, 10^x with math.pow, the parts as ``_numpy_parts`` (plus the
+    model's delay factor), |S| by the compiled per-point formula, numpy's argmax."""
+    from deadtime.analysis.loop_frequency import _sensitivity_values
+
+    n = x.shape[0]
+    law = structure.law_blocks(x)
+    rows = [np.ascontiguousarray(np.repeat(v, points)) for v in
+            (law.kpy, law.ki, law.kd, law.kc1, law.kc2)]
+    steps = np.linspace(0.0, 1.0, points)
+    best, where = np.full(n, -np.inf), 0.5 * (a + b)
+    for _ in range(levels):
+        lw = a[:, None] + (b - a)[:, None] * steps
+        omega = portable.exp10(lw.ravel())
+        with np.errstate(all="ignore"):
+            parts = _numpy_parts(plant, structure, omega)
+        g = parts["g"]
+        if structure.uses_predictor:
+            model = structure.model_for(plant) or plant
+            gm, dm = parts["gm"], portable.delay_factor(omega * model.delay)
+        else:
+            gm = dm = g
+        f = parts.get("f", np.ones_like(g))
+        out = np.empty((omega.size, 1))
+        _sensitivity_values(*rows, parts["inv_s"], parts["deriv"], g, gm, dm, f,
+                            structure.uses_predictor, True, out)
+        sens = out[:, 0].reshape(n, points)
+        j = np.argmax(sens, axis=1)
+        value = sens[np.arange(n), j]
+        better = value > best
+        best = np.where(better, value, best)
+        where = np.where(better, lw[np.arange(n), j], where)
+        a = lw[np.arange(n), np.maximum(j - 1, 0)]
+        b = lw[np.arange(n), np.minimum(j + 1, points - 1)]
+    return best, where
+
+
+@pytest.mark.parametrize(("name", "plant", "structure"), LOOPS, ids=[c[0] for c in LOOPS])
+def test_the_compiled_zoom_is_numpys(name, plant, structure) -> None:  # type: ignore[no-untyped-def]
+    low, high = np.array(structure.bounds).T
+    rng = np.random.default_rng(3)
+    gains = low + (high - low) * rng.random((30, low.size))
+    a = rng.uniform(-3.0, 1.5, 30)
+    b = a + rng.uniform(0.0, 0.5, 30)
+    b[0] = a[0]  # an empty bracket
+    parts = LoopFrequency(plant, structure, np.ones(1))
+    ours = parts.zoom_peak(gains, a, b, 33, 4)
+    reference = _numpy_zoom(plant, structure, gains, a, b, 33, 4)
+    assert ours[0].tobytes() == reference[0].tobytes(), name
+    assert ours[1].tobytes() == reference[1].tobytes(), name

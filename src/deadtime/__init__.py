@@ -9,6 +9,7 @@ coefficients, ``Plant.from_ss(A, B, C, D, delay)``, or ``get_plant(text)`` from 
 catalog name ("G2") or an expression ("exp(-5s)/(s+1)^3").
 """
 
+from deadtime import _compiled_math  # noqa: F401  (first: before numba loads)
 from deadtime.cost import BatchCost, DelayRobustness, Metrics, Objective
 from deadtime.errors import DeadtimeError
 from deadtime.optimize import DE, FPA, HBO, PSO, OptimizeResult, RandomSearch, minimize

@@ -75,15 +75,19 @@ class LoopFrequency:
         def coefficients(p: object) -> FloatArray:
             return np.ascontiguousarray(np.asarray(p, dtype=float))
 
-        parts = np.empty((5, w.size), dtype=np.complex128)
-        _frequency_parts(
-            w, plant_factor, coefficients(plant.num), coefficients(plant.den),
+        self._filtered = filtered
+        self._coefficients = (
+            coefficients(plant.num), coefficients(plant.den), float(plant.delay),
             coefficients(model.num) if model is not None else empty,
             coefficients(model.den) if model is not None else empty,
+            float(model.delay) if model is not None else 0.0,
             coefficients(fr.num) if filtered and fr is not None else empty,
-            coefficients(fr.den) if filtered and fr is not None else empty,
-            structure.derivative == "ideal", float(structure.filter_n), model is not None,
-            filtered, parts)
+            coefficients(fr.den) if filtered and fr is not None else empty)
+        num, den, _, mnum, mden, _, fnum, fden = self._coefficients
+        parts = np.empty((5, w.size), dtype=np.complex128)
+        _frequency_parts(w, plant_factor, num, den, mnum, mden, fnum, fden,
+                         structure.derivative == "ideal", float(structure.filter_n),
+                         model is not None, filtered, parts)
         self._inv_s, self._deriv, self._g = (parts[k].reshape(shape) for k in range(3))
         self._gm: ComplexArray | None = None
         self._dm: ComplexArray | None = None
@@ -115,6 +119,24 @@ class LoopFrequency:
         _sensitivity_peaks(*args, self.structure.uses_predictor,
                            np.empty(self.omega.size), peak, index)
         return peak, index
+
+    def zoom_peak(self, gains: ArrayLike, a: FloatArray, b: FloatArray, points: int,
+                  levels: int) -> tuple[FloatArray, FloatArray]:
+        """Per candidate i, the largest |S| over [a[i], b[i]] (log10 ω) by ``levels``
+        zooms of ``points`` samples, each on the bracket of the previous level's best
+        sample and its neighbours: (|S|, its log10 ω), (-inf, the middle) where no
+        sample beats -inf. Only the loop's coefficients are taken from this object (its
+        own frequencies are not used): each sample's parts are those ``__init__``
+        computes, the delays' factors and 10^x the C library's, in compiled code."""
+        args = self._arguments(gains)
+        n = args[0].shape[0]
+        best, where = np.empty(n), np.empty(n)
+        _zoom_peaks(*args[:5], *self._coefficients, self.structure.derivative == "ideal",
+                    float(self.structure.filter_n), self.structure.uses_predictor,
+                    self._filtered, np.ascontiguousarray(a, dtype=float),
+                    np.ascontiguousarray(b, dtype=float), np.linspace(0.0, 1.0, points),
+                    levels, 10.0, best, where)
+        return best, where
 
     def _arguments(self, gains: ArrayLike) -> tuple[Any, ...]:
         """The kernels' arrays: the law's five gains per candidate, then the parts
@@ -234,19 +256,27 @@ def _loop_values(kpy, ki, kd, kc1, kc2, inv_s, deriv, g, gm, dm, f,  # type: ign
 
 
 @njit(cache=True, error_model="numpy")
-def _sensitivity_at(i, k, kpy, ki, kd, kc1, kc2, inv_s, deriv, g, gm,  # type: ignore[no-untyped-def]
-                    dm, f, predictor):
-    """|1/(1 + L)| of candidate i at frequency k, without a division: with
+def _sensitivity_one(kpy, ki, kd, kc1, kc2, inv_s, deriv, g, gm,  # type: ignore[no-untyped-def]
+                     dm, f, predictor):
+    """|1/(1 + L)| of one candidate at one frequency, without a division: with
     L = (N/Δ + kc2)·G, 1 + L = (Δ + (N + kc2·Δ)·G)/Δ. (A |1 + L| below ~1e-154 or above
     ~1e154 has a square out of range: |S| is then inf or 0.)"""
-    h = kpy[i] + ki[i] * inv_s[k] + kd[i] * deriv[k]
+    h = kpy + ki * inv_s + kd * deriv
     if predictor:
-        delta = 1.0 + h * gm[k] * (1.0 - f[k] * dm[k]) + kc1[i] * gm[k]
-        w = delta + (h * f[k] * (1.0 + kc2[i] * gm[k] * dm[k]) + kc2[i] * delta) * g[k]
+        delta = 1.0 + h * gm * (1.0 - f * dm) + kc1 * gm
+        w = delta + (h * f * (1.0 + kc2 * gm * dm) + kc2 * delta) * g
         return math.sqrt((delta.real * delta.real + delta.imag * delta.imag)
                          / (w.real * w.real + w.imag * w.imag))
-    w = 1.0 + h * g[k]
+    w = 1.0 + h * g
     return 1.0 / math.sqrt(w.real * w.real + w.imag * w.imag)
+
+
+@njit(cache=True, error_model="numpy")
+def _sensitivity_at(i, k, kpy, ki, kd, kc1, kc2, inv_s, deriv, g, gm,  # type: ignore[no-untyped-def]
+                    dm, f, predictor):
+    """``_sensitivity_one`` of candidate i at frequency k."""
+    return _sensitivity_one(kpy[i], ki[i], kd[i], kc1[i], kc2[i], inv_s[k], deriv[k], g[k],
+                            gm[k], dm[k], f[k], predictor)
 
 
 @njit(cache=True, error_model="numpy")
@@ -284,3 +314,50 @@ def _sensitivity_peaks(kpy, ki, kd, kc1, kc2, inv_s, deriv, g, gm, dm, f,  # typ
             if value > best:
                 best, at = value, k
         peak[i], index[i] = best, at
+
+
+@njit(cache=True, error_model="numpy")
+def _zoom_peaks(kpy, ki, kd, kc1, kc2, num, den, delay, mnum,  # type: ignore[no-untyped-def]
+                mden, mdelay, fnum, fden, ideal, filter_n, predictor, filtered, a, b,
+                steps, levels, ten, best, where):
+    """``LoopFrequency.zoom_peak`` for every candidate, operation for operation as
+    numpy would compute it: the samples a + (b − a)·step, ω = ten^x (``ten`` = 10 as an
+    argument, so that the compiler keeps the C library's pow), the parts as
+    ``_frequency_parts`` with the delays' factors cos(ωθ) − j·sin(ωθ), |S| as
+    ``_sensitivity_at``, the best sample as numpy's argmax picks it (the first
+    largest; the first nan if any)."""
+    m = steps.shape[0]
+    parts = np.empty((5, 1), dtype=np.complex128)
+    omega, factor = np.empty(1), np.empty(1, dtype=np.complex128)
+    lw, values = np.empty(m), np.empty(m)
+    for i in range(kpy.shape[0]):
+        lo, hi = a[i], b[i]
+        top, at = -math.inf, 0.5 * (lo + hi)
+        for _ in range(levels):
+            for j in range(m):
+                lw[j] = lo + (hi - lo) * steps[j]
+                omega[0] = math.pow(ten, lw[j])
+                phase = omega[0] * delay
+                factor[0] = complex(math.cos(phase), -math.sin(phase))
+                _frequency_parts(omega, factor, num, den, mnum, mden, fnum, fden, ideal,
+                                 filter_n, predictor, filtered, parts)
+                dm = 0j
+                if predictor:
+                    model_phase = omega[0] * mdelay
+                    dm = complex(math.cos(model_phase), -math.sin(model_phase))
+                values[j] = _sensitivity_one(kpy[i], ki[i], kd[i], kc1[i], kc2[i],
+                                             parts[0, 0], parts[1, 0], parts[2, 0],
+                                             parts[3, 0] if predictor else parts[2, 0],
+                                             dm if predictor else parts[2, 0],
+                                             parts[4, 0] if filtered else 1.0 + 0j,
+                                             predictor)
+            k = 0
+            for j in range(1, m):
+                if math.isnan(values[k]):
+                    break
+                if math.isnan(values[j]) or values[j] > values[k]:
+                    k = j
+            if values[k] > top:
+                top, at = values[k], lw[k]
+            lo, hi = lw[max(k - 1, 0)], lw[min(k + 1, m - 1)]
+        best[i], where[i] = top, at

@@ -98,8 +98,8 @@ class Sensitivity:
         inner = (k > 0) & (k < log_grid.size - 1) & np.isfinite(peak)
         if inner.any():
             rows = np.flatnonzero(inner)
-            best, where = _zoom(self.plant, self.structure, x[rows], log_grid[k[rows] - 1],
-                                  log_grid[k[rows] + 1])
+            best, where = self._parts.zoom_peak(x[rows], log_grid[k[rows] - 1],
+                                                log_grid[k[rows] + 1], ZOOM_POINTS, ZOOM_LEVELS)
             refined = best > peak[rows]
             peak[rows[refined]] = best[refined]
             lw[rows[refined]] = where[refined]
@@ -112,27 +112,3 @@ def max_sensitivity(plant: Plant, structure: Structure, gains: ArrayLike, *,
     """Ms of every candidate (gains (n, d), every gain of the structure)."""
     return Sensitivity(plant, structure, omega_min=omega_min,
                        omega_max=omega_max).peak(gains)
-
-
-def _zoom(plant: Plant, structure: Structure, x: FloatArray, a: FloatArray,
-          b: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """The maximum of |S| over [a, b] (log10 ω) per candidate: ZOOM_POINTS samples of
-    the bracket, then of the bracket around the best of them, ZOOM_LEVELS times (one
-    vectorized evaluation per level for all candidates; each level narrows the
-    bracket (ZOOM_POINTS − 1)/2 times)."""
-    n, m = x.shape[0], ZOOM_POINTS
-    rows = np.repeat(x, m, axis=0)
-    steps = np.linspace(0.0, 1.0, m)
-    best, where = np.full(n, -np.inf), 0.5 * (a + b)
-    for _ in range(ZOOM_LEVELS):
-        lw = a[:, None] + (b - a)[:, None] * steps  # (n, m)
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            sens = LoopFrequency(plant, structure, portable.exp10(lw.ravel())).sensitivity(
-                rows, pairwise=True).reshape(n, m)
-        j = np.argmax(sens, axis=1)
-        value = sens[np.arange(n), j]
-        better = value > best
-        best, where = np.where(better, value, best), np.where(better, lw[np.arange(n), j], where)
-        a = lw[np.arange(n), np.maximum(j - 1, 0)]
-        b = lw[np.arange(n), np.minimum(j + 1, m - 1)]
-    return best, where
