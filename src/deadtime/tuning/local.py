@@ -133,17 +133,22 @@ def _poll(y: FloatArray, steps: FloatArray, directions: FloatArray) -> FloatArra
 class _Search:
     """The pattern search of the module docstring over several starts in lockstep."""
 
-    def __init__(self, cost: TuningCost, coords: _Coordinates, rng: np.random.Generator,
-                 d: int) -> None:
-        self.cost, self.coords, self.rng, self.d = cost, coords, rng, d
+    def __init__(self, cost: TuningCost, coords: _Coordinates,
+                 rngs: Sequence[np.random.Generator], d: int) -> None:
+        self.cost, self.coords, self.rngs, self.d = cost, coords, rngs, d
         self.axes = np.vstack([np.eye(d), -np.eye(d)])
         self.nfev = 0
 
-    def run(self, y: FloatArray, f: FloatArray, steps: FloatArray) -> FloatArray:
+    def run(self, y: FloatArray, f: FloatArray, steps: FloatArray,
+            starts: Sequence[int] | None = None) -> FloatArray:
         """Search from every row of ``y`` (costs ``f``; both updated in place) until
         its final poll passes or ``MAX_POLLS``; each start's final-poll decrease (inf:
-        it never got there). ``nfev`` counts this run's evaluations."""
+        it never got there). ``starts``: which start each row is (default: row i is
+        start i), whose own random directions it polls — so a start's search does not
+        depend on the others searched beside it. ``nfev`` counts this run's
+        evaluations."""
         d, coords, k = self.d, self.coords, y.shape[0]
+        owners = list(range(k)) if starts is None else list(starts)
         self.nfev = 0
         steps = steps.astype(float).copy()
         polls = np.zeros(k, dtype=np.int64)
@@ -158,7 +163,8 @@ class _Search:
             directions[:, :2 * d] = self.axes
             valid = np.ones((active.size, m), dtype=bool)
             for j, r in enumerate(n_random):
-                directions[j, 2 * d:2 * d + r] = _unit_rows(self.rng, int(r), d)
+                directions[j, 2 * d:2 * d + r] = _unit_rows(self.rngs[owners[active[j]]],
+                                                            int(r), d)
                 valid[j, 2 * d + r:] = False
             step = np.where(certifying[active], CERTIFICATE_STEP, steps[active])
             points = coords.clip(_poll(y[active], step, directions))
@@ -289,7 +295,8 @@ def refine(cost: TuningCost, starts: ArrayLike, *, seed: int = 0,
     gain at most ``FAR`` times its box's width: a loop no Ms bound allows);
     ``scale``: s per gain (default ``SCALE`` × the box's width, or × |x| of the
     largest start where the box is unbounded). The random directions come from
-    ``seed``: the same starts and seed give the same result."""
+    ``seed``, one stream per start: the same starts and seed give the same result, and
+    a start's search is the same whatever other starts are refined with it."""
     x0 = np.atleast_2d(np.asarray(starts, dtype=float))
     k, d = x0.shape
     bounds = np.asarray(cost.bounds, dtype=float).reshape(d, 2)
@@ -301,10 +308,10 @@ def refine(cost: TuningCost, starts: ArrayLike, *, seed: int = 0,
     if scale is None:
         scale = SCALE * width
     coords = _Coordinates(np.asarray(scale, dtype=float), lower, upper)
-    rng = np.random.default_rng(seed)
+    rngs = [np.random.default_rng([seed, i]) for i in range(k)]  # one stream per start
     y = coords.to_y(x0)
     f = np.asarray(cost(coords.to_x(y)), dtype=float)
-    search = _Search(cost, coords, rng, d)
+    search = _Search(cost, coords, rngs, d)
     decrease = search.run(y, f, np.full(k, FIRST_STEP))
     nfev = k + search.nfev
     best = int(np.argmin(f))
@@ -315,7 +322,7 @@ def refine(cost: TuningCost, starts: ArrayLike, *, seed: int = 0,
         if polished[1] < f[best]:  # from there, a short search and the final poll again
             y[best], f[best] = polished[0], polished[1]
             decrease[best] = search.run(y[best:best + 1], f[best:best + 1],
-                                        np.array([4.0 * LAST_STEP]))[0]
+                                        np.array([4.0 * LAST_STEP]), [best])[0]
             nfev += search.nfev
     best = int(np.argmin(f))
     x = coords.to_x(y[best : best + 1])
