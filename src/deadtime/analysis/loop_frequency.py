@@ -18,6 +18,7 @@ tuning does once per population). e^{-jωθ} is exact: no Padé approximation.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -116,8 +117,8 @@ class LoopFrequency:
         args = self._arguments(gains)
         n = args[0].shape[0]
         peak, index = np.empty(n), np.empty(n, dtype=np.int64)
-        _sensitivity_peaks(*args, self.structure.uses_predictor,
-                           np.empty(self.omega.size), peak, index)
+        kernel: Callable[..., None] = _sensitivity_peaks
+        kernel(*args, self.structure.uses_predictor, np.empty(self.omega.size), peak, index)
         return peak, index
 
     def zoom_peak(self, gains: ArrayLike, a: FloatArray, b: FloatArray, points: int,
@@ -131,11 +132,11 @@ class LoopFrequency:
         args = self._arguments(gains)
         n = args[0].shape[0]
         best, where = np.empty(n), np.empty(n)
-        _zoom_peaks(*args[:5], *self._coefficients, self.structure.derivative == "ideal",
-                    float(self.structure.filter_n), self.structure.uses_predictor,
-                    self._filtered, np.ascontiguousarray(a, dtype=float),
-                    np.ascontiguousarray(b, dtype=float), np.linspace(0.0, 1.0, points),
-                    levels, 10.0, best, where)
+        kernel: Callable[..., None] = _zoom_peaks
+        kernel(*args[:5], *self._coefficients, self.structure.derivative == "ideal",
+               float(self.structure.filter_n), self.structure.uses_predictor, self._filtered,
+               np.ascontiguousarray(a, dtype=float), np.ascontiguousarray(b, dtype=float),
+               np.linspace(0.0, 1.0, points), levels, 10.0, best, where)
         return best, where
 
     def _arguments(self, gains: ArrayLike) -> tuple[Any, ...]:
@@ -165,7 +166,7 @@ class LoopFrequency:
             raise ValueError(f"pairwise: omega of shape ({n},) expected, got {self.omega.shape}")
         m = 1 if pairwise else self.omega.size
         values = np.empty((n, m), dtype=float if magnitude else np.complex128)
-        kernel = _sensitivity_values if magnitude else _loop_values
+        kernel: Callable[..., None] = _sensitivity_values if magnitude else _loop_values
         kernel(*args, self.structure.uses_predictor, pairwise, values)
         if pairwise:
             return values[:, 0]
