@@ -225,7 +225,11 @@ def certify_cells(plant: Plant, cells: Sequence[Cell]) -> list[Certified | None]
     done: dict[tuple[str, str, str], Certified] = {}
     tighter: dict[tuple[str, str], Certified] = {}
     order = _order([c.label for c in cells])
-    for cell in sorted(cells, key=lambda c: (order.index(c.label), c.objective.ms_max)):
+    def rank(cell: Cell) -> tuple[int, float]:
+        bound = cell.objective.ms_max
+        return order.index(cell.label), math.inf if bound is None else bound
+
+    for cell in sorted(cells, key=rank):
         structure = cell.structure
         names = structure.free_names
         starts = [np.array([g[n] for n in names]) for g in cell.seeds]
