@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 import platform
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from concurrent.futures import Executor, Future
 from dataclasses import asdict, dataclass, field
 from typing import Any
@@ -38,7 +38,7 @@ from deadtime.benchmark.optimal import (
 )
 from deadtime.blas import one_blas_thread
 from deadtime.campaign import run_campaigns
-from deadtime.campaign.executor import completed
+from deadtime.campaign.executor import completed, on_executor
 from deadtime.campaign.record import RunRecord
 from deadtime.campaign.spec import Campaign
 from deadtime.campaign.store import Store
@@ -363,15 +363,6 @@ def optima_of(case: PlantCase, settings: BenchmarkSettings, campaigns: Sequence[
     return out, time.perf_counter() - start
 
 
-def _on(executor: int | Executor | None, fn: Callable[..., Timed], *args: Any
-        ) -> Future[Timed] | Timed:
-    """``fn(*args)`` on the executor's workers when it has some (queued behind what they
-    already have: this process only plans, collects and writes), else here."""
-    if isinstance(executor, Executor):
-        return executor.submit(fn, *args)
-    return fn(*args)
-
-
 def benchmark_loops(batch: Sequence[BatchPlant], settings: BenchmarkSettings | None = None
                     ) -> tuple[list[tuple[Plant, Any]], list[tuple[Plant, Any]]]:
     """The loops ``run_benchmark`` tunes on this batch (its campaigns' runs) and those it
@@ -414,8 +405,8 @@ def run_benchmark(batch_name: str, batch: Sequence[BatchPlant],
     try:
         # the first next() submits every campaign; the rules then queue behind them
         pending = [next(executions)] if flat else []
-        rules = [_on(executor, rules_of, case, settings) for case in cases]
-        optima: list[Future[Timed] | Timed] = []
+        rules = [on_executor(executor, rules_of, case, settings) for case in cases]
+        optima: list[Future[Timed] | None] = []  # None: no model, no optima
         for case, per_plant in zip(cases, campaigns, strict=True):
             records = []
             for _ in per_plant:
@@ -424,17 +415,18 @@ def run_benchmark(batch_name: str, batch: Sequence[BatchPlant],
                 computed += execution.computed
                 from_store += execution.skipped
             if case.failure:
-                optima.append(([], 0.0))
+                optima.append(None)
                 continue
             both = case.experiments
             assert both is not None
             cells = certification_cells(per_plant, records, (both.load, both.setpoint))
-            optima.append(_on(executor, optima_of, case, settings, per_plant, records, cells))
+            optima.append(on_executor(executor, optima_of, case, settings, per_plant,
+                                      records, cells))
         with tqdm(total=len(cases), desc="local stage", unit="plant", disable=not progress,
                   dynamic_ncols=True) as bar:
             for own, best in zip(rules, optima, strict=True):
                 for job, kind in ((own, "rules"), (best, "optima")):
-                    done, seconds = job.result() if isinstance(job, Future) else job
+                    done, seconds = ([], 0.0) if job is None else job.result()
                     entries += done
                     tasks[kind].append(seconds)
                 bar.update(1)

@@ -158,6 +158,18 @@ def compile_for(runs: Sequence[Run], loops: Sequence[tuple[Any, Any]] = (),
                   progress=show)
 
 
+def on_executor(executor: int | Executor | None, fn: Callable[..., R], *args: Any
+                ) -> Future[R]:
+    """``fn(*args)`` as a task on ``executor`` when it is an Executor (queued behind what
+    its workers already have, so the caller only plans, collects and writes), else
+    here and now (an error raised at once): a Future either way."""
+    if isinstance(executor, Executor):
+        return executor.submit(fn, *args)
+    future: Future[R] = Future()
+    future.set_result(fn(*args))
+    return future
+
+
 def _submitted(pool: Executor, fn: Callable[[T], R], items: Sequence[T]) -> list[Future[R]]:
     return [pool.submit(fn, item) for item in items]
 

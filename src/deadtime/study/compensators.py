@@ -21,16 +21,21 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from concurrent.futures import Executor, Future
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from deadtime.analysis import loop_robustness
+from deadtime.campaign.executor import on_executor
 from deadtime.campaign.record import RunRecord
 from deadtime.campaign.spec import Campaign, campaign_from_mapping
 from deadtime.cost.loop import Loop
+from deadtime.cost.objective import Objective
 from deadtime.errors import DeadtimeError
 from deadtime.plant.model import Plant
+from deadtime.simulate.scenario import Scenario
+from deadtime.structures.base import Structure
 from deadtime.tuning.rules import CompensatorDesign, first_order, fsp_rule, ppi_rule
 
 FSP_LABEL, MSP_LABEL = "fsp-pipd", "msp-pipd"
@@ -107,19 +112,27 @@ class CompensatorRow:
     gains: Mapping[str, float] = field(default_factory=dict)
 
 
-def _robustness(plant: Plant, loop: Loop) -> tuple[float, float, float]:
+def measured_row(row: CompensatorRow, plant: Plant, structure: Structure,
+                 gains: Mapping[str, float], scenario: Scenario, weights: Objective,
+                 with_cost: bool) -> CompensatorRow:
+    """``row`` with its loop's Ms and exact delay interval (and, ``with_cost``, its F in
+    the study's scenario): the measuring part, a task on the study's executor."""
+    loop = Loop(plant, structure, gains, scenario, weights)
     robust = loop_robustness(plant, loop.structure, loop.gains, points=20_001)
     lo, hi = robust.relative_interval()
-    return robust.margins.ms, 100.0 * lo, 100.0 * hi
+    return replace(row, ms=robust.margins.ms, delay_lo_pct=100.0 * lo, delay_hi_pct=100.0 * hi,
+                   F=loop.evaluate().F if with_cost else row.F)
 
 
 def compensator_rows(study: Campaign, campaigns: Sequence[Campaign],
-                     records: Sequence[Sequence[RunRecord]]) -> list[CompensatorRow]:
-    """The table: per plant, the tuned FSP and MSP at each bound, then the two rules."""
+                     records: Sequence[Sequence[RunRecord]],
+                     executor: int | Executor | None = None) -> list[CompensatorRow]:
+    """The table: per plant, the tuned FSP and MSP at each bound, then the two rules;
+    each controller measured on ``executor`` (``measured_row``; here without one)."""
     settings = study.report
     weights = next(e.value for e in study.objectives if e.label == settings.tradeoff_objective)
     scenario = study.scenarios[0].value
-    rows: list[CompensatorRow] = []
+    rows: list[Future[CompensatorRow]] = []
     for campaign, runs in zip(campaigns, records, strict=True):
         plant_entry = campaign.plants[0]
         plant = plant_entry.value
@@ -134,32 +147,37 @@ def compensator_rows(study: Campaign, campaigns: Sequence[Campaign],
                 name = f"{title}, " + ("free tuning" if bound is None else f"Ms <= {bound:g}")
                 if not done:
                     note = next((r.error or "" for r in mine), "")
-                    rows.append(CompensatorRow(plant_entry.label, name, "tuned", math.nan,
-                                               math.nan, (len(mine), 0), math.nan, math.nan,
-                                               math.nan, "" if fr.is_identity else
-                                               fr.describe(), note))
+                    rows.append(_ready(CompensatorRow(
+                        plant_entry.label, name, "tuned", math.nan, math.nan, (len(mine), 0),
+                        math.nan, math.nan, math.nan, "" if fr.is_identity else fr.describe(),
+                        note)))
                     continue
                 best = min(done, key=lambda r: r.fun)
-                loop = Loop(plant, structure, best.gains, scenario, weights)
-                ms, lo, hi = _robustness(plant, loop)
-                rows.append(CompensatorRow(
+                row = CompensatorRow(
                     plant_entry.label, name, "tuned", best.fun,
-                    float(np.median([r.fun for r in done])), (len(mine), len(done)), ms, lo,
-                    hi, "" if fr.is_identity else fr.describe(), gains=dict(best.gains)))
+                    float(np.median([r.fun for r in done])), (len(mine), len(done)), math.nan,
+                    math.nan, math.nan, "" if fr.is_identity else fr.describe(),
+                    gains=dict(best.gains))
+                rows.append(on_executor(executor, measured_row, row, plant, structure,
+                                        best.gains, scenario, weights, False))
         for name, design in compensator_rules(plant):
             if isinstance(design, str):
-                rows.append(CompensatorRow(plant_entry.label, name, "rule", math.nan,
-                                           math.nan, (0, 0), math.nan, math.nan, math.nan,
-                                           note=design))
+                rows.append(_ready(CompensatorRow(plant_entry.label, name, "rule", math.nan,
+                                                  math.nan, (0, 0), math.nan, math.nan,
+                                                  math.nan, note=design)))
                 continue
-            loop = Loop(plant, design.structure, design.gains, scenario, weights)
-            ms, lo, hi = _robustness(plant, loop)
             fr = design.structure.error_filter
-            rows.append(CompensatorRow(plant_entry.label, name, "rule", loop.evaluate().F,
-                                       math.nan, (0, 0), ms, lo, hi,
-                                       "" if fr.is_identity else fr.describe(),
-                                       gains=dict(design.gains)))
-    return rows
+            row = CompensatorRow(plant_entry.label, name, "rule", math.nan, math.nan, (0, 0),
+                                 math.nan, math.nan, math.nan,
+                                 "" if fr.is_identity else fr.describe(),
+                                 gains=dict(design.gains))
+            rows.append(on_executor(executor, measured_row, row, plant, design.structure,
+                                    design.gains, scenario, weights, True))
+    return [job.result() for job in rows]
+
+
+def _ready(row: CompensatorRow) -> Future[CompensatorRow]:
+    return on_executor(None, lambda: row)
 
 
 def compensator_rules(plant: Plant) -> list[tuple[str, CompensatorDesign | str]]:

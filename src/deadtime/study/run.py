@@ -2,9 +2,10 @@
 
 A study is a campaign plus its report: the runs go through
 ``deadtime.campaign.execute`` (any executor, optionally a store, so a study can
-resume and run on a cluster); then, in this process, the classical baselines,
-the paper's gains re-simulated, and the robustness and margins of every cell's
-best controller.
+resume and run on a cluster); then the rows derived from them — the classical
+baselines, the paper's gains re-simulated, the robustness and margins of every
+cell's best controller, the responses the report draws — as tasks on the same
+executor (``derive_rows``): this process plans, collects and writes.
 """
 
 from __future__ import annotations
@@ -12,20 +13,24 @@ from __future__ import annotations
 import platform
 import time
 from collections.abc import Mapping
-from concurrent.futures import Executor
+from concurrent.futures import Executor, Future
+from dataclasses import dataclass
 
 import numpy as np
 
 from deadtime.analysis import loop_robustness
 from deadtime.blas import one_blas_thread
-from deadtime.campaign.executor import run_campaigns
+from deadtime.campaign.executor import on_executor, run_campaigns
+from deadtime.campaign.record import RunRecord
 from deadtime.campaign.runs import Cell
-from deadtime.campaign.spec import Campaign
+from deadtime.campaign.spec import Campaign, ReportSettings
 from deadtime.campaign.store import Store
 from deadtime.cost.loop import Loop
+from deadtime.cost.objective import Objective
 from deadtime.delay import SineDelay
 from deadtime.plant.model import Plant
 from deadtime.simulate.response import Response
+from deadtime.simulate.scenario import Scenario
 from deadtime.structures import PID, Structure, make_structure
 from deadtime.study.compensators import (
     compensator_campaigns,
@@ -46,18 +51,18 @@ from deadtime.study.verdicts import judge
 from deadtime.tuning import amigo_pi, amigo_pid, half_rule_fopdt, half_rule_sopdt, simc_pi, simc_pid
 
 
-def evaluate(result: StudyResult, plant: Plant, structure: Structure,
-             gains: Mapping[str, float]) -> ObjectiveCosts:
+def evaluate(scenario: Scenario, objectives: Mapping[str, Objective], plant: Plant,
+             structure: Structure, gains: Mapping[str, float]) -> ObjectiveCosts:
     """One controller in the study's scenario: its metrics and F under each objective."""
-    run = Loop(plant, structure, gains, result.scenario).evaluate()
-    return ObjectiveCosts({name: run.cost(result.objective(name)) for name in result.objectives},
-                      run.metrics)
+    run = Loop(plant, structure, gains, scenario).evaluate()
+    return ObjectiveCosts({name: run.cost(objective) for name, objective in objectives.items()},
+                          run.metrics)
 
 
 def reference_loops(campaign: Campaign) -> list[tuple[Plant, Structure]]:
-    """The loops this process simulates itself after the runs, a controller at a time
-    (the classical baselines' PID, the compensator rules' loops on each plant's FOPDT
-    model), for the compile phase before the runs."""
+    """The loops simulated a controller at a time after the runs (the classical
+    baselines' PID, the compensator rules' loops on each plant's FOPDT model), for the
+    compile phase before the runs."""
     loops: list[tuple[Plant, Structure]] = [(e.value, PID()) for e in campaign.plants]
     if campaign.report.compensator_ms:
         loops += [(e.value, design.structure) for e in campaign.plants
@@ -65,69 +70,64 @@ def reference_loops(campaign: Campaign) -> list[tuple[Plant, Structure]]:
     return loops
 
 
-def classical_baselines(result: StudyResult) -> list[ReferenceController]:
-    """SIMC and AMIGO PI/PID (half-rule fits) in the same scenario, stand-alone loops."""
-    rows: list[ReferenceController] = []
-    for entry in result.campaign.plants:
-        try:
-            fo, so = half_rule_fopdt(entry.value), half_rule_sopdt(entry.value)
-        except ValueError as exc:
-            rows.append(ReferenceController(entry.label, "half rule", error=str(exc)))
+def classical_baselines(label: str, plant: Plant, scenario: Scenario,
+                        objectives: Mapping[str, Objective]) -> list[ReferenceController]:
+    """SIMC and AMIGO PI/PID (half-rule fits) of one plant in the study's scenario,
+    stand-alone loops."""
+    try:
+        fo, so = half_rule_fopdt(plant), half_rule_sopdt(plant)
+    except ValueError as exc:
+        return [ReferenceController(label, "half rule", error=str(exc))]
+    rows = []
+    for rule, gains in (("SIMC PI", simc_pi(fo)), ("SIMC PID", simc_pid(so)),
+                        ("AMIGO PI", amigo_pi(fo)), ("AMIGO PID", amigo_pid(fo))):
+        structure = PID(fixed={"Kd": 0.0}) if gains["Kd"] == 0.0 else PID()
+        rows.append(ReferenceController(label, rule, "pid (filtered, N = 100)", gains,
+                                        evaluate(scenario, objectives, plant, structure, gains)))
+    return rows
+
+
+def paper_gains_rows(label: str, plant: Plant, derivative: str, scenario: Scenario,
+                     objectives: Mapping[str, Objective]) -> list[ReferenceController]:
+    """The paper's Tables 2/4/6 gains for one plant in the stand-alone loop and in a
+    Smith predictor."""
+    name = paper_plant_name(plant)
+    rows = []
+    for optimizer in ("fpa", "hbo"):
+        gains = PAPER_GAINS.get((name or "", optimizer))
+        if gains is None:
             continue
-        for rule, gains in (("SIMC PI", simc_pi(fo)), ("SIMC PID", simc_pid(so)),
-                            ("AMIGO PI", amigo_pi(fo)), ("AMIGO PID", amigo_pid(fo))):
-            structure = PID(fixed={"Kd": 0.0}) if gains["Kd"] == 0.0 else PID()
-            rows.append(ReferenceController(entry.label, rule, "pid (filtered, N = 100)", gains,
-                                    evaluate(result, entry.value, structure, gains)))
+        for key in ("pipd", "sp-pipd"):
+            structure = make_structure(key, derivative=derivative)
+            rows.append(ReferenceController(label, optimizer, key, gains,
+                                            evaluate(scenario, objectives, plant, structure,
+                                                     gains)))
     return rows
 
 
-def resimulate_paper_gains(result: StudyResult) -> list[ReferenceController]:
-    """The paper's Tables 2/4/6 gains in the stand-alone loop and in a Smith predictor."""
-    rows = []
-    for entry in result.campaign.plants:
-        name = paper_plant_name(entry.value)
-        for optimizer in ("fpa", "hbo"):
-            gains = PAPER_GAINS.get((name or "", optimizer))
-            if gains is None:
-                continue
-            for key in ("pipd", "sp-pipd"):
-                structure = make_structure(key, derivative=result.campaign.derivative)
-                rows.append(ReferenceController(entry.label, optimizer, key, gains,
-                                          evaluate(result, entry.value, structure, gains)))
-    return rows
-
-
-def robustness_rows(result: StudyResult) -> list[RobustnessRow]:
-    """F and stability of each cell's best controller when the plant delay is θ(1 + δ),
+def robustness_rows(cell: Cell, plant: Plant, structure: Structure,
+                    gains: Mapping[str, float], scenario: Scenario, objective: Objective,
+                    settings: ReportSettings) -> list[RobustnessRow]:
+    """F and stability of a cell's best controller when the plant delay is θ(1 + δ),
     and under a sine-varying delay θ(1 + a·sin(2πt/P)); the model keeps θ."""
-    settings = result.campaign.report
-    rows = []
-    for cell in result.cells():
-        best = result.best_run(cell)
-        assert best is not None
-        objective, plant_label, structure_label, _ = cell
-        plant = result.campaign.plant(plant_label)
-        sine = SineDelay(mean=plant.delay, amplitude=settings.sine_amplitude * plant.delay,
-                         period=settings.sine_period)
-        points = sweep(plant, result.campaign.structure(structure_label), best.gains,
-                       scenario=result.scenario, objective=result.objective(objective),
-                       deltas=settings.delay_deltas, profiles=(sine,))
-        rows += [RobustnessRow(cell, p) for p in points]
-    return rows
+    sine = SineDelay(mean=plant.delay, amplitude=settings.sine_amplitude * plant.delay,
+                     period=settings.sine_period)
+    points = sweep(plant, structure, gains, scenario=scenario, objective=objective,
+                   deltas=settings.delay_deltas, profiles=(sine,))
+    return [RobustnessRow(cell, p) for p in points]
 
 
-def margins_rows(result: StudyResult) -> list[MarginsRow]:
+def margins_row(cell: Cell, plant: Plant, structure: Structure,
+                gains: Mapping[str, float]) -> MarginsRow:
     """Margins (loop broken at the plant input) and the exact delay-stability interval of
-    every cell's best controller."""
-    rows = []
-    for cell in result.cells():
-        best = result.best_run(cell)
-        assert best is not None
-        rows.append(MarginsRow(cell, loop_robustness(
-            result.campaign.plant(cell[1]), result.campaign.structure(cell[2]), best.gains,
-            points=20_001)))
-    return rows
+    a cell's best controller."""
+    return MarginsRow(cell, loop_robustness(plant, structure, gains, points=20_001))
+
+
+def response_of(plant: Plant, structure: Structure, gains: Mapping[str, float],
+                scenario: Scenario) -> Response:
+    """A controller's response in the study's scenario (for the report's figures)."""
+    return Loop(plant, structure, gains, scenario).evaluate().response
 
 
 #: the cells whose best runs the report's response figures draw: PI-PD against the MSP
@@ -135,20 +135,58 @@ def margins_rows(result: StudyResult) -> list[MarginsRow]:
 DRAWN = (("pipd", "hbo"), ("pipd", "fpa"), ("msp-pipd", "hbo"), ("msp-pipd", "fpa"))
 
 
-def best_responses(result: StudyResult) -> dict[Cell, Response]:
-    """The response of every drawn cell's best run (``DRAWN``), in the study's scenario."""
-    out: dict[Cell, Response] = {}
-    for objective in result.objectives:
-        for plant in result.plants:
-            for structure, optimizer in DRAWN:
-                cell = (objective, plant, structure, optimizer)
-                run = result.best_run(cell)
-                if run is None:
-                    continue
-                out[cell] = Loop(result.campaign.plant(plant),
-                                 result.campaign.structure(structure), run.gains,
-                                 result.scenario).evaluate().response
-    return out
+@dataclass
+class DerivedRows:
+    """The rows a study derives from its runs, each a task on the executor: the
+    classical baselines, the paper's gains, every cell's robustness and margins, the
+    drawn cells' responses (``DRAWN``). ``collect`` fills them into the result."""
+
+    baselines: list[Future[list[ReferenceController]]]
+    paper_gains: list[Future[list[ReferenceController]]]
+    robustness: list[Future[list[RobustnessRow]]]
+    margins: list[Future[MarginsRow]]
+    responses: dict[Cell, Future[Response]]
+
+    def collect(self, result: StudyResult) -> None:
+        result.baselines = [row for job in self.baselines for row in job.result()]
+        result.paper_gains = [row for job in self.paper_gains for row in job.result()]
+        result.robustness = [row for job in self.robustness for row in job.result()]
+        result.margins = [job.result() for job in self.margins]
+        result.responses = {cell: job.result() for cell, job in self.responses.items()}
+
+
+def derive_rows(result: StudyResult, executor: int | Executor | None) -> DerivedRows:
+    """Submit (or, without an Executor, compute here) every row the study derives from
+    the records in ``result``: each task gets only its plant, loop, gains and settings."""
+    campaign, scenario = result.campaign, result.scenario
+    objectives = {name: result.objective(name) for name in result.objectives}
+    plants = [(e.label, e.value) for e in campaign.plants]
+    best = {cell: result.best_run(cell) for cell in result.cells()}
+    drawn = [((objective, plant, structure, optimizer), run)
+             for objective in result.objectives for plant in result.plants
+             for structure, optimizer in DRAWN
+             if (run := result.best_run((objective, plant, structure, optimizer))) is not None]
+    return DerivedRows(
+        baselines=[on_executor(executor, classical_baselines, label, plant, scenario,
+                               objectives) for label, plant in plants],
+        paper_gains=[on_executor(executor, paper_gains_rows, label, plant,
+                                 campaign.derivative, scenario, objectives)
+                     for label, plant in plants],
+        robustness=[on_executor(executor, robustness_rows, cell, campaign.plant(cell[1]),
+                                campaign.structure(cell[2]), _gains(run), scenario,
+                                result.objective(cell[0]), campaign.report)
+                    for cell, run in best.items()],
+        margins=[on_executor(executor, margins_row, cell, campaign.plant(cell[1]),
+                             campaign.structure(cell[2]), _gains(run))
+                 for cell, run in best.items()],
+        responses={cell: on_executor(executor, response_of, campaign.plant(cell[1]),
+                                     campaign.structure(cell[2]), run.gains, scenario)
+                   for cell, run in drawn})
+
+
+def _gains(run: RunRecord | None) -> dict[str, float]:
+    assert run is not None  # every cell has a best run (a study's cells all ran)
+    return dict(run.gains)
 
 
 def study_loops(campaign: Campaign) -> tuple[list[tuple[Plant, Structure]],
@@ -186,12 +224,9 @@ def run_study(campaign: Campaign, executor: int | Executor | None = None, *,
         execution = next(executions)
         result.records = list(execution.records)
         computed, from_store = execution.computed, execution.skipped
-        with one_blas_thread():  # next to the workers, still running the trade-off
-            result.baselines = classical_baselines(result)
-            result.paper_gains = resimulate_paper_gains(result)
-            result.robustness = robustness_rows(result)
-            result.margins = margins_rows(result)
-            result.responses = best_responses(result)
+        # the derived rows queue behind the trade-off's and the compensators' runs
+        with one_blas_thread():  # when computed here: next to the workers
+            derived = derive_rows(result, executor)
         if tradeoff is not None:
             extra = next(executions)
             result.tradeoff = tradeoff_points(tradeoff, extra.records)
@@ -201,7 +236,9 @@ def run_study(campaign: Campaign, executor: int | Executor | None = None, *,
             extra = next(executions)
             compensator_records.append(list(extra.records))
             computed, from_store = computed + extra.computed, from_store + extra.skipped
-        result.compensators = compensator_rows(campaign, compensators, compensator_records)
+        derived.collect(result)
+        result.compensators = compensator_rows(campaign, compensators, compensator_records,
+                                               executor)
         result.verdicts = judge(result)
     finally:
         executions.close()
