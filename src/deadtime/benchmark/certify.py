@@ -4,7 +4,8 @@ the structures that contain others started from those others' optima
 
 Per plant and objective (one Ms target, one experiment) the structures are refined
 in an order in which a structure comes after the ones it contains (``CONTAINS``) and
-the stand-alone structure with its law (``STAND_ALONE``): PI before PID and PI-PD,
+the stand-alone structure with its law (``STAND_ALONE``) and the one with the same
+feedback (``SAME_FEEDBACK``): PI before PID before PI-PD,
 SP-PI before SP-PI-PD before MSP-PI-PD, FSP-PI before FSP-PI-PD; per structure the
 Ms bounds from the tightest up. Each is refined (``deadtime.tuning.local.refine``, the
 box's upper bounds dropped: only a gain's structural lower bound 0 is kept) from
@@ -12,8 +13,8 @@ every seed's result and from the contained structure's refined optimum as gains 
 its own (the extra gains at 0) — a start no worse than the contained optimum, so the
 refined one is never worse: nesting holds by construction, and ``violations``
 checks it anyway. A second refinement, apart, from starts in other basins (the
-tighter bound's optimum, the stand-alone law's, screened random controllers) can
-only improve on the first. A loop that has not settled at the experiment's end
+tighter bound's optimum, the stand-alone law's, the same feedback's, screened random
+controllers) can only improve on the first. A loop that has not settled at the experiment's end
 counts as infeasible there (``Settling``), as the criteria count it a failure.
 
 A plant is one task (its cells are few and the nesting makes them sequential), run
@@ -49,11 +50,16 @@ CONTAINS: dict[str, str] = {"PID": "PI", "PI-PD": "PI", "SP-PI-PD": "SP-PI",
 #: as the stand-alone loop's, an MSP's Kc1 = Kc2 = 0)
 STAND_ALONE: dict[str, str] = {"SP-PI": "PI", "FSP-PI": "PI", "SP-PI-PD": "PI-PD",
                                "MSP-PI-PD": "PI-PD", "FSP-PI-PD": "PI-PD"}
+#: structure → a structure with the same feedback on y (its optimum a start): with no
+#: set-point change the PI-PD's u = −(Kp1 + Kp2 + Ki/s + Kd·s)·y is the PID's with
+#: Kp = Kp1 + Kp2 and the same derivative filter (docs/benchmark.md, "Certified optima")
+SAME_FEEDBACK: dict[str, str] = {"PI-PD": "PID"}
 FloatArray = NDArray[np.float64]
 NESTING_TOLERANCE = 1e-9  # relative: a containing structure may not cost more than this
 UNSETTLED = 1e-3  # the penalty of an unsettled loop above the base (relative), at most
 SCREENED_DRAWS, SCREENED_STARTS = 64, 4  # random controllers per free gain; kept
 SCREEN_LIMIT = 5.0  # a random controller costing more than this × the seeds' optimum: dropped
+SCREEN_SPREAD = 0.3  # screened starts at least this far apart (``_screened``)
 
 
 @dataclass(frozen=True)
@@ -178,7 +184,7 @@ def _order(labels: Sequence[str]) -> list[str]:
     out: list[str] = []
 
     def visit(label: str) -> None:
-        for before in (CONTAINS.get(label), STAND_ALONE.get(label)):
+        for before in (CONTAINS.get(label), STAND_ALONE.get(label), SAME_FEEDBACK.get(label)):
             if before is not None and before in labels:
                 visit(before)
         if label not in out:
@@ -197,10 +203,12 @@ def _seed(plant: Plant, label: str, objective: Objective) -> int:
 def _screened(cost: Settling, structure: Structure, seed: int, limit: float
               ) -> list[FloatArray]:
     """Up to ``SCREENED_STARTS`` random controllers that meet the cell's constraints
-    and cost less than ``limit``, the best of ``SCREENED_DRAWS`` per free gain drawn
+    and cost less than ``limit``, spread out: of ``SCREENED_DRAWS`` per free gain drawn
     uniformly in the local stage's coordinates over the global search's box (one
-    batch, abandoned above ``limit``), best first: starts in other basins than the
-    seeds' (a seed's population gathers in one)."""
+    batch, abandoned above ``limit``), the cheapest, then each next cheapest at least
+    ``SCREEN_SPREAD`` of the box's span (in those coordinates, along some gain) from
+    every one kept: starts in other basins than the seeds' (a seed's population
+    gathers in one), and than each other's (the cheapest draws crowd into one)."""
     box = np.asarray(structure.bounds, dtype=float)
     scale = SCALE * (box[:, 1] - box[:, 0])
     low, high = portable.arcsinh(box[:, 0] / scale), portable.arcsinh(box[:, 1] / scale)
@@ -208,8 +216,14 @@ def _screened(cost: Settling, structure: Structure, seed: int, limit: float
         low, high, size=(SCREENED_DRAWS * box.shape[0], box.shape[0]))
     x = scale * portable.sinh(draws)
     values = np.asarray(cost.below(x, np.full(x.shape[0], limit)), dtype=float)
-    order = [int(i) for i in np.argsort(values, kind="stable") if values[i] < limit]
-    return [x[i] for i in order[:SCREENED_STARTS]]
+    where = draws / (high - low)
+    kept: list[int] = []
+    for i in np.argsort(values, kind="stable"):
+        if len(kept) == SCREENED_STARTS or not values[i] < limit:
+            break
+        if all(np.abs(where[i] - where[k]).max() >= SCREEN_SPREAD for k in kept):
+            kept.append(int(i))
+    return [x[i] for i in kept]
 
 
 def certify_cells(plant: Plant, cells: Sequence[Cell]) -> list[Certified | None]:
@@ -250,10 +264,11 @@ def certify_cells(plant: Plant, cells: Sequence[Cell]) -> list[Certified | None]
         extra = _screened(cost, structure, seed, min(SCREEN_LIMIT * result.fun,
                                                      constrained.base))
         named = [f"screened {k + 1}" for k in range(len(extra))]
-        alone = (STAND_ALONE.get(cell.label), cell.scenario_label, cell.objective_label)
-        if alone in done:
-            extra.insert(0, embedded(dict(done[alone].gains), names))
-            named.insert(0, f"{alone[0]}'s optimum")
+        for other_law in (STAND_ALONE, SAME_FEEDBACK):
+            alone = (other_law.get(cell.label), cell.scenario_label, cell.objective_label)
+            if alone in done:
+                extra.insert(0, embedded(dict(done[alone].gains), names))
+                named.insert(0, f"{alone[0]}'s optimum")
         if (cell.label, cell.scenario_label) in tighter:
             extra.insert(0, embedded(dict(tighter[(cell.label, cell.scenario_label)].gains),
                                      names))
