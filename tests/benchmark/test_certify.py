@@ -56,3 +56,82 @@ def test_a_looser_bound_never_costs_more(p8) -> None:  # type: ignore[no-untyped
     assert tight is not None and loose is not None
     assert loose.fun <= tight.fun
     assert loose.certificate.ms > 1.4 + 1e-3  # the looser bound is used, not only met
+
+
+class _Box:
+    """A structure's search box, all ``_screened`` reads of it."""
+
+    bounds = [(0.0, 10.0), (0.0, 10.0), (0.0, 1.0)]
+
+
+class _OneBasin:
+    """A cost with one sharp basin (every draw feasible): the cheapest draws crowd."""
+
+    def below(self, x, thresholds):  # type: ignore[no-untyped-def]
+        import numpy as np
+
+        return np.sum((x - np.array([1.0, 2.0, 0.5])) ** 2, axis=1)
+
+
+def test_screened_starts_are_spread_out_cheapest_first(monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    import numpy as np
+
+    from deadtime import portable
+    from deadtime.tuning.local import SCALE
+
+    box = np.asarray(_Box.bounds)
+    scale = SCALE * (box[:, 1] - box[:, 0])
+    span = portable.arcsinh(box[:, 1] / scale) - portable.arcsinh(box[:, 0] / scale)
+
+    def where(x):  # type: ignore[no-untyped-def]
+        return portable.arcsinh(x / scale) / span
+
+    crowded = certify._screened(_OneBasin(), _Box(), 7, 1e9)  # type: ignore[arg-type]
+    monkeypatch.setattr(certify, "SCREEN_SPREAD", 0.0)
+    cheapest = certify._screened(_OneBasin(), _Box(), 7, 1e9)  # type: ignore[arg-type]
+    assert len(crowded) == len(cheapest) == certify.SCREENED_STARTS
+    np.testing.assert_array_equal(crowded[0], cheapest[0])  # the cheapest draw first
+    costs = _OneBasin().below(np.array(crowded), None)
+    assert list(costs) == sorted(costs)
+    gaps = [np.abs(where(a) - where(b)).max() for i, a in enumerate(crowded)
+            for b in crowded[i + 1:]]
+    assert min(gaps) >= 0.3 - 1e-12
+    near = [np.abs(where(a) - where(b)).max() for i, a in enumerate(cheapest)
+            for b in cheapest[i + 1:]]
+    assert min(near) < 0.3  # without the spread the four crowd into the basin
+
+
+@pytest.fixture(scope="module")
+def g2():  # type: ignore[no-untyped-def]
+    (case,) = prepare([p for p in load_batch("default") if p.label == "G2"])
+    return case
+
+
+def test_the_pi_pd_feeds_back_what_the_pid_does(g2) -> None:  # type: ignore[no-untyped-def]
+    """Without a set-point change the PI-PD's loop is the PID's with Kp = Kp1 + Kp2 (the
+    same derivative filter): the same load IAE and Ms, whatever the split."""
+    import numpy as np
+
+    from deadtime.tuning.tune import tuning_cost
+
+    (pid,) = _cells(g2, "PID", (1.4,), ())
+    (pipd,) = _cells(g2, "PI-PD", (1.4,), ())
+    pid_cost = tuning_cost(g2.plant.plant, pid.structure, pid.scenario, pid.objective)
+    pipd_cost = tuning_cost(g2.plant.plant, pipd.structure, pipd.scenario, pipd.objective)
+    kp, ki, kd = 0.2972, 0.0964, 0.6424
+    x_pid = np.array([[kp, ki, kd]])
+    iae, ms = pid_cost.inner(x_pid)[0], pid_cost.sensitivity(x_pid)[0]
+    for share in (1.0, 0.6, 0.0):  # Kp1 = share·Kp, Kp2 = the rest
+        x = np.array([[share * kp, ki, kd, (1.0 - share) * kp]])
+        assert pipd_cost.inner(x)[0] == pytest.approx(iae, rel=1e-9)
+        assert pipd_cost.sensitivity(x)[0] == pytest.approx(ms, rel=1e-9)
+
+
+def test_the_pi_pd_starts_from_the_pids_optimum(g2, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    timid_pid = ({"Kp": 0.1, "Ki": 0.03, "Kd": 0.0},)
+    timid_pipd = ({"Kp1": 0.05, "Ki": 0.03, "Kd": 0.0, "Kp2": 0.05},)
+    cells = _cells(g2, "PID", (1.4,), timid_pid) + _cells(g2, "PI-PD", (1.4,), timid_pipd)
+    pid, pipd = certify_cells(g2.plant.plant, cells)
+    assert pid is not None and pipd is not None
+    assert "PID's optimum" in pipd.starts
+    assert pipd.fun <= pid.fun * (1.0 + 1e-9)
