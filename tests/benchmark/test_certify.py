@@ -61,7 +61,7 @@ def test_a_looser_bound_never_costs_more(p8) -> None:  # type: ignore[no-untyped
 class _Box:
     """A structure's search box, all ``_screened`` reads of it."""
 
-    bounds = [(0.0, 10.0), (0.0, 10.0), (0.0, 1.0)]
+    bounds = ((0.0, 10.0), (0.0, 10.0), (0.0, 1.0))
 
 
 class _OneBasin:
