@@ -14,8 +14,9 @@ its own (the extra gains at 0) — a start no worse than the contained optimum, 
 refined one is never worse: nesting holds by construction, and ``violations``
 checks it anyway. A second refinement, apart, from starts in other basins (the
 tighter bound's optimum, the stand-alone law's, the same feedback's, screened random
-controllers) can only improve on the first. A loop that has not settled at the experiment's end
-counts as infeasible there (``Settling``), as the criteria count it a failure.
+controllers) can only improve on the first. A loop that has not settled at the
+experiment's end counts as infeasible there (``Settling``), as the criteria count it a
+failure.
 
 A plant is one task (its cells are few and the nesting makes them sequential), run
 on the benchmark's executor while the campaigns of later plants are still tuning.
@@ -264,11 +265,11 @@ def certify_cells(plant: Plant, cells: Sequence[Cell]) -> list[Certified | None]
         extra = _screened(cost, structure, seed, min(SCREEN_LIMIT * result.fun,
                                                      constrained.base))
         named = [f"screened {k + 1}" for k in range(len(extra))]
-        for other_law in (STAND_ALONE, SAME_FEEDBACK):
-            alone = (other_law.get(cell.label), cell.scenario_label, cell.objective_label)
-            if alone in done:
-                extra.insert(0, embedded(dict(done[alone].gains), names))
-                named.insert(0, f"{alone[0]}'s optimum")
+        for law in (STAND_ALONE, SAME_FEEDBACK):  # another structure's optimum
+            source = (law.get(cell.label), cell.scenario_label, cell.objective_label)
+            if source in done:
+                extra.insert(0, embedded(dict(done[source].gains), names))
+                named.insert(0, f"{source[0]}'s optimum")
         if (cell.label, cell.scenario_label) in tighter:
             extra.insert(0, embedded(dict(tighter[(cell.label, cell.scenario_label)].gains),
                                      names))
