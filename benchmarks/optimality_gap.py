@@ -11,6 +11,10 @@ are within 1 %.
 
     python -P benchmarks/optimality_gap.py --results B/results.json [--batch default]
         [--ms 1.4,1.6,2.0] [--factor 10] [--starts 20] [--workers 2]
+        [--plants LABEL,...] [--save BEST.json]
+
+``--plants``: only these plants of the batch; ``--save``: the best found per entry
+(its gains and the starts it came from) as JSON.
 """
 
 from __future__ import annotations
@@ -61,6 +65,8 @@ def plant_gap(job):
                                strict=True):
         row = out[(cell.label, cell.objective_label)]
         row["best"] = certified.fun if certified is not None else math.inf
+        if certified is not None:
+            row["gains"], row["starts"] = dict(certified.gains), list(certified.starts[:3])
         row["certified"] = bool(certified and certified.certificate.certified)
     return case.plant.label, out
 
@@ -73,6 +79,8 @@ def main() -> int:
     parser.add_argument("--factor", type=int, default=10)
     parser.add_argument("--starts", type=int, default=20)
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--plants", default="", help="comma-separated plant labels")
+    parser.add_argument("--save", default="", help="the best found per entry, as JSON")
     args = parser.parse_args()
 
     from deadtime.benchmark.batches import load_batch
@@ -86,6 +94,9 @@ def main() -> int:
     budget = bench["pop_size"] * bench["iterations"] * args.factor
     start = time.perf_counter()
     cases = prepare(load_batch(args.batch))
+    if args.plants:
+        wanted = set(args.plants.split(","))
+        cases = [c for c in cases if c.plant.label in wanted]
     structures = tuple(data["settings"]["structures"])
     found: dict[tuple[str, str, str], list] = {}
     cells_of = {}
@@ -118,6 +129,11 @@ def main() -> int:
         results = dict(pool.map(plant_gap, jobs))
     print(f"with the local stage from them and {args.starts} random feasible starts: "
           f"{time.perf_counter() - start:.0f} s\n")
+    if args.save:
+        with open(args.save, "w") as f:
+            json.dump([{"plant": plant, "structure": label, "objective": objective, **row}
+                       for plant, rows_of in results.items()
+                       for (label, objective), row in rows_of.items()], f, indent=1)
     entries = {(e["plant"], e["method"], e["ms_target"]): e for e in data["entries"]
                if e["kind"] == "optimal"}
     rows, within, total, worst = [], 0, 0, (0.0, "")

@@ -150,3 +150,35 @@ def test_a_contained_structure_s_gains_are_the_same_loop_in_the_containing_one()
                 np.array([[mine[n] for n in inner.free_names]]))[0], strict=True)),
                 outer.free_names)[None, :])
         assert b[0] == pytest.approx(a[0], rel=1e-9), (inner.key, outer.key)
+
+
+
+@pytest.mark.parametrize(("plant", "structure", "horizon", "start", "bound"), [
+    (Plant((1.0,), (1.0, 4.0, 6.0, 4.0, 1.0), 0.0), "pid", 60.0, [0.5, 0.2, 0.2], 1.4),
+    (Plant((1.0,), (1.0, 0.0), 1.0), "pipd", 200.0, [0.3, 0.01, 0.1, 0.1], 2.0),
+    (Plant((1.0,), (100.0, 20.0, 1.0), 1.0), "pipd", 80.0, [1.0, 0.1, 1.0, 0.5], 2.0),
+])
+def test_it_reaches_what_slsqp_reaches_along_an_ms_bound(plant, structure, horizon, start,
+                                                         bound):
+    """scipy's SLSQP (the Ms bound as an inequality constraint, finite differences, a
+    tight ftol) from the same timid start is the reference: the local stage ends no
+    more than 10⁻⁴ above it. Along these Ms bounds the optimum lies at the end of a long
+    curved valley (a steepest-descent polish of 40 steps ended 3 %, 33 % and 15× above)."""
+    from scipy.optimize import minimize
+
+    law = make_structure(structure, derivative="filtered", filter_n=10.0)
+    cost = tuning_cost(plant, law, _load(horizon, 0.02), Objective({"iae": 1.0}, ms_max=bound))
+    result = refine(cost, [start], keep_upper=False)
+
+    def load_iae(x):
+        return float(cost.inner(np.maximum(x, 0.0)[None, :])[0])
+
+    def margin(x):
+        return bound - float(min(cost.sensitivity(np.maximum(x, 0.0)[None, :])[0], 10.0))
+
+    reference = minimize(load_iae, start, method="SLSQP", bounds=[(0.0, None)] * len(start),
+                         constraints=[{"type": "ineq", "fun": margin}],
+                         options={"maxiter": 500, "ftol": 1e-10})
+    assert margin(reference.x) >= -1e-9
+    assert result.fun <= reference.fun * (1.0 + 1e-4)
+    assert result.certificate.certified and result.certificate.ms <= bound

@@ -7,9 +7,9 @@ with random directions added, in the spirit of MADS: Audet & Dennis, SIAM J. Opt
 unstable) is worse than every feasible one, so a search that starts feasible stays
 feasible, and the IAE's kinks (|e|) need no gradient. Each start is searched in
 lockstep with the others, every poll of every start in one batch (one kernel call).
-Where the cost exposes its constraint (``Constrained``: the Ms bound), the best
-point is then polished by a gradient projection along it (``_polish``), where a
-pattern search stalls, and searched again.
+Where the cost exposes its constraint (``Constrained``: the Ms bound), the few best
+distinct points are then polished by a projected quasi-Newton method along it
+(``_polish``), where a pattern search stalls, and searched again.
 
 Coordinates: each gain x is searched as y = asinh(x/s), s a small scale per gain —
 logarithmic where gains span decades (a step h changes x by a factor ≈ e^{±h}),
@@ -27,7 +27,7 @@ active (within 10⁻³ of the bound), and the spread of the refined starts.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from typing import Protocol, cast
 
@@ -213,11 +213,14 @@ def _constraint(cost: TuningCost) -> Constrained | None:
 
 
 FD_STEP = 1e-6  # forward differences of F and of the constraint, in the coordinates y
-POLISH_ITERATIONS = 40  # gradient-projection steps at most
-TRIAL_STEPS = 8  # step lengths tried per iteration: T, T/2, … T/2⁷
+POLISH_ITERATIONS = 200  # quasi-Newton steps at most
+TRIAL_STEPS = 8  # step lengths tried per iteration: 2T, T, … T/2⁶ (T: the full step; 8 lanes)
+FIRST_LENGTH = 0.1  # the first steepest-descent step's length (later: the last step's)
 PROGRESS = 1e-7  # an iteration lowering F by less (relative) ends the polish
 NEAR = 1e-3  # g within this (relative) of the bound: the constraint is followed
 UNSTABLE_MS = 10.0  # g of an unstable loop, for the polish (Ms there is inf)
+POLISHED = 3  # searched starts polished at most (``_to_polish``)
+DISTINCT = 1e-3  # two searched starts closer than this (in y) are one
 
 
 def _dot(a: FloatArray, b: FloatArray) -> float:
@@ -225,64 +228,161 @@ def _dot(a: FloatArray, b: FloatArray) -> float:
     return math.fsum((a * b).tolist())
 
 
+def _times(h: FloatArray, v: FloatArray) -> FloatArray:
+    """h @ v, each row summed exactly."""
+    return np.array([_dot(row, v) for row in h])
+
+
+@dataclass
+class _Linearized:
+    """F's and g's forward-difference gradients at a point: ∇L = ∇F + λ∇g, with the
+    multiplier λ ≥ 0 that makes ∇L tangent to the constraint where it is followed
+    (``active``: g within ``NEAR`` of the bound and −∇F pointing out of it; else
+    λ = 0); ``stuck``: the gains on their lower bound that descent would push below."""
+
+    grad_f: FloatArray
+    grad_g: FloatArray
+    multiplier: float
+    lagrangian: FloatArray
+    norm_g: float
+    active: bool
+    stuck: NDArray[np.bool_]
+
+    def tangent(self, v: FloatArray) -> FloatArray:
+        """v projected on the constraint's tangent plane where it is followed."""
+        if not self.active:
+            return v
+        return v - (_dot(v, self.grad_g) / self.norm_g) * self.grad_g
+
+    def direction(self, h: FloatArray) -> FloatArray:
+        """−h·∇L, without components through a lower bound, projected on the
+        constraint's tangent plane where it is followed."""
+        out = -_times(h, self.lagrangian)
+        out[self.stuck] = 0.0
+        out = self.tangent(out)
+        out[self.stuck] = 0.0
+        return out
+
+
+def _cheapest(values: FloatArray, below: float, verified: Callable[[int], float]
+              ) -> tuple[int, float] | None:
+    """The cheapest row of ``values`` whose ``verified`` value (the full cost, which
+    may penalize it) is under ``below``, tried cheapest first: (row, that value), or
+    None."""
+    for i in np.argsort(values, kind="stable"):
+        if not values[i] < below:
+            return None
+        if (value := verified(int(i))) < below:
+            return int(i), value
+    return None
+
+
 def _polish(cost: Constrained, coords: _Coordinates, y0: FloatArray, f0: float
             ) -> tuple[FloatArray, float, int]:
-    """Gradient projection along the constraint g(y) ≤ bound from y0: (y, F,
-    evaluations), no worse than (y0, f0). A pattern search stalls where the
-    constraint is active and its feasible descent cone is narrow; this follows it.
+    """A projected quasi-Newton method along the constraint g(y) ≤ bound from y0: (y,
+    F, evaluations), no worse than (y0, f0). A pattern search stalls where the
+    constraint is active and its feasible descent cone is narrow; this follows it, and
+    its BFGS metric (of the Lagrangian's gradient, on the constraint's tangent plane)
+    walks the long curved valleys along an Ms bound that steepest descent zigzags in.
 
-    Each iteration: ∇F and ∇g by forward differences (the d neighbours in one batch);
-    the direction −∇F, projected on the constraint's tangent plane where g is within
-    ``NEAR`` of the bound and ∇F points out of it (and with no component through a
-    lower bound the point sits on); ``TRIAL_STEPS`` step lengths at once, each point
-    above the bound pulled back along ∇g by a Newton step on g; the best feasible
-    point lower than the current one is taken (the next first step twice its length),
-    else the polish ends. Element-wise arithmetic and exact sums only, no BLAS (so
-    the same bits on every machine, as scipy's SLSQP, which calls BLAS, would not be)."""
+    Each iteration: ∇F and ∇g by forward differences (the d neighbours in one batch,
+    ``_Linearized``); the direction −H∇L, H the inverse-Hessian estimate (at first
+    and after a reset the identity, the step then as long as the last one taken, or
+    ``FIRST_LENGTH``), with no component through a lower bound the point sits on,
+    projected on the tangent plane where the constraint is followed; ``TRIAL_STEPS``
+    step lengths at once, each point above the bound pulled back along ∇g by a Newton
+    step on g; the best feasible point lower than the current one is taken and H
+    updated by BFGS (when the curvature sᵀv is positive). A failed iteration restarts
+    once from the identity; a second one ends the polish.
+    Element-wise arithmetic and exact sums only, no BLAS (so the same bits on every
+    machine, as scipy's SLSQP, which calls BLAS, would not be)."""
     d = y0.size
     count = 0
     limit = cost.bound
 
-    def values(y: FloatArray, full: bool) -> tuple[FloatArray, FloatArray]:
-        """(F or the constrained cost, g) of the rows of ``y``."""
+    def evaluate(what: Callable[[FloatArray], ArrayLike], y: FloatArray) -> FloatArray:
+        """``what`` (the constrained cost, F, or g) of the rows of ``y``."""
         nonlocal count
-        x = coords.to_x(coords.clip(y))
         count += y.shape[0]
-        f = np.asarray(cost(x) if full else cost.inner(x), dtype=np.float64)
-        g = np.minimum(np.asarray(cost.sensitivity(x), dtype=np.float64), UNSTABLE_MS)
-        return f, g
+        return np.asarray(what(coords.to_x(coords.clip(y))), dtype=np.float64)
+
+    def ms(x: FloatArray) -> FloatArray:
+        return np.minimum(np.asarray(cost.sensitivity(x), dtype=np.float64), UNSTABLE_MS)
+
+    def linearized(y: FloatArray, f: float, g: float) -> _Linearized:
+        near = y[None, :] + FD_STEP * np.eye(d)
+        fs, gs = evaluate(cost.inner, near), evaluate(ms, near)
+        grad_f, grad_g = (fs - f) / FD_STEP, (gs - g) / FD_STEP
+        norm_g = _dot(grad_g, grad_g)
+        active = limit - g <= NEAR * limit and norm_g > 0.0 and _dot(grad_f, grad_g) < 0.0
+        multiplier = -_dot(grad_f, grad_g) / norm_g if active else 0.0
+        lagrangian = grad_f + multiplier * grad_g
+        return _Linearized(grad_f, grad_g, multiplier, lagrangian, norm_g, active,
+                           (y <= coords.lo) & (lagrangian > 0.0))
 
     y, f = coords.clip(y0.copy()), f0  # f: F at y (feasible, so the inner cost's F)
-    g = float(values(y[None, :], False)[1][0])
-    length = 0.1
+    g = float(evaluate(ms, y[None, :])[0])
+    here = linearized(y, f, g)
+    h, fresh = np.eye(d), True  # fresh: H is the identity (a steepest-descent step)
+    length = FIRST_LENGTH
     for _ in range(POLISH_ITERATIONS):
-        fs, gs = values(y[None, :] + FD_STEP * np.eye(d), False)
-        grad_f, grad_g = (fs - f) / FD_STEP, (gs - g) / FD_STEP
-        direction = -grad_f
-        at_lower = (y <= coords.lo) & (direction < 0.0)
-        direction[at_lower] = 0.0
-        norm_g = _dot(grad_g, grad_g)
-        if limit - g <= NEAR * limit and norm_g > 0.0 and _dot(direction, grad_g) > 0.0:
-            direction = direction - (_dot(direction, grad_g) / norm_g) * grad_g
-            direction[at_lower] = 0.0
+        direction = here.direction(h)
         size = math.sqrt(_dot(direction, direction))
         if not size > 0.0:
             break
-        direction = direction / size
-        steps = np.array([length / 2.0**k for k in range(TRIAL_STEPS)])
+        if fresh:
+            direction = direction * (length / size)
+        elif size > LARGEST_STEP:
+            direction = direction * (LARGEST_STEP / size)
+        steps = np.array([2.0 / 2.0**k for k in range(TRIAL_STEPS)])
         trial = coords.clip(y[None, :] + steps[:, None] * direction[None, :])
-        _, g_trial = values(trial, False)
+        g_trial = evaluate(ms, trial)
         over = g_trial > limit
-        if over.any() and norm_g > 0.0:  # back onto g = bound, a little inside
-            pull = (g_trial[over] - limit * (1.0 - 1e-6)) / norm_g
-            trial[over] = coords.clip(trial[over] - pull[:, None] * grad_g[None, :])
-        f_trial, g_trial = values(trial, True)
-        best = int(np.argmin(f_trial))
-        if not f_trial[best] < f * (1.0 - PROGRESS):
-            break
-        y, f, g = trial[best], float(f_trial[best]), float(g_trial[best])
-        length = min(2.0 * float(steps[best]), LARGEST_STEP)
+        if over.any() and here.norm_g > 0.0:  # back onto g = bound, a little inside
+            pull = (g_trial[over] - limit * (1.0 - 1e-6)) / here.norm_g
+            trial[over] = coords.clip(trial[over] - pull[:, None] * here.grad_g[None, :])
+            g_trial[over] = evaluate(ms, trial[over])
+        f_trial = np.full(trial.shape[0], np.inf)
+        if (ok := g_trial <= limit).any():
+            f_trial[ok] = evaluate(cost.inner, trial[ok])
+        taken = _cheapest(f_trial, f * (1.0 - PROGRESS),
+                          lambda i, points=trial: float(evaluate(cost, points[i:i + 1])[0]))
+        if taken is None:
+            if fresh:
+                break
+            h, fresh = np.eye(d), True
+            continue
+        y_new, f_new, g_new = trial[taken[0]], taken[1], float(g_trial[taken[0]])
+        there = linearized(y_new, f_new, g_new)
+        # the change in ∇L at one multiplier (the new one): the Lagrangian's curvature
+        s = there.tangent(y_new - y)
+        v = there.tangent((there.grad_f - here.grad_f)
+                          + there.multiplier * (there.grad_g - here.grad_g))
+        sv, length = _dot(s, v), min(math.sqrt(_dot(s, s)), LARGEST_STEP)
+        if sv > 1e-12 * math.sqrt(_dot(s, s) * _dot(v, v)):
+            if fresh:  # the first curvature seen sets the metric's scale
+                h = np.eye(d) * (sv / _dot(v, v))
+            hv = _times(h, v)
+            rho = 1.0 / sv
+            h = (h + ((sv + _dot(v, hv)) * rho * rho) * np.outer(s, s)
+                 - rho * (np.outer(hv, s) + np.outer(s, hv)))
+            fresh = False
+        y, f, g, here = y_new, f_new, g_new, there
     return y, f, count
+
+
+def _to_polish(y: FloatArray, f: FloatArray) -> list[int]:
+    """The searched starts the polish refines: up to ``POLISHED`` of the cheapest
+    feasible ones, each at least ``DISTINCT`` (in y, along some gain) from those
+    before it — the pattern search's ranking is not the polish's (most optima lie on
+    the Ms bound, where the polish makes most of the progress)."""
+    rows: list[int] = []
+    for i in np.argsort(f, kind="stable"):
+        if len(rows) == POLISHED or not math.isfinite(f[i]):
+            break
+        if all(np.abs(y[i] - y[j]).max() >= DISTINCT for j in rows):
+            rows.append(int(i))
+    return rows
 
 
 def refine(cost: TuningCost, starts: ArrayLike, *, seed: int = 0,
@@ -314,15 +414,17 @@ def refine(cost: TuningCost, starts: ArrayLike, *, seed: int = 0,
     search = _Search(cost, coords, rngs, d)
     decrease = search.run(y, f, np.full(k, FIRST_STEP))
     nfev = k + search.nfev
-    best = int(np.argmin(f))
     constraint = _constraint(cost)
-    if constraint is not None and math.isfinite(f[best]):
-        polished = _polish(constraint, coords, y[best], f[best])
-        nfev += polished[2]
-        if polished[1] < f[best]:  # from there, a short search and the final poll again
-            y[best], f[best] = polished[0], polished[1]
-            decrease[best] = search.run(y[best:best + 1], f[best:best + 1],
-                                        np.array([4.0 * LAST_STEP]), [best])[0]
+    if constraint is not None:
+        rows = _to_polish(y, f)
+        for i in rows:
+            polished = _polish(constraint, coords, y[i], f[i])
+            nfev += polished[2]
+            y[i], f[i] = polished[0], min(polished[1], f[i])
+        if rows:  # from there, a short search and the final poll again
+            ys, fs = y[rows], f[rows]
+            decrease[rows] = search.run(ys, fs, np.full(len(rows), 4.0 * LAST_STEP), rows)
+            y[rows], f[rows] = ys, fs
             nfev += search.nfev
     best = int(np.argmin(f))
     x = coords.to_x(y[best : best + 1])
