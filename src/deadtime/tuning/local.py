@@ -29,6 +29,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
+from functools import partial
 from typing import Protocol, cast
 
 import numpy as np
@@ -306,6 +307,10 @@ def _polish(cost: Constrained, coords: _Coordinates, y0: FloatArray, f0: float
         count += y.shape[0]
         return np.asarray(what(coords.to_x(coords.clip(y))), dtype=np.float64)
 
+    def full(points: FloatArray, i: int) -> float:
+        """The full cost of row ``i`` of ``points``."""
+        return float(evaluate(cost, points[i:i + 1])[0])
+
     def ms(x: FloatArray) -> FloatArray:
         return np.minimum(np.asarray(cost.sensitivity(x), dtype=np.float64), UNSTABLE_MS)
 
@@ -345,8 +350,7 @@ def _polish(cost: Constrained, coords: _Coordinates, y0: FloatArray, f0: float
         f_trial = np.full(trial.shape[0], np.inf)
         if (ok := g_trial <= limit).any():
             f_trial[ok] = evaluate(cost.inner, trial[ok])
-        taken = _cheapest(f_trial, f * (1.0 - PROGRESS),
-                          lambda i, points=trial: float(evaluate(cost, points[i:i + 1])[0]))
+        taken = _cheapest(f_trial, f * (1.0 - PROGRESS), partial(full, trial))
         if taken is None:
             if fresh:
                 break
