@@ -46,8 +46,9 @@ def test_screened_starts_find_the_basin_the_seeds_missed(p8, monkeypatch) -> Non
     assert any(s.startswith("screened") for s in found.starts[:1])  # the winner's start
     monkeypatch.setattr(certify, "SCREENED_STARTS", 0)
     (seeds_only,) = certify_cells(p8.plant.plant, cells)
-    assert seeds_only is not None and seeds_only.fun > 1.01 * LONG_SEARCH  # another basin
-    assert found.fun < seeds_only.fun
+    # the seeds' own polish now walks most of the way there (2.426, where the steepest-
+    # descent polish stayed at 2.522); the screened start's basin is still lower
+    assert seeds_only is not None and found.fun < seeds_only.fun
 
 
 def test_a_looser_bound_never_costs_more(p8) -> None:  # type: ignore[no-untyped-def]
