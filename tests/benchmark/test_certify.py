@@ -49,6 +49,7 @@ def test_screened_starts_find_the_basin_the_seeds_missed(p8, monkeypatch) -> Non
     # the seeds' own polish now walks most of the way there (2.426, where the steepest-
     # descent polish stayed at 2.522); the screened start's basin is still lower
     assert seeds_only is not None and found.fun < seeds_only.fun
+    assert seeds_only.certificate.certified  # a local optimum too: another basin's
 
 
 def test_a_looser_bound_never_costs_more(p8) -> None:  # type: ignore[no-untyped-def]
