@@ -74,7 +74,8 @@ def test_it_reaches_the_analytic_minimum(a, keep_upper, expected):
 
 class ConstrainedQuadratic(Quadratic):
     """``Quadratic`` with g(x) = x0 + x1 ≤ 1 as a constraint the local stage can see
-    (``inner``, ``bound``, ``sensitivity``: the shape of SensitivityConstrainedCost)."""
+    (``inner``, ``bound``, ``sensitivity``, ``within_bound``: the shape of
+    SensitivityConstrainedCost)."""
 
     bound = 1.0
 
@@ -84,6 +85,9 @@ class ConstrainedQuadratic(Quadratic):
 
     def sensitivity(self, x):
         return np.atleast_2d(x).sum(axis=1)
+
+    def within_bound(self, x, values):
+        return np.asarray(values, dtype=float)  # within the bound, the inner cost's F
 
 
 def test_it_follows_an_active_constraint_and_is_never_worse_than_its_starts():

@@ -155,6 +155,12 @@ class Settling:
         return self._checked(x, values, None if thresholds is None
                              else np.asarray(thresholds, dtype=float))
 
+    def within_bound(self, free: ArrayLike, values: FloatArray) -> FloatArray:
+        """The value of candidates known to be within the Ms bound from their inner
+        cost's ``values``: only their settling is simulated."""
+        x = np.atleast_2d(np.asarray(free, dtype=float))
+        return self._checked(x, self.cost.within_bound(x, values), None)
+
     def infeasibility(self, free: ArrayLike) -> str:
         x = np.atleast_2d(np.asarray(free, dtype=float))
         reason = self.cost.infeasibility(x)

@@ -116,6 +116,13 @@ class SensitivityConstrainedCost:
             self.log.above += int(above.sum())
         return out
 
+    def within_bound(self, free: ArrayLike, values: FloatArray) -> FloatArray:
+        """The value of candidates known to be stable at θ0 with Ms ≤ bound, from their
+        inner cost's ``values`` (``plan`` without its simulations)."""
+        values = np.asarray(values, dtype=float)
+        out: FloatArray = np.where(values >= self.base, values + self.base, values)
+        return out
+
     def _ms_plan(self, x: FloatArray) -> Plan[FloatArray]:
         """Ms of candidates (free gains), inf for one unstable at θ0."""
         full = self.structure.expand(x)

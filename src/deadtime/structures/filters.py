@@ -15,6 +15,7 @@ References:
 from __future__ import annotations
 
 import cmath
+import functools
 import math
 from dataclasses import dataclass
 
@@ -153,6 +154,7 @@ def cancellation_errors(model: Plant, fr: PredictionFilter) -> NDArray[np.float6
     return portable.absolute(value - 1.0)
 
 
+@functools.lru_cache(maxsize=256)  # per stability check of a batch; both are frozen values
 def cancelled_poles(model: Plant, fr: PredictionFilter) -> int:
     """How many unstable poles of the model Fr cancels in S, all or none: 0 when the
     model has none, when Fr = 1, when one is repeated or when Fr misses one."""

@@ -207,9 +207,14 @@ class Constrained(Protocol):
 
     def sensitivity(self, free: ArrayLike) -> FloatArray: ...
 
+    def within_bound(self, free: ArrayLike, values: FloatArray) -> FloatArray:
+        """The cost of candidates known to be within the bound whose inner cost is
+        ``values``: what calling the cost would give, without computing F and g again."""
+        ...
+
 
 def _constraint(cost: TuningCost) -> Constrained | None:
-    ok = all(hasattr(cost, a) for a in ("inner", "bound", "sensitivity"))
+    ok = all(hasattr(cost, a) for a in ("inner", "bound", "sensitivity", "within_bound"))
     return cast(Constrained, cost) if ok else None
 
 
@@ -307,9 +312,12 @@ def _polish(cost: Constrained, coords: _Coordinates, y0: FloatArray, f0: float
         count += y.shape[0]
         return np.asarray(what(coords.to_x(coords.clip(y))), dtype=np.float64)
 
-    def full(points: FloatArray, i: int) -> float:
-        """The full cost of row ``i`` of ``points``."""
-        return float(evaluate(cost, points[i:i + 1])[0])
+    def full(points: FloatArray, values: FloatArray, i: int) -> float:
+        """The full cost of row ``i`` of ``points`` (within the bound, F ``values[i]``)."""
+        nonlocal count
+        count += 1
+        x = coords.to_x(coords.clip(points[i:i + 1]))
+        return float(cost.within_bound(x, values[i:i + 1])[0])
 
     def ms(x: FloatArray) -> FloatArray:
         return np.minimum(np.asarray(cost.sensitivity(x), dtype=np.float64), UNSTABLE_MS)
@@ -350,7 +358,7 @@ def _polish(cost: Constrained, coords: _Coordinates, y0: FloatArray, f0: float
         f_trial = np.full(trial.shape[0], np.inf)
         if (ok := g_trial <= limit).any():
             f_trial[ok] = evaluate(cost.inner, trial[ok])
-        taken = _cheapest(f_trial, f * (1.0 - PROGRESS), partial(full, trial))
+        taken = _cheapest(f_trial, f * (1.0 - PROGRESS), partial(full, trial, f_trial))
         if taken is None:
             if fresh:
                 break
