@@ -104,6 +104,40 @@ def test_it_follows_an_active_constraint_and_is_never_worse_than_its_starts():
     assert c.certified and c.active and c.ms == pytest.approx(1.0, abs=1e-6)
 
 
+class UnstableBeyond(Quadratic):
+    """F = (x − (1, 0))ᵀ(x − (1, 0)) + 1, but the loop is unstable for x0 > 0.6 (Ms = inf
+    there: the cost penalizes it), with an Ms bound far above 10 that the stable loops
+    meet everywhere (Ms = 1 + x0)."""
+
+    bound = 12.0
+
+    def __init__(self):
+        super().__init__((1.0, 0.0))
+        self.inner = Quadratic((1.0, 0.0))
+
+    def sensitivity(self, x):
+        x = np.atleast_2d(x)
+        return np.where(x[:, 0] > 0.6, np.inf, 1.0 + x[:, 0])
+
+    def __call__(self, x):
+        x = np.atleast_2d(x)
+        return np.where(x[:, 0] > 0.6, 100.0 + x[:, 0], self.inner(x))
+
+    def within_bound(self, x, values):
+        return np.asarray(values, dtype=float)
+
+
+def test_the_polish_never_steps_into_an_unstable_loop_under_a_loose_bound():
+    # an unstable loop's Ms is inf; the polish caps it for its differences, and the
+    # cap must stay above any bound, or its steps would take the inner F of a loop
+    # that is unstable (here beyond x0 = 0.6, where F keeps falling)
+    cost = UnstableBeyond()
+    result = refine(cost, [[0.3, 0.3]], scale=[0.01, 0.01])
+    assert result.x[0] <= 0.6
+    assert result.fun == pytest.approx(1.16, abs=1e-3)
+    assert np.isfinite(cost.sensitivity(result.x)[0])
+
+
 def test_its_certificate_holds_when_checked_from_outside():
     """Every ±0.5 % step of a gain and 200 random directions of that length (other
     than the certificate's own), each measured anew — the IAE by a fresh cost, Ms by

@@ -224,7 +224,7 @@ TRIAL_STEPS = 8  # step lengths tried per iteration: 2T, T, … T/2⁶ (T: the f
 FIRST_LENGTH = 0.1  # the first steepest-descent step's length (later: the last step's)
 PROGRESS = 1e-7  # an iteration lowering F by less (relative) ends the polish
 NEAR = 1e-3  # g within this (relative) of the bound: the constraint is followed
-UNSTABLE_MS = 10.0  # g of an unstable loop, for the polish (Ms there is inf)
+UNSTABLE_MS = 10.0  # g of an unstable loop, for the polish (Ms there is inf), or 2×bound
 POLISHED = 3  # searched starts polished at most (``_to_polish``)
 DISTINCT = 1e-3  # two searched starts closer than this (in y) are one
 
@@ -319,8 +319,10 @@ def _polish(cost: Constrained, coords: _Coordinates, y0: FloatArray, f0: float
         x = coords.to_x(coords.clip(points[i:i + 1]))
         return float(cost.within_bound(x, values[i:i + 1])[0])
 
+    unstable = max(UNSTABLE_MS, 2.0 * limit)  # above the bound: an unstable loop is never in
+
     def ms(x: FloatArray) -> FloatArray:
-        return np.minimum(np.asarray(cost.sensitivity(x), dtype=np.float64), UNSTABLE_MS)
+        return np.minimum(np.asarray(cost.sensitivity(x), dtype=np.float64), unstable)
 
     def linearized(y: FloatArray, f: float, g: float) -> _Linearized:
         near = y[None, :] + FD_STEP * np.eye(d)
