@@ -98,6 +98,13 @@ class LoopFrequency:
             self._dm = np.asarray(model_factor).reshape(shape)
             if filtered:
                 self._f = parts[4].reshape(shape)
+        # the kernels' per-frequency arrays, flattened once (every call passes them)
+        gm = self._gm if self._gm is not None else self._g
+        dm = self._dm if self._dm is not None else self._g
+        f = self._f if self._f is not None else np.ones_like(self._g)
+        self._per_frequency = tuple(
+            np.ascontiguousarray(np.broadcast_to(v, shape).ravel(), dtype=np.complex128)
+            for v in (self._inv_s, self._deriv, self._g, gm, dm, f))
 
     def loop(self, gains: ArrayLike, *, pairwise: bool = False) -> ComplexArray:
         """L(jω) for candidates ``gains`` (n, d): (n, *omega.shape), or with ``pairwise``
@@ -110,11 +117,13 @@ class LoopFrequency:
         sens: FloatArray = self._evaluate(gains, pairwise, magnitude=True)
         return sens
 
-    def sensitivity_peak(self, gains: ArrayLike) -> tuple[FloatArray, NDArray[np.int64]]:
+    def sensitivity_peak(self, gains: ArrayLike, *, law: tuple[FloatArray, ...] | None = None
+                         ) -> tuple[FloatArray, NDArray[np.int64]]:
         """Per candidate, the largest |S| over the (flattened) frequencies and the first
         index where it is, nan counted as inf: ``sensitivity`` followed by that
-        reduction, the same bits, without the (n, m) array in between."""
-        args = self._arguments(gains)
+        reduction, the same bits, without the (n, m) array in between. ``law``: the
+        candidates' ``law(gains)``, if computed already."""
+        args = self._arguments(gains, law)
         n = args[0].shape[0]
         peak, index = np.empty(n), np.empty(n, dtype=np.int64)
         kernel: Callable[..., None] = _sensitivity_peaks
@@ -122,42 +131,38 @@ class LoopFrequency:
         return peak, index
 
     def zoom_peak(self, gains: ArrayLike, a: FloatArray, b: FloatArray, points: int,
-                  levels: int) -> tuple[FloatArray, FloatArray]:
+                  levels: int, *, law: tuple[FloatArray, ...] | None = None
+                  ) -> tuple[FloatArray, FloatArray]:
         """Per candidate i, the largest |S| over [a[i], b[i]] (log10 ω) by ``levels``
         zooms of ``points`` samples, each on the bracket of the previous level's best
         sample and its neighbours: (|S|, its log10 ω), (-inf, the middle) where no
         sample beats -inf. Only the loop's coefficients are taken from this object (its
         own frequencies are not used): each sample's parts are those ``__init__``
-        computes, the delays' factors and 10^x the C library's, in compiled code."""
-        args = self._arguments(gains)
-        n = args[0].shape[0]
+        computes, the delays' factors and 10^x the C library's, in compiled code.
+        ``law``: as ``sensitivity_peak``'s."""
+        gains_law = self.law(gains) if law is None else law
+        n = gains_law[0].shape[0]
         best, where = np.empty(n), np.empty(n)
         kernel: Callable[..., None] = _zoom_peaks
-        kernel(*args[:5], *self._coefficients, self.structure.derivative == "ideal",
+        kernel(*gains_law, *self._coefficients, self.structure.derivative == "ideal",
                float(self.structure.filter_n), self.structure.uses_predictor, self._filtered,
                np.ascontiguousarray(a, dtype=float), np.ascontiguousarray(b, dtype=float),
                np.linspace(0.0, 1.0, points), levels, 10.0, best, where)
         return best, where
 
-    def _arguments(self, gains: ArrayLike) -> tuple[Any, ...]:
-        """The kernels' arrays: the law's five gains per candidate, then the parts
-        (1/s, D, G, Gm, e^{-sθm}, Fr) per flattened frequency."""
+    def law(self, gains: ArrayLike) -> tuple[FloatArray, ...]:
+        """The law's five gains (kpy, ki, kd, kc1, kc2) per candidate, as the kernels
+        take them: computed once, they may be passed to several calls (``law=``)."""
         law = self.structure.law_blocks(np.atleast_2d(np.asarray(gains, dtype=float)))
-        gm = self._gm if self._gm is not None else self._g
-        dm = self._dm if self._dm is not None else self._g
-        f = self._f if self._f is not None else np.ones_like(self._g)
+        return tuple(np.ascontiguousarray(v, dtype=float)
+                     for v in (law.kpy, law.ki, law.kd, law.kc1, law.kc2))
 
-        def per_candidate(v: FloatArray) -> FloatArray:
-            return np.ascontiguousarray(v, dtype=float)
-
-        def per_frequency(v: ComplexArray) -> ComplexArray:
-            flat = np.broadcast_to(v, self.omega.shape).ravel()
-            return np.ascontiguousarray(flat, dtype=np.complex128)
-
-        return (per_candidate(law.kpy), per_candidate(law.ki), per_candidate(law.kd),
-                per_candidate(law.kc1), per_candidate(law.kc2), per_frequency(self._inv_s),
-                per_frequency(self._deriv), per_frequency(self._g), per_frequency(gm),
-                per_frequency(dm), per_frequency(f))
+    def _arguments(self, gains: ArrayLike, law: tuple[FloatArray, ...] | None = None
+                   ) -> tuple[Any, ...]:
+        """The kernels' arrays: the law's five gains per candidate (``law``, or from
+        ``gains``), then the parts (1/s, D, G, Gm, e^{-sθm}, Fr) per flattened
+        frequency."""
+        return (*(self.law(gains) if law is None else law), *self._per_frequency)
 
     def _evaluate(self, gains: ArrayLike, pairwise: bool, magnitude: bool) -> Any:
         args = self._arguments(gains)

@@ -92,14 +92,16 @@ class Sensitivity:
     def peak(self, gains: ArrayLike) -> SensitivityPeak:
         """Ms of every candidate (gains (n, d), every gain of the structure)."""
         x = np.atleast_2d(np.asarray(gains, dtype=float))
-        peak, k = self._parts.sensitivity_peak(x)  # nan counts as inf
+        law = self._parts.law(x)
+        peak, k = self._parts.sensitivity_peak(x, law=law)  # nan counts as inf
         log_grid = self._log_grid
         lw = log_grid[k]
         inner = (k > 0) & (k < log_grid.size - 1) & np.isfinite(peak)
         if inner.any():
             rows = np.flatnonzero(inner)
             best, where = self._parts.zoom_peak(x[rows], log_grid[k[rows] - 1],
-                                                log_grid[k[rows] + 1], ZOOM_POINTS, ZOOM_LEVELS)
+                                                log_grid[k[rows] + 1], ZOOM_POINTS, ZOOM_LEVELS,
+                                                law=tuple(v[rows] for v in law))
             refined = best > peak[rows]
             peak[rows[refined]] = best[refined]
             lw[rows[refined]] = where[refined]
