@@ -133,6 +133,38 @@ def test_the_constrained_cost_keeps_feasible_values_and_grades_the_rest() -> Non
     assert cost.feasible(x).tolist() == [True, False, False, False, False]
 
 
+def test_under_a_feasible_threshold_only_what_is_within_the_bound_is_checked_for_stability(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """A candidate that can win only if feasible (its threshold below base) and whose Ms
+    is above the bound is penalized without the exact stability check; the rest keep
+    their values, and without thresholds every bounded candidate is checked."""
+    from deadtime.cost import joint
+
+    structure = make_structure("pid")
+    scenario = Scenario(t_final=60.0)
+    inner = BatchCost(G1, structure, scenario, Objective())
+    base = Objective().penalty_base(scenario)
+    cost = SensitivityConstrainedCost(inner, G1, structure, 1.6, base)
+    x = np.array([[0.3, 0.1, 0.2], [0.6, 0.25, 0.5], [0.65, 0.3, 0.5]])  # Ms < 1.6 < Ms < Ms
+    checked: list[int] = []
+    original = joint.delay_coverage
+
+    def counting(plant, structure, gains, low, high):  # type: ignore[no-untyped-def]
+        checked.append(len(gains))
+        return original(plant, structure, gains, low, high)
+
+    monkeypatch.setattr(joint, "delay_coverage", counting)
+    exact = cost(x)
+    assert sum(checked) == 3 and exact[0] < base <= exact[1] < exact[2]
+    thresholds = np.full(3, exact[0] * 1.5)
+    assert (inner.below(x, thresholds) <= thresholds).all()  # none abandoned by the IAE
+    checked.clear()
+    below = cost.below(x, thresholds)
+    assert sum(checked) == 1  # the first only: the others' Ms is above the bound
+    assert below[0] == exact[0] and (below[1:] > thresholds[1:]).all()
+    assert below[1:].tolist() == exact[1:].tolist()  # stable loops: the same grading
+
+
 def _tuned(plant: Plant, structure: Structure, ms_max: float | None, seed: int = 1):
     objective = Objective.paper(10.0, 1.0, ms_max=ms_max)
     return tune(plant, structure, HBO(pop_size=16), max_iter=15, seed=seed,

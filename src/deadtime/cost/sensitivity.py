@@ -19,6 +19,10 @@ Its values, with ``base`` the objective's bound on every bounded F
 * one the wrapped cost already penalizes (diverged, or not stable over a required
   delay range; values in [base, 3·base)): that penalty + base, so it ranks below
   every candidate of the two kinds above.
+
+With thresholds below base (``below``: only a feasible candidate can win), a candidate
+whose Ms is above the bound is graded by its Ms without the stability check: any
+value above its threshold will do, and the check costs about what Ms does.
 """
 
 from __future__ import annotations
@@ -109,7 +113,12 @@ class SensitivityConstrainedCost:
         if thresholds is not None:  # an abandoned one's value is above its threshold
             bounded = bounded[values[bounded] <= np.asarray(inner_thr)[bounded]]
         if bounded.size:
-            ms = yield from self._ms_plan(x[bounded])
+            # under a threshold below base every penalized value is above it, whatever
+            # Ms it has: such a candidate needs its stability checked only within the bound
+            any_above = (None if thresholds is None else
+                         np.broadcast_to(np.asarray(thresholds, dtype=float),
+                                         (x.shape[0],))[bounded] < self.base)
+            ms = yield from self._ms_plan(x[bounded], any_above)
             above = ms > self.bound
             out[bounded[above]] = self.penalty(ms[above])
             self.log.checked += int(bounded.size)
@@ -123,17 +132,30 @@ class SensitivityConstrainedCost:
         out: FloatArray = np.where(values >= self.base, values + self.base, values)
         return out
 
-    def _ms_plan(self, x: FloatArray) -> Plan[FloatArray]:
-        """Ms of candidates (free gains), inf for one unstable at θ0."""
+    def _ms_plan(self, x: FloatArray, any_above: NDArray[np.bool_] | None = None
+                 ) -> Plan[FloatArray]:
+        """Ms of candidates (free gains), inf for one unstable at θ0. ``any_above``: the
+        candidates for which any Ms above the bound will do (``plan``: they cannot beat
+        their thresholds then, stable or not): their Ms comes first, and only those
+        within the bound are checked for stability, so one above it keeps its Ms even
+        if its loop is unstable (the check costs about what Ms does on a predictor
+        loop, and near an active bound about half of what a search tries is above it)."""
         full = self.structure.expand(x)
-        stable = np.ones(x.shape[0], dtype=bool)
-        if not self.stability_known:
+        n = x.shape[0]
+        ms = np.full(n, np.inf)
+        early = (np.zeros(n, dtype=bool) if any_above is None or self.stability_known
+                 else any_above)
+        if early.any():
+            ms[early] = self._sensitivity.peak(full[early]).ms
+        check = ~early | (ms <= self.bound)
+        stable = check.copy()
+        if not self.stability_known and check.any():
             theta = self.plant.delay
-            coverage = yield CoverageCall(self.plant, self.structure, full, theta, theta)
-            stable = coverage.share == 1.0
-        ms = np.full(x.shape[0], np.inf)
-        if stable.any():
-            ms[stable] = self._sensitivity.peak(full[stable]).ms
+            coverage = yield CoverageCall(self.plant, self.structure, full[check], theta, theta)
+            stable[check] = coverage.share == 1.0
+        ms[check & ~stable] = np.inf
+        if (late := stable & ~early).any():
+            ms[late] = self._sensitivity.peak(full[late]).ms
         return ms
 
     def penalty(self, ms: FloatArray) -> FloatArray:
