@@ -83,7 +83,7 @@ class ConstrainedQuadratic(Quadratic):
         super().__init__(a, limit=1.0)
         self.inner = Quadratic(a)
 
-    def sensitivity(self, x):
+    def sensitivity(self, x, *, stable=False):
         return np.atleast_2d(x).sum(axis=1)
 
     def within_bound(self, x, values):
@@ -115,7 +115,7 @@ class UnstableBeyond(Quadratic):
         super().__init__((1.0, 0.0))
         self.inner = Quadratic((1.0, 0.0))
 
-    def sensitivity(self, x):
+    def sensitivity(self, x, *, stable=False):
         x = np.atleast_2d(x)
         return np.where(x[:, 0] > 0.6, np.inf, 1.0 + x[:, 0])
 

@@ -117,8 +117,8 @@ class Settling:
     def bounds(self) -> list[tuple[float, float]]:
         return self.cost.bounds
 
-    def sensitivity(self, free: ArrayLike) -> FloatArray:
-        return self.cost.sensitivity(free)
+    def sensitivity(self, free: ArrayLike, *, stable: bool = False) -> FloatArray:
+        return self.cost.sensitivity(free, stable=stable)
 
     def feasible(self, free: ArrayLike) -> NDArray[np.bool_]:
         x = np.atleast_2d(np.asarray(free, dtype=float))

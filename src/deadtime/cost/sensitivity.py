@@ -165,9 +165,16 @@ class SensitivityConstrainedCost:
         out: FloatArray = self.base * (1.0 + excess)
         return out
 
-    def sensitivity(self, free: ArrayLike) -> FloatArray:
-        """Ms of each candidate (inf: unstable at the nominal delay)."""
-        return run_plan(self._ms_plan(np.atleast_2d(np.asarray(free, dtype=float))))
+    def sensitivity(self, free: ArrayLike, *, stable: bool = False) -> FloatArray:
+        """Ms of each candidate (inf: unstable at the nominal delay). ``stable``: the
+        candidates are known to be stable there (each within a finite-difference step
+        of a loop with a finite Ms, whose Nyquist curve such a step cannot move across
+        −1), so the exact check is skipped."""
+        x = np.atleast_2d(np.asarray(free, dtype=float))
+        if stable:
+            ms: FloatArray = self._sensitivity.peak(self.structure.expand(x)).ms
+            return ms
+        return run_plan(self._ms_plan(x))
 
     def feasible(self, free: ArrayLike) -> NDArray[np.bool_]:
         """The inner cost's constraints, stability at θ0 and Ms ≤ bound."""

@@ -205,7 +205,9 @@ class Constrained(Protocol):
 
     def __call__(self, free: ArrayLike, /) -> FloatArray: ...
 
-    def sensitivity(self, free: ArrayLike) -> FloatArray: ...
+    def sensitivity(self, free: ArrayLike, *, stable: bool = False) -> FloatArray:
+        """g of candidates (inf: unstable); ``stable``: known to be stable, unchecked."""
+        ...
 
     def within_bound(self, free: ArrayLike, values: FloatArray) -> FloatArray:
         """The cost of candidates known to be within the bound whose inner cost is
@@ -321,12 +323,14 @@ def _polish(cost: Constrained, coords: _Coordinates, y0: FloatArray, f0: float
 
     unstable = max(UNSTABLE_MS, 2.0 * limit)  # above the bound: an unstable loop is never in
 
-    def ms(x: FloatArray) -> FloatArray:
-        return np.minimum(np.asarray(cost.sensitivity(x), dtype=np.float64), unstable)
+    def ms(x: FloatArray, stable: bool = False) -> FloatArray:
+        return np.minimum(np.asarray(cost.sensitivity(x, stable=stable), dtype=np.float64),
+                          unstable)
 
     def linearized(y: FloatArray, f: float, g: float) -> _Linearized:
         near = y[None, :] + FD_STEP * np.eye(d)
-        fs, gs = evaluate(cost.inner, near), evaluate(ms, near)
+        # neighbours of a stable loop (finite g) are stable: their g without the check
+        fs, gs = evaluate(cost.inner, near), evaluate(partial(ms, stable=g < unstable), near)
         grad_f, grad_g = (fs - f) / FD_STEP, (gs - g) / FD_STEP
         norm_g = _dot(grad_g, grad_g)
         active = limit - g <= NEAR * limit and norm_g > 0.0 and _dot(grad_f, grad_g) < 0.0
