@@ -8,6 +8,8 @@ wherever it lands, including next to candidates that diverge early.
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -97,10 +99,15 @@ def test_a_call_that_needs_fewer_outputs_gives_the_same_bits_for_those(
     everything = sim.run(full)
     terms, weights = np.array([IAE, IAU]), np.array([10.0, 1.0])
     threshold = float(np.median(everything.acc[:, terms] @ weights))
-    for abandon in (None, Abandon(np.full(n, threshold), terms, weights)):
-        reference = sim.run(full, abandon=abandon)
+    for abandon, trace in itertools.product(
+            (None, Abandon(np.full(n, threshold), terms, weights)), (False, True)):
+        reference = sim.run(full, abandon=abandon, trace=trace)
         for wanted in ({IAE, IAU}, {IAE, ISE}, {IAU, PEAK}, {T90}):
-            out = sim.run(full, abandon=abandon, columns=wanted)
+            out = sim.run(full, abandon=abandon, columns=wanted, trace=trace)
+            if trace:  # a traced run skips what it is not asked for too, the same traces
+                assert out.y is not None and out.u is not None
+                assert out.y.tobytes() == reference.y.tobytes()
+                assert out.u.tobytes() == reference.u.tobytes()
             groups = [(IAE, IAU)] + [g for g in (MOMENT_COLUMNS, WINDOW_COLUMNS)
                                      if set(g) & wanted]
             computed = sorted({c for g in groups for c in g})

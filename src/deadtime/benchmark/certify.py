@@ -132,7 +132,8 @@ class Settling:
         not finite)."""
         worst = np.zeros(x.shape[0])
         for sim in self._sims:
-            out = sim.run(self.structure.expand(x), trace=True)
+            # the trace only: no integrals beyond IAE and ∫|u|, no step-response figures
+            out = sim.run(self.structure.expand(x), trace=True, columns=frozenset())
             assert out.y is not None
             e = np.abs(sim.reference()[None, :] - out.y)
             with np.errstate(invalid="ignore", divide="ignore"):

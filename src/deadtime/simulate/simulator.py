@@ -283,7 +283,7 @@ class Simulator:
                               np.ascontiguousarray(weights, dtype=float), ABANDON_CHECK)
         filled = KernelOutput(acc, div, ty, tu, stop)
         run_batch(law, loop, ideal, self._options, args, filled, sources,
-                  switches(None if trace or outputs is None else frozenset(outputs)))
+                  switches(None if outputs is None else frozenset(outputs)))
         if trace:
             for i in np.flatnonzero(div >= 0):
                 ty[i, div[i]:] = np.nan
