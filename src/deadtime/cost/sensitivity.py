@@ -22,7 +22,8 @@ Its values, with ``base`` the objective's bound on every bounded F
 
 With thresholds below base (``below``: only a feasible candidate can win), a candidate
 whose Ms is above the bound is graded by its Ms without the stability check: any
-value above its threshold will do, and the check costs about what Ms does.
+value above its threshold will do (benchmarks/README.md, "The constrained cost's
+checks in the order that decides").
 """
 
 from __future__ import annotations
@@ -138,8 +139,7 @@ class SensitivityConstrainedCost:
         candidates for which any Ms above the bound will do (``plan``: they cannot beat
         their thresholds then, stable or not): their Ms comes first, and only those
         within the bound are checked for stability, so one above it keeps its Ms even
-        if its loop is unstable (the check costs about what Ms does on a predictor
-        loop, and near an active bound about half of what a search tries is above it)."""
+        if its loop is unstable."""
         full = self.structure.expand(x)
         n = x.shape[0]
         ms = np.full(n, np.inf)
