@@ -135,16 +135,17 @@ def test_the_constrained_cost_keeps_feasible_values_and_grades_the_rest() -> Non
 
 def test_under_a_feasible_threshold_only_what_is_within_the_bound_is_checked_for_stability(
         monkeypatch: pytest.MonkeyPatch) -> None:
-    """A candidate that can win only if feasible (its threshold below base) and whose Ms
-    is above the bound is penalized without the exact stability check; the rest keep
-    their values, and without thresholds every bounded candidate is checked."""
+    """With ``ms_first``, a candidate that can win only if feasible (its threshold below
+    base) and whose Ms is above the bound is penalized without the exact stability
+    check; the rest keep their values; without thresholds, or without ``ms_first``,
+    every bounded candidate is checked."""
     from deadtime.cost import joint
 
     structure = make_structure("pid")
     scenario = Scenario(t_final=60.0)
     inner = BatchCost(G1, structure, scenario, Objective())
     base = Objective().penalty_base(scenario)
-    cost = SensitivityConstrainedCost(inner, G1, structure, 1.6, base)
+    cost = SensitivityConstrainedCost(inner, G1, structure, 1.6, base, ms_first=True)
     x = np.array([[0.3, 0.1, 0.2], [0.6, 0.25, 0.5], [0.65, 0.3, 0.5]])  # Ms < 1.6 < Ms < Ms
     checked: list[int] = []
     original = joint.delay_coverage
@@ -163,6 +164,9 @@ def test_under_a_feasible_threshold_only_what_is_within_the_bound_is_checked_for
     assert sum(checked) == 1  # the first only: the others' Ms is above the bound
     assert below[0] == exact[0] and (below[1:] > thresholds[1:]).all()
     assert below[1:].tolist() == exact[1:].tolist()  # stable loops: the same grading
+    checked.clear()  # without ms_first (a global search's cost): every one checked
+    SensitivityConstrainedCost(inner, G1, structure, 1.6, base).below(x, thresholds)
+    assert sum(checked) == 3
 
 
 def _tuned(plant: Plant, structure: Structure, ms_max: float | None, seed: int = 1):

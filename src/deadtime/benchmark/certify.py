@@ -265,6 +265,7 @@ def certify_cells(plant: Plant, cells: Sequence[Cell]) -> list[Certified | None]
             continue
         constrained = tuning_cost(plant, structure, cell.scenario, cell.objective)
         assert isinstance(constrained, SensitivityConstrainedCost)
+        constrained = replace(constrained, ms_first=True)  # a local search's candidates
         others = tuple(s for s in cell.settle if s != cell.scenario)
         cost = Settling(constrained, plant, structure, (cell.scenario, *others))
         seed = _seed(plant, cell.label, cell.objective)

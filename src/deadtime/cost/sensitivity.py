@@ -20,8 +20,9 @@ Its values, with ``base`` the objective's bound on every bounded F
   delay range; values in [base, 3·base)): that penalty + base, so it ranks below
   every candidate of the two kinds above.
 
-With thresholds below base (``below``: only a feasible candidate can win), a candidate
-whose Ms is above the bound is graded by its Ms without the stability check: any
+With ``ms_first`` and thresholds below base (``below``: only a feasible candidate can
+win), a candidate whose Ms is above the bound is graded by its Ms without the stability
+check: any
 value above its threshold will do (benchmarks/README.md, "The constrained cost's
 checks in the order that decides").
 """
@@ -63,6 +64,10 @@ class SensitivityConstrainedCost:
         stability_known: the inner cost already guarantees stability at θ0 for
             every candidate it gives a value below ``base`` (a required delay
             range that contains θ0), so the exact check at θ0 is skipped.
+        ms_first: under thresholds below base, Ms before the stability check (see
+            the module docstring): for a local search, whose candidates are mostly
+            stable; a global search's are often unstable, and their Ms would cost
+            more than the checks it spares.
     """
 
     inner: TuningCost
@@ -71,6 +76,7 @@ class SensitivityConstrainedCost:
     bound: float
     base: float
     stability_known: bool = False
+    ms_first: bool = False
     log: SensitivityLog = field(default_factory=SensitivityLog, compare=False)
     _sensitivity: Sensitivity = field(init=False, repr=False, compare=False)
 
@@ -116,7 +122,7 @@ class SensitivityConstrainedCost:
         if bounded.size:
             # under a threshold below base every penalized value is above it, whatever
             # Ms it has: such a candidate needs its stability checked only within the bound
-            any_above = (None if thresholds is None else
+            any_above = (None if thresholds is None or not self.ms_first else
                          np.broadcast_to(np.asarray(thresholds, dtype=float),
                                          (x.shape[0],))[bounded] < self.base)
             ms = yield from self._ms_plan(x[bounded], any_above)
