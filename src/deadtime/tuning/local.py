@@ -330,6 +330,8 @@ def _polish(cost: Constrained, coords: _Coordinates, y0: FloatArray, f0: float
     def linearized(y: FloatArray, f: float, g: float) -> _Linearized:
         near = y[None, :] + FD_STEP * np.eye(d)
         # neighbours of a stable loop (finite g) are stable: their g without the check
+        # (the same g, but next to a gain at exactly 0, which the exact check may judge
+        # a different loop: benchmarks/README.md, seventh session)
         fs, gs = evaluate(cost.inner, near), evaluate(partial(ms, stable=g < unstable), near)
         grad_f, grad_g = (fs - f) / FD_STEP, (gs - g) / FD_STEP
         norm_g = _dot(grad_g, grad_g)
